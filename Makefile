@@ -1,0 +1,24 @@
+# Two commands do all set-up: `make demo` and `make test`. Both install what they need first.
+VENV := .venv
+PY := $(VENV)/bin/python
+OUT ?= out/demo
+
+.PHONY: install demo test bench doctor clean
+
+install:
+	@bash scripts/install.sh
+
+demo: install
+	@$(VENV)/bin/tacsim demo --out $(OUT)
+
+test: install
+	@$(PY) -m pytest -q $(PYTEST_ARGS)
+
+bench: install
+	@for b in bench/bench_*.py; do $(PY) $$b; done
+
+doctor: install
+	@$(VENV)/bin/tacsim doctor
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

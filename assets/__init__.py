@@ -1,0 +1,1 @@
+"""Procedural, CoACD-decomposed meshes for the tasks (lightbulb, sockets, plug, pegs, boards)."""

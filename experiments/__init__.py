@@ -1,0 +1,1 @@
+"""Configs and runners that regenerate the paper's tables and figures in simulation."""

@@ -1,0 +1,1 @@
+"""Tactile encoders, the Cross-Modal Predictor, contact primitives and action experts."""

@@ -1,0 +1,1 @@
+"""Perturbation and domain-randomization specs, seeded samplers and the data factory."""
