@@ -1,0 +1,240 @@
+"""GelSight Mini description as data: frozen dataclasses loaded from and saved to YAML.
+
+A config is validated when it is built, so a malformed YAML fails on load with a message that names
+the field, not later inside the optics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+DEFAULT_CONFIG_PATH = Path(__file__).parent / "configs" / "gelsight_mini.yaml"
+
+
+class SensorConfigError(ValueError):
+    """The sensor description is malformed (wrong field, type or range)."""
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise SensorConfigError(f"{name} must be a positive finite number, got {value!r}")
+
+
+def _nonneg(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise SensorConfigError(f"{name} must be a non-negative finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class GelConfig:
+    thickness_mm: float = 4.0
+    kernel_sigmas_mm: tuple[float, ...] = (0.25, 0.6, 1.2)
+    kernel_weights: tuple[float, ...] = (0.5, 0.3, 0.2)
+    contact_stiffness_n_per_m: float = 5000.0
+    contact_damping_n_s_per_m: float = 50.0
+    friction: float = 1.0
+    shear_stiffness_n_per_mm: float = 2.0
+
+    def __post_init__(self) -> None:
+        _positive("gel.thickness_mm", self.thickness_mm)
+        if len(self.kernel_sigmas_mm) == 0 or len(self.kernel_sigmas_mm) != len(self.kernel_weights):
+            raise SensorConfigError(
+                "gel.kernel_sigmas_mm and gel.kernel_weights must be non-empty lists of equal length, "
+                f"got {len(self.kernel_sigmas_mm)} and {len(self.kernel_weights)}")
+        for s in self.kernel_sigmas_mm:
+            _positive("gel.kernel_sigmas_mm[i]", s)
+        for w in self.kernel_weights:
+            _nonneg("gel.kernel_weights[i]", w)
+        if abs(sum(self.kernel_weights) - 1.0) > 1e-6:
+            raise SensorConfigError(f"gel.kernel_weights must sum to 1, got {sum(self.kernel_weights)}")
+        _positive("gel.contact_stiffness_n_per_m", self.contact_stiffness_n_per_m)
+        _nonneg("gel.contact_damping_n_s_per_m", self.contact_damping_n_s_per_m)
+        _nonneg("gel.friction", self.friction)
+        _positive("gel.shear_stiffness_n_per_mm", self.shear_stiffness_n_per_mm)
+
+
+@dataclass(frozen=True)
+class LedConfig:
+    color: tuple[float, float, float]
+    direction: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        if len(self.color) != 3 or len(self.direction) != 3:
+            raise SensorConfigError("optics.leds[i] needs color and direction of 3 numbers each")
+        for c in self.color:
+            _nonneg("optics.leds[i].color", c)
+        if math.hypot(*self.direction) == 0:
+            raise SensorConfigError("optics.leds[i].direction must be non-zero")
+
+
+@dataclass(frozen=True)
+class OpticsConfig:
+    leds: tuple[LedConfig, ...] = (
+        LedConfig((1.0, 0.15, 0.1), (-0.866, 0.5, 0.55)),
+        LedConfig((0.1, 1.0, 0.2), (0.866, 0.5, 0.55)),
+        LedConfig((0.15, 0.2, 1.0), (0.0, -1.0, 0.55)),
+    )
+    ambient: float = 0.25
+    shading_gain: float = 180.0
+    background_rgb: tuple[float, float, float] = (118.0, 122.0, 128.0)
+    vignette: float = 0.18
+
+    def __post_init__(self) -> None:
+        if len(self.leds) != 3:
+            raise SensorConfigError(f"optics.leds must list exactly 3 LED groups (R, G, B), got {len(self.leds)}")
+        _nonneg("optics.ambient", self.ambient)
+        _nonneg("optics.shading_gain", self.shading_gain)
+        if len(self.background_rgb) != 3 or not all(0 <= c <= 255 for c in self.background_rgb):
+            raise SensorConfigError(f"optics.background_rgb must be 3 values in [0, 255], got {self.background_rgb!r}")
+        if not 0 <= self.vignette < 1:
+            raise SensorConfigError(f"optics.vignette must be in [0, 1), got {self.vignette!r}")
+
+
+@dataclass(frozen=True)
+class MarkerConfig:
+    rows: int = 7
+    cols: int = 9
+    pitch_mm: float = 2.0
+    dot_radius_mm: float = 0.25
+    dot_rgb: tuple[float, float, float] = (25.0, 25.0, 30.0)
+    bulge_gain: float = 0.6
+    shear_spread_sigma_mm: float = 1.5
+    grid_rotation_deg: float = 0.0
+    grid_offset_mm: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("rows", "cols"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                raise SensorConfigError(f"markers.{name} must be a non-negative integer, got {v!r}")
+        _positive("markers.pitch_mm", self.pitch_mm)
+        _positive("markers.dot_radius_mm", self.dot_radius_mm)
+        if self.dot_radius_mm * 2 >= self.pitch_mm:
+            raise SensorConfigError(
+                f"markers.dot_radius_mm ({self.dot_radius_mm}) must be below half the pitch ({self.pitch_mm})")
+        _nonneg("markers.bulge_gain", self.bulge_gain)
+        _positive("markers.shear_spread_sigma_mm", self.shear_spread_sigma_mm)
+        if len(self.grid_offset_mm) != 2:
+            raise SensorConfigError("markers.grid_offset_mm must be two numbers (x, y)")
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    pixel_sigma: float = 1.5
+    bank_size: int = 8
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _nonneg("noise.pixel_sigma", self.pixel_sigma)
+        if not isinstance(self.bank_size, int) or self.bank_size < 1:
+            raise SensorConfigError(f"noise.bank_size must be a positive integer, got {self.bank_size!r}")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """A GelSight-type sensor. Image axes: x to the right (width), y down (height)."""
+
+    name: str = "gelsight_mini"
+    width_px: int = 320
+    height_px: int = 240
+    mm_per_px: float = 0.0634
+    gel: GelConfig = field(default_factory=GelConfig)
+    optics: OpticsConfig = field(default_factory=OpticsConfig)
+    markers: MarkerConfig = field(default_factory=MarkerConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    depth_render_scale: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("width_px", "height_px"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+                raise SensorConfigError(f"{name} must be a positive integer (pixels), got {v!r}")
+        _positive("mm_per_px", self.mm_per_px)
+        if not 0 < self.depth_render_scale <= 1:
+            raise SensorConfigError(f"depth_render_scale must be in (0, 1], got {self.depth_render_scale!r}")
+
+    @property
+    def size_mm(self) -> tuple[float, float]:
+        """Field of view (width, height) in mm."""
+        return self.width_px * self.mm_per_px, self.height_px * self.mm_per_px
+
+    def replace(self, **changes: Any) -> "SensorConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_plain(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "SensorConfig":
+        return _from_plain(cls, data, "")
+
+    def save_yaml(self, path: str | Path) -> None:
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+
+
+def load_sensor_config(path: str | Path | None = None) -> SensorConfig:
+    """Load a sensor YAML (default: the GelSight Mini shipped with tacsim).
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        SensorConfigError: the YAML does not parse or does not describe a valid sensor.
+    """
+    path = Path(path) if path is not None else DEFAULT_CONFIG_PATH
+    if not path.is_file():
+        raise FileNotFoundError(f"sensor config {path} not found; pass a YAML like {DEFAULT_CONFIG_PATH}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise SensorConfigError(f"sensor config {path} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise SensorConfigError(f"sensor config {path} must be a mapping of fields, got {type(data).__name__}")
+    try:
+        return SensorConfig.from_dict(data)
+    except SensorConfigError as exc:
+        raise SensorConfigError(f"sensor config {path}: {exc}") from None
+
+
+def _to_plain(obj: Any) -> Any:
+    if is_dataclass(obj):
+        return {f.name: _to_plain(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, (tuple, list)):
+        return [_to_plain(v) for v in obj]
+    return obj
+
+
+_NESTED = {"gel": GelConfig, "optics": OpticsConfig, "markers": MarkerConfig, "noise": NoiseConfig}
+
+
+def _from_plain(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise SensorConfigError(f"{prefix.rstrip('.') or 'config'} must be a mapping, got {data!r}")
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise SensorConfigError(f"unknown field(s) {', '.join(prefix + u for u in unknown)}; "
+                                f"known: {', '.join(known)}")
+    kwargs: dict[str, Any] = {}
+    for name, value in data.items():
+        if cls is SensorConfig and name in _NESTED:
+            kwargs[name] = _from_plain(_NESTED[name], value, f"{name}.")
+        elif cls is OpticsConfig and name == "leds":
+            if not isinstance(value, list):
+                raise SensorConfigError("optics.leds must be a list of {color, direction}")
+            kwargs[name] = tuple(_from_plain(LedConfig, v, "optics.leds[i].") for v in value)
+        elif isinstance(value, list):
+            kwargs[name] = tuple(value)
+        else:
+            kwargs[name] = value
+    for name, value in kwargs.items():
+        if isinstance(value, tuple) and any(isinstance(v, str) for v in value):
+            raise SensorConfigError(f"{prefix}{name} must hold numbers, got {list(value)!r}")
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise SensorConfigError(f"{prefix.rstrip('.') or 'config'}: {exc}") from None

@@ -1,0 +1,54 @@
+# GelSight Mini (tracker gel), as data. Units are in the field names.
+# Sources: GelSight Mini datasheet (320x240 output at 25 fps, 0.0634 mm/px); marker layout of the
+# vendor's tracker demo (7 x 9 dots, ~2 mm pitch). Gel thickness is not published: peers use 4-5 mm.
+name: gelsight_mini
+width_px: 320
+height_px: 240
+mm_per_px: 0.0634
+gel:
+  thickness_mm: 4.0
+  # Elastic spread of the indentation: a pyramid of Gaussians (sigma in mm, weight). The surface
+  # follows the object inside the contact and falls off softly outside it, as real elastomer does.
+  kernel_sigmas_mm: [0.25, 0.6, 1.2]
+  kernel_weights: [0.5, 0.3, 0.2]
+  # Penalty stiffness of the gel in the physics engine (N/m) and its damping (N s/m): sets how
+  # deep a given force presses (about 1 mm at 5 N).
+  contact_stiffness_n_per_m: 5000.0
+  contact_damping_n_s_per_m: 50.0
+  friction: 1.0
+  # Tangential stiffness of the gel (N/mm): shear displacement at which sticking turns to slip is
+  # friction * normal force / this value.
+  shear_stiffness_n_per_mm: 2.0
+optics:
+  # Three LED groups around the gel. Direction: unit vector from the surface toward the light
+  # (x right, y down in image coordinates, z out of the gel); colour in [0, 1] per channel.
+  leds:
+    - {color: [1.0, 0.15, 0.1], direction: [-0.866, 0.5, 0.55]}
+    - {color: [0.1, 1.0, 0.2], direction: [0.866, 0.5, 0.55]}
+    - {color: [0.15, 0.2, 1.0], direction: [0.0, -1.0, 0.55]}
+  ambient: 0.25
+  # How strongly normals change the image (digital numbers per unit of shading change).
+  shading_gain: 180.0
+  # Flat-gel image: base colour (0-255, RGB) with a radial vignette toward the edges.
+  background_rgb: [118.0, 122.0, 128.0]
+  vignette: 0.18
+markers:
+  rows: 7
+  cols: 9
+  pitch_mm: 2.0
+  dot_radius_mm: 0.25
+  dot_rgb: [25.0, 25.0, 30.0]
+  # Marker motion: outward bulge per mm of spread indentation gradient, and how far shear and twist
+  # reach beyond the contact (Gaussian sigma of the stick region's spread).
+  bulge_gain: 0.6
+  shear_spread_sigma_mm: 1.5
+  # Grid placement (randomization hooks): rotation and offset of the whole grid.
+  grid_rotation_deg: 0.0
+  grid_offset_mm: [0.0, 0.0]
+noise:
+  pixel_sigma: 1.5
+  bank_size: 8
+  seed: 0
+# The depth camera may render below the output resolution and be upsampled: rendering dominates
+# cost on a CPU (lavapipe: ~20 ms at 320x240, ~4.6 ms at 160x120).
+depth_render_scale: 0.5

@@ -1,0 +1,110 @@
+"""Arrays derived once from a SensorConfig: background, kernels, marker grid, noise bank.
+
+These are data, computed from the config alone, so the optical functions that use them stay pure.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tacsim.gelsight.config import SensorConfig
+
+# Elastic fields (the gel's spread, marker motion) are smooth on the scale of the smallest kernel
+# (~0.25 mm = 4 px), so they are computed on a grid this many times coarser than the image: 1/16 of
+# the pixels, with bilinear upsampling back. The sharp part of the surface comes from the
+# full-resolution indentation itself (see elastic_deformation).
+FIELD_DOWNSAMPLE = 4
+
+
+def gaussian_kernel_1d(sigma_px: float) -> np.ndarray:
+    """Normalised 1-D Gaussian, truncated at 3 sigma (odd length, at least 3)."""
+    radius = max(1, int(math.ceil(3.0 * sigma_px)))
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (x / sigma_px) ** 2)
+    return (k / k.sum()).astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class OpticalConstants:
+    """Everything the optical functions need besides the per-frame inputs."""
+
+    width: int
+    height: int
+    mm_per_px: float
+    gel_thickness_mm: float
+    field_kernels: tuple[np.ndarray, ...]   # 1-D Gaussians on the coarse field grid
+    field_weights: tuple[float, ...]
+    shear_kernel: np.ndarray                # 1-D Gaussian (coarse grid) for the stick region's spread
+    led_dirs: np.ndarray                    # (3 LEDs, 3 xyz) unit vectors
+    led_colors: np.ndarray                  # (3 LEDs, 3 RGB)
+    ambient: float
+    shading_gain: float
+    background: np.ndarray                  # (H, W, 3) float32, flat gel without markers
+    flat_shading: np.ndarray                # (3,) shading of an undeformed surface
+    markers_initial: np.ndarray             # (N, 2) float32 pixel coordinates (x, y)
+    dot_radius_px: float
+    dot_rgb: np.ndarray                     # (3,) float32
+    bulge_gain: float
+    noise_bank: np.ndarray                  # (K, H, W, 3) float32 pixel noise
+    noisy_background: np.ndarray            # (K, H, W, 3) uint8: rint(background + noise), clipped
+    reference_images: np.ndarray            # (K, H, W, 3) uint8: the untouched gel with its markers
+
+
+def marker_grid(cfg: SensorConfig) -> np.ndarray:
+    """Initial marker centres (N, 2) in pixels (x right, y down), rows x cols about the image centre."""
+    m = cfg.markers
+    if m.rows == 0 or m.cols == 0:
+        return np.zeros((0, 2), np.float32)
+    gx = (np.arange(m.cols) - (m.cols - 1) / 2.0) * m.pitch_mm
+    gy = (np.arange(m.rows) - (m.rows - 1) / 2.0) * m.pitch_mm
+    xx, yy = np.meshgrid(gx, gy)
+    pts = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    a = math.radians(m.grid_rotation_deg)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    pts = pts @ rot.T + np.asarray(m.grid_offset_mm)
+    centre = np.array([(cfg.width_px - 1) / 2.0, (cfg.height_px - 1) / 2.0])
+    return (pts / cfg.mm_per_px + centre).astype(np.float32)
+
+
+def shading(normals: np.ndarray, led_dirs: np.ndarray, led_colors: np.ndarray, ambient: float) -> np.ndarray:
+    """Lambertian response of the three LED groups: (..., 3 xyz) unit normals -> (..., 3 RGB)."""
+    lambert = np.maximum(normals @ led_dirs.T, 0.0)  # (..., 3 LEDs)
+    return ambient + lambert @ led_colors
+
+
+def build_constants(cfg: SensorConfig) -> OpticalConstants:
+    w, h = cfg.width_px, cfg.height_px
+    coarse_mm = cfg.mm_per_px * FIELD_DOWNSAMPLE
+    dirs = np.array([led.direction for led in cfg.optics.leds], np.float64)
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    colors = np.array([led.color for led in cfg.optics.leds], np.float64)
+    flat = shading(np.array([0.0, 0.0, 1.0]), dirs, colors, cfg.optics.ambient)
+    # Flat-gel image: base colour with a radial vignette (the LEDs light the centre best).
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
+    bg = np.asarray(cfg.optics.background_rgb)[None, None, :] * (1.0 - cfg.optics.vignette * r2)[..., None]
+    rng = np.random.default_rng(np.random.SeedSequence(cfg.noise.seed))
+    noise = (rng.standard_normal((cfg.noise.bank_size, h, w, 3), dtype=np.float32)
+             * np.float32(cfg.noise.pixel_sigma))
+    const = OpticalConstants(
+        width=w, height=h, mm_per_px=cfg.mm_per_px, gel_thickness_mm=cfg.gel.thickness_mm,
+        field_kernels=tuple(gaussian_kernel_1d(s / coarse_mm) for s in cfg.gel.kernel_sigmas_mm),
+        field_weights=tuple(float(x) for x in cfg.gel.kernel_weights),
+        shear_kernel=gaussian_kernel_1d(cfg.markers.shear_spread_sigma_mm / coarse_mm),
+        led_dirs=dirs.astype(np.float32), led_colors=colors.astype(np.float32),
+        ambient=float(cfg.optics.ambient), shading_gain=float(cfg.optics.shading_gain),
+        background=bg.astype(np.float32), flat_shading=flat.astype(np.float32),
+        markers_initial=marker_grid(cfg), dot_radius_px=cfg.markers.dot_radius_mm / cfg.mm_per_px,
+        dot_rgb=np.asarray(cfg.markers.dot_rgb, np.float32), bulge_gain=float(cfg.markers.bulge_gain),
+        noise_bank=noise,
+        noisy_background=np.clip(np.rint(bg.astype(np.float32)[None] + noise), 0, 255).astype(np.uint8),
+        reference_images=np.zeros((0, h, w, 3), np.uint8),
+    )
+    # Imported here: optics_numpy depends on this module for the constants' type.
+    from tacsim.gelsight.optics_numpy import reference_image
+    refs = np.stack([reference_image(const, k) for k in range(cfg.noise.bank_size)])
+    object.__setattr__(const, "reference_images", refs)
+    return const
