@@ -1,0 +1,218 @@
+"""`tacsim press`: press an indenter into a GelSight Mini in a real PyBullet + SAPIEN scene.
+
+The gel is a static box whose top face is the sensing surface (world z = 0); its compliance is the
+PyBullet contact stiffness from the sensor config. The indenter hangs on a fixed constraint that is
+driven down until PyBullet reports the requested penetration, then moved sideways (shear) and turned
+about the normal (twist). The depth camera behind the gel sees the penetration; the optics do the rest.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from tacsim.gelsight.config import SensorConfig
+from tacsim.gelsight.optics_numpy import TactileFrame
+from tacsim.gelsight.sensor import GelSightSensor
+from tacsim.transforms import Pose
+from tacsim.world import World, WorldConfig
+
+INDENTERS = ("sphere", "cylinder", "cube", "edge")
+
+
+class IndenterError(ValueError):
+    """The indenter name, file or mesh is unusable."""
+
+
+@dataclass(frozen=True)
+class PressConfig:
+    indenter: str = "sphere"          # one of INDENTERS, or a path to a mesh file
+    depth_mm: float = 1.0
+    shear_mm: tuple[float, float] = (0.0, 0.0)
+    twist_deg: float = 0.0
+    radius_mm: float = 4.0            # sphere/cylinder radius; half the cube's edge
+    mesh_units: str = "mm"            # units of a mesh file: "mm" or "m"
+    seed: int = 0
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.depth_mm, (int, float)) and math.isfinite(self.depth_mm)):
+            raise ValueError(f"--depth-mm must be a finite number, got {self.depth_mm!r}")
+        if self.depth_mm < 0:
+            raise ValueError(f"--depth-mm must be >= 0 (how far the indenter sinks into the gel), got {self.depth_mm}")
+        if self.depth_mm >= self.sensor.gel.thickness_mm:
+            raise ValueError(f"--depth-mm {self.depth_mm} reaches through the {self.sensor.gel.thickness_mm} mm gel; "
+                             "use a smaller depth")
+        if not all(math.isfinite(v) for v in (*self.shear_mm, self.twist_deg, self.radius_mm)):
+            raise ValueError("--shear-mm, --twist-deg and --radius-mm must be finite numbers")
+        if self.radius_mm <= 0:
+            raise ValueError(f"--radius-mm must be positive, got {self.radius_mm}")
+        if self.mesh_units not in ("mm", "m"):
+            raise ValueError(f"mesh_units must be 'mm' or 'm', got {self.mesh_units!r}")
+        if self.indenter not in INDENTERS:
+            p = Path(self.indenter)
+            if not p.is_file():
+                raise IndenterError(f"indenter {self.indenter!r} is neither one of {', '.join(INDENTERS)} "
+                                    "nor an existing mesh file")
+
+
+@dataclass
+class PressResult:
+    config: PressConfig
+    frame: TactileFrame
+    reference: TactileFrame
+    measured_depth_mm: float
+    contact_area_mm2: float
+    renders: int
+
+
+def load_indenter_mesh(path: str | Path, units: str = "mm"):
+    """Load a user mesh with trimesh, in metres, lowest point at z = 0 and centred in x, y."""
+    import trimesh
+    path = Path(path)
+    if not path.is_file():
+        raise IndenterError(f"indenter mesh {path} not found")
+    try:
+        mesh = trimesh.load(str(path), force="mesh")
+    except Exception as exc:
+        raise IndenterError(f"{path} is not a readable mesh ({type(exc).__name__}: {exc}); "
+                            "use an .obj, .stl, .ply or .glb file") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise IndenterError(f"{path} holds no triangles; an indenter needs a surface mesh")
+    mesh = mesh.copy()
+    if units == "mm":
+        mesh.apply_scale(1e-3)
+    lo, hi = mesh.bounds
+    mesh.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
+    ext = mesh.extents
+    if ext.max() > 0.5 or ext.max() < 1e-4:
+        raise IndenterError(f"{path} spans {ext.max():.4g} m after conversion from {units}; "
+                            "check --mesh-units (a fingertip-scale indenter is 1-50 mm)")
+    return mesh
+
+
+def _add_indenter(world: World, cfg: PressConfig, workdir: Path):
+    """Add the indenter with its lowest point at z = 0; returns (body, lowest-point offset)."""
+    r = cfg.radius_mm / 1000.0
+    mass = 0.05
+    if cfg.indenter == "sphere":
+        return world.add_primitive("indenter", "sphere", r, mass=mass, rgba=(0.8, 0.3, 0.2, 1)), r
+    if cfg.indenter == "cylinder":
+        # Lying along the sensor's x axis: a line contact.
+        body = world.add_primitive("indenter", "cylinder", (r, 3 * r), mass=mass, rgba=(0.2, 0.5, 0.8, 1))
+        return body, r
+    if cfg.indenter == "cube":
+        return world.add_primitive("indenter", "box", (r, r, r), mass=mass, rgba=(0.3, 0.7, 0.3, 1)), r
+    if cfg.indenter == "edge":
+        return world.add_primitive("indenter", "box", (2 * r, r, r), mass=mass, rgba=(0.7, 0.6, 0.2, 1)), r * math.sqrt(2)
+    mesh = load_indenter_mesh(cfg.indenter, cfg.mesh_units)
+    mesh.apply_translation([0, 0, -mesh.bounds[0][2]])
+    obj = workdir / "indenter.obj"
+    mesh.export(str(obj))
+    body = world.add_mesh("indenter", obj, mass=mass, rgba=(0.75, 0.75, 0.8, 1))
+    com = np.asarray(world.pb.getBasePositionAndOrientation(body.uid)[0])
+    return body, 0.0 if com is None else 0.0
+
+
+def _base_orientation(cfg: PressConfig) -> Rotation:
+    if cfg.indenter == "cylinder":
+        return Rotation.from_euler("y", 90, degrees=True)
+    if cfg.indenter == "edge":
+        return Rotation.from_euler("x", 45, degrees=True)
+    return Rotation.identity()
+
+
+def run_press(cfg: PressConfig) -> PressResult:
+    """Press, shear and twist; returns the final frame and the no-contact reference."""
+    with tempfile.TemporaryDirectory() as tmp, World(WorldConfig(physics_hz=480.0, control_hz=20.0)) as world:
+        sensor_cfg = cfg.sensor
+        t = sensor_cfg.gel.thickness_mm / 1000.0
+        w_mm, h_mm = sensor_cfg.size_mm
+        gel = world.add_primitive("gel", "box", (w_mm / 2000.0, h_mm / 2000.0, t / 2.0), mass=0.0,
+                                  pose=Pose([0.0, 0.0, -t / 2.0]), rgba=(0.85, 0.85, 0.9, 1.0))
+        sensor = GelSightSensor(world, gel, -1, Pose([0.0, 0.0, -t / 2.0]), sensor_cfg, seed=cfg.seed)
+        body, low = _add_indenter(world, cfg, Path(tmp))
+        rot0 = _base_orientation(cfg)
+        # For a mesh, the body origin is its centre of mass: find the lowest point in that frame.
+        if cfg.indenter not in INDENTERS:
+            aabb_lo = world.pb.getAABB(body.uid)[0]
+            com = world.pb.getBasePositionAndOrientation(body.uid)[0]
+            low = com[2] - aabb_lo[2]
+        start = np.array([0.0, 0.0, low + 0.5e-3])
+        world.set_pose(body, Pose.from_rotation(start, rot0))
+        reference = sensor.read()
+        cid = world.pb.createConstraint(body.uid, -1, -1, -1, world.pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                        start.tolist(), childFrameOrientation=rot0.as_quat().tolist())
+
+        def drive(pos, rot, steps):
+            world.pb.changeConstraint(cid, jointChildPivot=list(pos), jointChildFrameOrientation=rot.as_quat().tolist(),
+                                      maxForce=200.0)
+            for _ in range(steps):
+                world.step(substeps=4)
+                frame = sensor.read()
+            return frame
+
+        def penetration_mm():
+            cps = sensor.contacts()
+            return max((-c[8] for c in cps), default=0.0) * 1000.0
+
+        target_z = low - cfg.depth_mm / 1000.0
+        # Descend in small steps so the gel's contact stays stable, then correct for compliance.
+        for z in np.linspace(start[2], target_z, 12):
+            drive((0.0, 0.0, z), rot0, 2)
+        for _ in range(25):
+            err = cfg.depth_mm - penetration_mm()
+            if abs(err) < 0.005:
+                break
+            target_z -= err / 1000.0 * 0.8
+            drive((0.0, 0.0, target_z), rot0, 3)
+        # Shear and twist, in small increments so sticking and slipping are resolved on the way.
+        n = 10
+        sx, sy = (v / 1000.0 for v in cfg.shear_mm)
+        frame = sensor.read()
+        for i in range(1, n + 1):
+            a = i / n
+            rot = Rotation.from_euler("z", a * cfg.twist_deg, degrees=True) * rot0
+            frame = drive((a * sx, a * sy, target_z), rot, 2)
+        frame = drive((sx, sy, target_z), rot, 6)  # let the constraint catch up with its target
+        measured = penetration_mm()
+        area = float(frame.contact_mask.sum()) * sensor_cfg.mm_per_px ** 2
+        return PressResult(config=cfg, frame=frame, reference=reference, measured_depth_mm=measured,
+                           contact_area_mm2=area, renders=sensor.renders)
+
+
+def write_press_outputs(result: PressResult, out_dir: str | Path) -> dict[str, Path]:
+    """Write tactile.png, reference.png, indentation.npy, markers.npz, frame.json, contact_sheet.png."""
+    import cv2
+    from tacsim.viz import contact_sheet
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    f, cfg = result.frame, result.config
+    paths = {k: out / v for k, v in dict(tactile="tactile.png", reference="reference.png",
+                                         indentation="indentation.npy", markers="markers.npz",
+                                         frame="frame.json", contact_sheet="contact_sheet.png").items()}
+    cv2.imwrite(str(paths["tactile"]), f.image[..., ::-1])
+    cv2.imwrite(str(paths["reference"]), result.reference.image[..., ::-1])
+    np.save(paths["indentation"], f.indentation_mm.astype(np.float32))
+    np.savez(paths["markers"], initial=f.markers_initial, current=f.markers_current)
+    info = {
+        "indenter": cfg.indenter, "commanded_depth_mm": cfg.depth_mm,
+        "measured_depth_mm": result.measured_depth_mm,
+        "max_indentation_mm": float(f.indentation_mm.max()),
+        "normal_force_n": f.normal_force_n, "shear_mm": list(f.shear_mm),
+        "shear_force_n": list(f.shear_force_n), "twist_deg": math.degrees(f.twist_rad),
+        "contact_area_mm2": result.contact_area_mm2,
+        "max_marker_displacement_px": float(np.abs(f.marker_displacement).max()) if len(f.markers_initial) else 0.0,
+        "press_config": {k: v for k, v in asdict(cfg).items() if k != "sensor"},
+        "sensor_config": cfg.sensor.to_dict(),
+    }
+    paths["frame"].write_text(json.dumps(info, indent=2))
+    contact_sheet(f, title=f"{cfg.indenter}: depth {result.measured_depth_mm:.2f} mm, "
+                  f"force {f.normal_force_n:.2f} N").savefig(paths["contact_sheet"], dpi=110)
+    return paths
