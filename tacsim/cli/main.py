@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "tacsim.cli.press",
     "tacsim.cli.demo",
     "assets.cli",
+    "tasks.cli",
 )
 
 
