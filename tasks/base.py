@@ -1,0 +1,189 @@
+"""Task base class, registry and the helpers every task shares.
+
+A task is one class with a fixed set of hooks, decorated with ``@register_task(id, max_episode_steps)``:
+
+* ``load_scene(world, robot)``: add its bodies once per env (resets move them, never reload);
+* ``initialize_episode(rng, options)``: sample the episode (poses, grasp offsets) and place bodies;
+* ``substep()``: optional per-physics-step mechanics (screw thread, wiping marks);
+* ``evaluate() -> dict``: at least ``aligned``, ``success``, ``phase`` (one of PHASES);
+* ``instruction``: the language instruction;
+* ``make_expert(rng) -> Expert``: a scripted expert with privileged access to the task.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from tacsim.transforms import Pose
+
+PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
+TASKS: dict[str, type] = {}
+MAX_STEPS: dict[str, int] = {}
+
+
+class UnknownTaskError(ValueError):
+    """No task is registered under that name."""
+
+
+def register_task(env_id: str, max_episode_steps: int) -> Callable[[type], type]:
+    """Class decorator: record the task under ``env_id`` and register the Gymnasium id.
+
+    Args:
+        env_id: ``tacsim/Name-vN``.
+        max_episode_steps: control steps before truncation.
+    """
+    def deco(cls: type) -> type:
+        import gymnasium
+        if env_id in TASKS and TASKS[env_id] is not cls:
+            raise ValueError(f"task id {env_id!r} is registered twice")
+        TASKS[env_id] = cls
+        MAX_STEPS[env_id] = max_episode_steps
+        cls.env_id = env_id
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point="tasks.env:TacsimEnv", max_episode_steps=max_episode_steps,
+                               kwargs={"task": env_id}, disable_env_checker=True)
+        return cls
+    return deco
+
+
+def resolve_task(name: str) -> str:
+    """Full id from an id or a short name (``PegInHole``, ``peg_in_hole``, ``PegInHole-v0``)."""
+    if name in TASKS:
+        return name
+    key = name.lower().replace("_", "").replace("-", "")
+    for env_id in TASKS:
+        short = env_id.split("/")[-1]
+        if key in (short.lower().replace("-", ""), short.split("-")[0].lower()):
+            return env_id
+    raise UnknownTaskError(f"unknown task {name!r}; known: {', '.join(TASKS)}")
+
+
+class Task:
+    """Base class; see the module docstring for the hooks. ``world`` and ``robot`` are set by the env."""
+
+    env_id: str = ""
+    instruction: str = ""
+
+    def __init__(self, **kwargs: Any):
+        if kwargs:
+            raise TypeError(f"{type(self).__name__} got unknown options {sorted(kwargs)}")
+        self.world = None
+        self.robot = None
+        self.step_count = 0
+        self.ever_aligned = False
+
+    # -- hooks ---------------------------------------------------------------------------------
+    def load_scene(self, world, robot) -> None:
+        raise NotImplementedError
+
+    def initialize_episode(self, rng: np.random.Generator, options: dict | None) -> None:
+        raise NotImplementedError
+
+    def substep(self) -> None:
+        """Called before every physics step (after the robot's controller)."""
+
+    def after_control_step(self) -> None:
+        """Called once per control step, after physics and before evaluate()."""
+
+    def evaluate(self) -> dict:
+        raise NotImplementedError
+
+    def make_expert(self, rng: np.random.Generator):
+        raise NotImplementedError
+
+    def contact_readings(self) -> dict:
+        """Extra contact readings for ``info`` (the env adds the tactile ones)."""
+        return {}
+
+    def camera_targets(self) -> dict[str, tuple]:
+        """(eye, target) of the fixed cameras, world metres."""
+        return {"base": ((1.05, 0.0, 0.32), (0.5, 0.0, 0.04)), "side": ((0.5, -0.55, 0.28), (0.5, 0.0, 0.04))}
+
+
+# -- shared helpers ---------------------------------------------------------------------------------
+DOWN = Rotation.from_euler("x", math.pi)  # tcp z (fingers) pointing at the table
+
+
+def load_asset(world, built, name: str, pose: Pose = Pose(), fixed: bool = False):
+    """Load a ``BuiltAsset`` through the World (mirrored in SAPIEN) with its asset frame at ``pose``;
+    zero PyBullet's collision margin as ``assets.load_pybullet`` does (sub-mm clearances)."""
+    import assets
+    pos, orn = assets.asset_to_base(built, pose.p, pose.q_xyzw)
+    body = world.load_urdf(built.urdf, name, pose=Pose.from_xyzw(pos, orn), fixed_base=fixed)
+    for link in body.links:
+        world.pb.changeDynamics(body.uid, link, collisionMargin=0.0)
+    return body
+
+
+def set_asset_pose(world, body, built, pose: Pose) -> None:
+    import assets
+    pos, orn = assets.asset_to_base(built, pose.p, pose.q_xyzw)
+    world.set_pose(body, Pose.from_xyzw(pos, orn))
+
+
+def asset_pose(world, body, built) -> Pose:
+    """World pose of a body's asset frame."""
+    import assets
+    p, q = world.pb.getBasePositionAndOrientation(body.uid)
+    pos, orn = assets.base_to_asset(built, p, q)
+    return Pose.from_xyzw(pos, orn)
+
+
+def grasp_in_hand(task: Task, body, built, obj_in_tcp: Pose, tcp_pose: Pose, width_m: float,
+                  settle_steps: int = 6) -> None:
+    """Start an episode with an object held: arm by IK at ``tcp_pose``, object at
+    ``tcp_pose * obj_in_tcp``, fingers at ``width_m`` then closed, a few control steps to settle."""
+    robot, world = task.robot, task.world
+    robot.reset(tcp_pose=tcp_pose, gripper_width_m=width_m + 0.0005)
+    set_asset_pose(world, body, built, tcp_pose * obj_in_tcp)
+    robot.set_gripper(-1.0)
+    for _ in range(settle_steps):
+        run_control_step(task)
+    robot.set_target(robot.tcp_pose())
+
+
+def run_control_step(task: Task) -> None:
+    """One control step of physics: controller + task mechanics before every physics step."""
+    world, robot = task.world, task.robot
+    for _ in range(world.config.substeps):
+        robot.substep()
+        task.substep()
+        world.pb.stepSimulation()
+    world.control_steps += 1
+    task.after_control_step()
+
+
+def contact_force(world, a: int, b: int, link_a: int | None = None) -> float:
+    kw = {} if link_a is None else {"linkIndexA": link_a}
+    return float(sum(c[9] for c in world.pb.getContactPoints(bodyA=a, bodyB=b, **kw)))
+
+
+def action_towards(robot, pose: Pose, grip: float, max_speed: float = 1.0) -> np.ndarray:
+    """The 7-d action that moves the controller target toward ``pose`` (clipped to ``max_speed``)."""
+    c = robot.config
+    dp = (pose.p - robot.target.p) / c.max_delta_pos_m
+    n = np.linalg.norm(dp)
+    if n > max_speed:
+        dp *= max_speed / n
+    dr = (pose.rotation * robot.target.rotation.inv()).as_rotvec() / c.max_delta_rot_rad
+    m = np.linalg.norm(dr)
+    if m > 1.0:
+        dr /= m
+    return np.concatenate([dp, dr, [grip]]).astype(np.float32)
+
+
+@dataclass
+class Expert:
+    """Base of the scripted experts: ``act(obs, info) -> action``; ``stage`` names what it does."""
+
+    task: Task
+    rng: np.random.Generator
+    stage: str = "start"
+
+    def act(self, obs: dict, info: dict) -> np.ndarray:
+        raise NotImplementedError

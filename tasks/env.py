@@ -1,0 +1,270 @@
+"""Gymnasium wrapper: one World + robot + task per env, LeRobot observation keys, numpy throughout."""
+
+from __future__ import annotations
+
+import json
+import math
+import string
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from tasks.base import PHASES, TASKS, resolve_task, run_control_step
+
+IMAGE_KEYS = ("observation.images.base", "observation.images.side", "observation.images.wrist")
+TACTILE_IMAGE = "observation.tactile.image"
+TACTILE_MARKERS = "observation.tactile.markers"
+STATE = "observation.state"
+INSTRUCTION = "task"  # LeRobot's name for the language instruction
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Env settings (JSON-serialisable; units in names).
+
+    Attributes:
+        camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels).
+        cameras: render the RGB cameras (off: the image keys hold zeros).
+        tactile: run the GelSight sensor (needs SAPIEN; it renders depth only in contact).
+            Off: the tactile keys hold the no-contact values.
+        tactile_scale: GelSight image size relative to the native 240 x 320 (same field of view).
+        control_hz, physics_hz: control rate and physics rate (a whole multiple of it).
+        wrist_fovy_deg: vertical field of view of the wrist camera.
+        max_tcp_speed_m_per_s: a guard: a tcp faster than this ends the episode as unstable.
+    """
+
+    camera_height: int = 128
+    camera_width: int = 128
+    cameras: bool = True
+    tactile: bool = True
+    tactile_scale: float = 1.0
+    control_hz: float = 20.0
+    physics_hz: float = 480.0
+    wrist_fovy_deg: float = 60.0
+    max_tcp_speed_m_per_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        for k in ("camera_height", "camera_width"):
+            v = getattr(self, k)
+            if not isinstance(v, int) or isinstance(v, bool) or not 8 <= v <= 2048:
+                raise ValueError(f"EnvConfig.{k} must be an integer in [8, 2048] pixels, got {v!r}")
+        if not 0.05 <= self.tactile_scale <= 1.0:
+            raise ValueError(f"EnvConfig.tactile_scale must be in [0.05, 1], got {self.tactile_scale!r}")
+        if not 1 <= self.control_hz <= 100:
+            raise ValueError(f"EnvConfig.control_hz must be in [1, 100] Hz, got {self.control_hz!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "EnvConfig":
+        known = {f.name for f in fields(cls)}
+        bad = sorted(set(d) - known)
+        if bad:
+            raise ValueError(f"unknown EnvConfig field(s) {bad}; known: {sorted(known)}")
+        return cls(**d)
+
+
+def _sensor_config(scale: float):
+    from tacsim.gelsight.config import load_sensor_config
+    cfg = load_sensor_config()
+    if scale == 1.0:
+        return cfg
+    w, h = max(8, round(cfg.width_px * scale)), max(6, round(cfg.height_px * scale))
+    return cfg.replace(width_px=w, height_px=h, mm_per_px=cfg.mm_per_px * cfg.width_px / w,
+                       depth_render_scale=min(1.0, cfg.depth_render_scale / scale))
+
+
+class TacsimEnv(gymnasium.Env):
+    """A registered task as a ``gymnasium.Env``.
+
+    Args:
+        task: a registered id (``tacsim/PegInHole-v0``) or short name.
+        config: an ``EnvConfig`` or its dict.
+        render_mode: None or ``"rgb_array"`` (the three cameras side by side).
+        **task_kwargs: options of the task class.
+
+    Observation (a Dict): the three camera images (H, W, 3 uint8), the tactile image (uint8), the
+    marker positions (N, 2 float32, pixels), the 7-d state (tcp xyz m, rotation vector rad, gripper
+    opening m) and the instruction (``task``, Text). Action: 7-d in [-1, 1] (delta xyz, delta
+    rotation vector, gripper: -1 closed .. 1 open); see ``tacsim.robot.PandaGelSight.apply_action``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, task: str, config: EnvConfig | dict | None = None, render_mode: str | None = None,
+                 **task_kwargs: Any):
+        import assets
+        from tacsim.robot import ControllerConfig, PandaGelSight
+        from tacsim.world import World, WorldConfig
+        self.env_id = resolve_task(task)
+        if isinstance(config, dict):
+            config = EnvConfig.from_dict(config)
+        self.config = cfg = config or EnvConfig()
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=cfg.control_hz)
+        render = cfg.cameras or cfg.tactile or render_mode is not None
+        self.world = World(WorldConfig(physics_hz=cfg.physics_hz, control_hz=cfg.control_hz, render=render))
+        self.world.add_primitive("table", "box", (0.7, 0.6, 0.02), pose=_pose([0.45, 0.0, -0.02]),
+                                 rgba=(0.55, 0.45, 0.35, 1.0))
+        fingertip = assets.build_asset("gelsight_fingertip")
+        self.sensor_config = _sensor_config(cfg.tactile_scale) if cfg.tactile else None
+        self.robot = PandaGelSight(self.world, fingertip, assets.cache_root() / "robot", ControllerConfig(),
+                                   sensor_config=self.sensor_config)
+        self.task = TASKS[self.env_id](**task_kwargs)
+        self.task.world, self.task.robot = self.world, self.robot
+        self.task.load_scene(self.world, self.robot)
+        self.cameras = {}
+        if cfg.cameras or render_mode is not None:
+            self._add_cameras()
+        sc = self.sensor_config or _sensor_config(cfg.tactile_scale)
+        from tacsim.gelsight.constants import build_constants
+        from tacsim.gelsight.optics_numpy import reference_frame
+        self._reference = reference_frame(build_constants(sc), 0)
+        th, tw = self._reference.image.shape[:2]
+        n_markers = len(self._reference.markers_initial)
+        h, w = cfg.camera_height, cfg.camera_width
+        img = spaces.Box(0, 255, (h, w, 3), np.uint8)
+        self.observation_space = spaces.Dict({
+            **{k: img for k in IMAGE_KEYS},
+            TACTILE_IMAGE: spaces.Box(0, 255, (th, tw, 3), np.uint8),
+            TACTILE_MARKERS: spaces.Box(-1e4, 1e4, (n_markers, 2), np.float32),
+            STATE: spaces.Box(-1e3, 1e3, (7,), np.float32),
+            INSTRUCTION: spaces.Text(max_length=256, charset=string.printable),
+        })
+        self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
+        self._last_tactile = None
+        self._obs = None
+
+    # -- cameras -------------------------------------------------------------------------------
+    def _add_cameras(self) -> None:
+        from tacsim.camera import CameraConfig, look_at
+        from tacsim.transforms import Pose
+        cfg = self.config
+        for name, (eye, target) in self.task.camera_targets().items():
+            self.cameras[name] = self.world.add_camera(
+                CameraConfig(name=name, width=cfg.camera_width, height=cfg.camera_height, fovy_deg=45.0),
+                pose=look_at(eye, target))
+        # Wrist: on the hand, behind and above the jaw, looking down the fingers past the object.
+        hand_T_cam = look_at((0.075, -0.012, 0.02), (0.0, -0.012, 0.17), up=(-1.0, 0.0, 0.0))
+        self.cameras["wrist"] = self.world.add_camera(
+            CameraConfig(name="wrist", width=cfg.camera_width, height=cfg.camera_height,
+                         fovy_deg=cfg.wrist_fovy_deg, near=0.01),
+            mount=(self.robot.body, self.robot.hand_link, hand_T_cam))
+        _ = Pose
+
+    def _images(self) -> dict[str, np.ndarray]:
+        cfg = self.config
+        out = {}
+        if self.cameras:
+            self.world.sync_render()
+            self.world.update_render()
+        for key in IMAGE_KEYS:
+            cam = self.cameras.get(key.rsplit(".", 1)[-1])
+            if cam is None or not cfg.cameras:
+                out[key] = np.zeros((cfg.camera_height, cfg.camera_width, 3), np.uint8)
+            else:
+                cam.take_picture()
+                out[key] = cam.rgb()
+        return out
+
+    # -- gymnasium -----------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.task.step_count = 0
+        self.task.ever_aligned = False
+        self.world.control_steps = 0
+        self.task.initialize_episode(self.np_random, options or {})
+        sensor_seed, self._expert_seed = (int(x) for x in self.np_random.integers(2**31, size=2))
+        if self.robot.sensor is not None:
+            # Per-episode sensor state: no shear anchor, noise choice seeded by the episode.
+            self.robot.sensor._anchor = None
+            self.robot.sensor._rng = np.random.default_rng(sensor_seed)
+        obs, info = self._observe(unstable=False)
+        return obs, info
+
+    def step(self, action):
+        a = np.asarray(action, np.float64).reshape(7)
+        self.robot.apply_action(a)
+        run_control_step(self.task)
+        self.task.step_count += 1
+        v, _ = self.robot.tcp_velocity()
+        state = self.robot.state()
+        unstable = bool(not np.all(np.isfinite(state)) or np.linalg.norm(v) > self.config.max_tcp_speed_m_per_s)
+        obs, info = self._observe(unstable)
+        reward = 1.0 if info["success"] else 0.0
+        terminated = bool(info["success"] or unstable)
+        return obs, reward, terminated, False, info
+
+    def _observe(self, unstable: bool):
+        self.world.sync_render()
+        ev = self.task.evaluate()
+        self.task.ever_aligned = self.task.ever_aligned or bool(ev["aligned"])
+        if ev["phase"] not in PHASES:
+            raise RuntimeError(f"{self.env_id}: evaluate() returned unknown phase {ev['phase']!r}")
+        frame = self.robot.sensor.read() if self.robot.sensor is not None else self._reference
+        self._last_tactile = frame
+        state = np.nan_to_num(self.robot.state(), nan=0.0, posinf=1e3, neginf=-1e3).clip(-1e3, 1e3)
+        obs = {**self._images(),
+               TACTILE_IMAGE: np.ascontiguousarray(frame.image, np.uint8),
+               TACTILE_MARKERS: np.asarray(frame.markers_current, np.float32).reshape(-1, 2),
+               STATE: state.astype(np.float32),
+               INSTRUCTION: self.task.instruction}
+        self._obs = obs
+        info = {
+            "phase": ev["phase"], "phase_index": PHASES.index(ev["phase"]),
+            "aligned": bool(ev["aligned"]), "success": bool(ev["success"]),
+            "ever_aligned": bool(self.task.ever_aligned),
+            "tactile_normal_force_n": float(frame.normal_force_n),
+            "tactile_shear_mm": tuple(float(x) for x in frame.shear_mm),
+            "tactile_in_contact": bool(np.any(frame.contact_mask)),
+            "unstable": unstable, "instruction": self.task.instruction,
+            **{k: v for k, v in ev.items() if k not in ("phase", "aligned", "success")},
+            **self.task.contact_readings(),
+        }
+        return obs, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if not self.cameras:
+            raise RuntimeError("rendering needs the cameras: EnvConfig(cameras=True)")
+        self.world.sync_render()
+        self.world.update_render()
+        imgs = []
+        for name in ("base", "side", "wrist"):
+            cam = self.cameras[name]
+            cam.take_picture()
+            imgs.append(cam.rgb())
+        return np.concatenate(imgs, axis=1)
+
+    def expert(self):
+        """A scripted expert for the current episode (call after reset)."""
+        return self.task.make_expert(np.random.default_rng(self._expert_seed))
+
+    def close(self) -> None:
+        if getattr(self, "world", None) is not None:
+            self.world.close()
+            self.world = None
+
+    def spec_json(self) -> str:
+        return json.dumps({"task": self.env_id, "config": self.config.to_dict()})
+
+
+def _pose(p):
+    from tacsim.transforms import Pose
+    return Pose(p)
+
+
+def make(task: str, config: EnvConfig | dict | None = None, **kw) -> gymnasium.Env:
+    """``gymnasium.make`` for a tacsim task (id or short name)."""
+    import tasks  # noqa: F401  (registers the ids)
+    return gymnasium.make(resolve_task(task), config=config, **kw)
+
+
+_ = (math, replace)
