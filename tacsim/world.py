@@ -162,12 +162,6 @@ class World:
             p, q = s[4], s[5]
         return Pose.from_xyzw(p, q)
 
-    def _com_pose(self, uid: int, link: int) -> tuple:
-        if link == -1:
-            return self.pb.getBasePositionAndOrientation(uid)
-        s = self.pb.getLinkState(uid, link, computeForwardKinematics=True)
-        return s[0], s[1]
-
     # -- stepping ------------------------------------------------------------------------------
     def step(self, substeps: int | None = None) -> None:
         """Advance one control step (config.substeps physics steps), then mirror poses."""
@@ -183,8 +177,9 @@ class World:
         import sapien
         for body in self.bodies.values():
             for link, entity in body.render_entities.items():
-                p, q = self._com_pose(body.uid, link)
-                entity.set_pose(sapien.Pose(p, [q[3], q[0], q[1], q[2]]))
+                # PyBullet's visual frames are relative to the URDF link frame (not the inertial one).
+                pose = self.link_pose(body, link)
+                entity.set_pose(sapien.Pose(pose.p, pose.q))
         for cam in self._cameras.values():
             if cam.mount is not None:
                 body, link, local = cam.mount

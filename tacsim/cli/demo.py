@@ -1,0 +1,45 @@
+"""`tacsim demo`: the main job on an embedded default (what `make demo` runs).
+
+At this stage: press each built-in indenter into the GelSight Mini and write its contact sheet, plus
+one overview picture. Later stages extend it to the data factory.
+"""
+
+from __future__ import annotations
+
+DEMO_PRESSES = (
+    ("sphere", dict(depth_mm=1.0, radius_mm=4.0)),
+    ("sphere_shear", dict(indenter="sphere", depth_mm=0.8, radius_mm=4.0, shear_mm=(0.4, 0.0))),
+    ("cylinder_twist", dict(indenter="cylinder", depth_mm=0.6, radius_mm=3.0, twist_deg=6.0)),
+    ("cube", dict(depth_mm=0.4, radius_mm=3.0)),
+    ("edge", dict(depth_mm=0.6, radius_mm=3.0)),
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="run the embedded default job and say where its output is")
+    p.add_argument("--out", default="out/demo")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    import cv2
+    import numpy as np
+    from tqdm import tqdm
+
+    from tacsim.press import PressConfig, run_press, write_press_outputs
+    out = Path(args.out)
+    tiles = []
+    for name, kw in tqdm(DEMO_PRESSES, desc="pressing indenters", unit="press"):
+        kw = dict(kw)
+        kw.setdefault("indenter", name)
+        result = run_press(PressConfig(**kw))
+        write_press_outputs(result, out / name)
+        img = result.frame.image.copy()
+        cv2.putText(img, name, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(img)
+    overview = np.concatenate(tiles, axis=1)
+    cv2.imwrite(str(out / "overview.png"), overview[..., ::-1])
+    print(f"demo output: {out.resolve()} (overview.png, and one folder per press with contact_sheet.png)")
+    return 0

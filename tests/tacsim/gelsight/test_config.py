@@ -1,0 +1,57 @@
+import pytest
+
+from tacsim.gelsight.config import (
+    DEFAULT_CONFIG_PATH, SensorConfig, SensorConfigError, load_sensor_config,
+)
+
+
+def test_default_yaml_matches_the_gelsight_mini_datasheet():
+    cfg = load_sensor_config()
+    assert (cfg.width_px, cfg.height_px) == (320, 240)
+    assert cfg.mm_per_px == pytest.approx(0.0634)
+    w, h = cfg.size_mm
+    assert w == pytest.approx(20.3, abs=0.05) and h == pytest.approx(15.2, abs=0.05)
+    assert (cfg.markers.rows, cfg.markers.cols) == (7, 9)
+    assert cfg.markers.pitch_mm == pytest.approx(2.0)
+    assert len(cfg.optics.leds) == 3
+
+
+def test_yaml_round_trip(tmp_path):
+    cfg = load_sensor_config().replace(mm_per_px=0.05, depth_render_scale=1.0)
+    path = tmp_path / "s.yaml"
+    cfg.save_yaml(path)
+    assert load_sensor_config(path) == cfg
+
+
+def test_config_is_frozen():
+    cfg = SensorConfig()
+    with pytest.raises(Exception):
+        cfg.width_px = 10
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("width_px: 0\n", "width_px must be a positive integer"),
+    ("height_px: -5\n", "height_px must be a positive integer"),
+    ("mm_per_px: .nan\n", "mm_per_px must be a positive finite number"),
+    ("widht_px: 320\n", "unknown field(s) widht_px"),
+    ("gel: {thickness_mm: -1}\n", "gel.thickness_mm must be a positive"),
+    ("gel: {kernel_sigmas_mm: [0.2], kernel_weights: [0.5, 0.5]}\n", "equal length"),
+    ("markers: {rows: 7.5}\n", "markers.rows must be a non-negative integer"),
+    ("markers: {pitch_mm: 1.0, dot_radius_mm: 0.6}\n", "below half the pitch"),
+    ("optics: {leds: [{color: [1, 0, 0], direction: [0, 0, 1]}]}\n", "exactly 3 LED groups"),
+    ("width_px: [320\n", "not valid YAML"),
+    ("- just a list\n", "must be a mapping"),
+    ("optics: {background_rgb: [1, 2, red]}\n", "must hold numbers"),
+])
+def test_malformed_yaml_says_what_is_wrong(tmp_path, text, needle):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(SensorConfigError) as exc:
+        load_sensor_config(path)
+    assert needle in str(exc.value)
+    assert str(path) in str(exc.value)
+
+
+def test_missing_yaml_names_the_default(tmp_path):
+    with pytest.raises(FileNotFoundError, match=str(DEFAULT_CONFIG_PATH.name)):
+        load_sensor_config(tmp_path / "nope.yaml")
