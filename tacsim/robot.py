@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -88,7 +89,9 @@ def _tf(xyz, rpy_or_rot) -> np.ndarray:
 
 
 def _origin(m: np.ndarray) -> dict:
-    rpy = Rotation.from_matrix(m[:3, :3]).as_euler("xyz")
+    with warnings.catch_warnings():  # gimbal lock is harmless here: the angles still give m
+        warnings.simplefilter("ignore", UserWarning)
+        rpy = Rotation.from_matrix(m[:3, :3]).as_euler("xyz")
     return {"xyz": " ".join(f"{v:.9g}" for v in m[:3, 3]), "rpy": " ".join(f"{v:.9g}" for v in rpy)}
 
 

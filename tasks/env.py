@@ -179,6 +179,7 @@ class TacsimEnv(gymnasium.Env):
         self.task.step_count = 0
         self.task.ever_aligned = False
         self.world.control_steps = 0
+        self._flush_contacts()
         self.task.initialize_episode(self.np_random, options or {})
         sensor_seed, self._expert_seed = (int(x) for x in self.np_random.integers(2**31, size=2))
         if self.robot.sensor is not None:
@@ -187,6 +188,21 @@ class TacsimEnv(gymnasium.Env):
             self.robot.sensor._rng = np.random.default_rng(sensor_seed)
         obs, info = self._observe(unstable=False)
         return obs, info
+
+    def _flush_contacts(self) -> None:
+        """Forget PyBullet's contact caches (persistent manifolds, warm-start impulses) so an episode
+        does not depend on the one before: move every body apart, let the broadphase drop all pairs,
+        move them back."""
+        c = self.world.pb
+        saved = []
+        for i, body in enumerate(self.world.bodies.values()):
+            p, q = c.getBasePositionAndOrientation(body.uid)
+            saved.append((body.uid, p, q))
+            c.resetBasePositionAndOrientation(body.uid, [100.0 + 10.0 * i, 0.0, 0.0], q)
+        c.performCollisionDetection()
+        for uid, p, q in saved:
+            c.resetBasePositionAndOrientation(uid, p, q)
+            c.resetBaseVelocity(uid, [0, 0, 0], [0, 0, 0])
 
     def step(self, action):
         a = np.asarray(action, np.float64).reshape(7)

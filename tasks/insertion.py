@@ -33,6 +33,7 @@ class InsertionTask(Task):
     align_tolerance_mm = 2.0    # lateral limit of "aligned" (the part's reference point vs the axis)
     success_fraction = 0.9      # of the full insertion depth
     precontact_distance_m = 0.03
+    yaw_symmetry_rad: float | None = None  # None: round (yaw free); else the part's symmetry angle
 
     def __init__(self, estimate_error_mm: float = 2.0, **kw):
         super().__init__(**kw)
@@ -102,6 +103,18 @@ class InsertionTask(Task):
     def make_expert(self, rng):
         return SpiralInsertExpert(self, rng)
 
+    def constructed_states(self) -> list[dict]:
+        """Part placements (offsets in the insertion frame) with the expected (aligned, success)."""
+        d = self.depth_m
+        return [dict(name="above the mouth", offset=(0.0, 0.0, 0.02), aligned=False, success=False),
+                dict(name="beside the hole", offset=(0.006, 0.0, -0.005), aligned=False, success=False),
+                dict(name="entered 5 mm", offset=(0.0, 0.0, -0.005), aligned=True, success=False),
+                dict(name="fully inserted", offset=(0.0, 0.0, -d), aligned=True, success=True)]
+
+    def apply_constructed_state(self, case: dict) -> None:
+        from tasks.base import set_asset_pose
+        set_asset_pose(self.world, self.part_body, self.part_asset, self.target_frame() * Pose(case["offset"]))
+
 
 @dataclass
 class SpiralInsertExpert(Expert):
@@ -135,6 +148,11 @@ class SpiralInsertExpert(Expert):
         t = self.task
         est = self.estimate
         cur = est.inv() * t.part_pose()
+        if t.yaw_symmetry_rad is not None:
+            # Upright, yaw snapped to the nearest symmetric copy of the target's.
+            yaw = cur.rotation.as_euler("zyx")[0]
+            k = round(yaw / t.yaw_symmetry_rad)
+            return est * Pose.from_rotation(offset_in_estimate, Rotation.from_euler("z", k * t.yaw_symmetry_rad))
         z = cur.rotation.apply([0, 0, 1])
         fix = Rotation.align_vectors([[0, 0, 1]], [z])[0]
         return est * Pose.from_rotation(offset_in_estimate, fix * cur.rotation)

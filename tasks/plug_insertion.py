@@ -1,0 +1,67 @@
+"""Plug insertion: push a held two-pin plug into a socket (0.3 mm radial pin clearance)."""
+
+from __future__ import annotations
+
+import math
+
+from scipy.spatial.transform import Rotation
+
+from tasks.base import DOWN, grasp_in_hand, load_asset, register_task, set_asset_pose
+from tasks.insertion import InsertionTask
+from tacsim.transforms import Pose
+
+
+@register_task("tacsim/PlugInsertion-v0", max_episode_steps=300)
+class PlugInsertion(InsertionTask):
+    """**Task description**: the robot holds a two-pin (Europlug-like) plug by its body, pins down,
+    between the GelSight gel and the opposite finger, above a fixed socket block. Insert both 4 mm
+    pins into their holes (0.3 mm radial clearance, no chamfer) until the plug face sits on the
+    socket face (19 mm). The pins are hidden from the wrist camera by the plug body.
+
+    **Randomizations**:
+      - socket position: x in [0.47, 0.53] m, y in [-0.04, 0.04] m; yaw in [-20, 20] deg;
+      - grasp: plug offset along the jaw +-3 mm, pin face 22-26 mm below the tcp, tilt about the
+        closing axis +-3 deg;
+      - start: pin tips 40-70 mm above the socket face, +-40 mm laterally, tcp yaw +-10 deg.
+
+    **Success conditions**:
+      - aligned (A): both pins have entered their holes (pin tips more than 1 mm below the face, the
+        plug less than 2 mm off the socket axis and tilted < 10 deg);
+      - success (I): aligned and inserted to at least 90 % of the pin length (17.1 mm).
+    """
+
+    instruction = "insert the plug into the socket"
+    yaw_symmetry_rad = math.pi
+
+    def load_scene(self, world, robot) -> None:
+        import assets
+        self.params = assets.PlugParams()
+        self.socket_asset = assets.build_asset("plug_socket", self.params)
+        self.part_asset = assets.build_asset("plug", self.params)
+        f = self.socket_asset.facts
+        self.clearance_mm = float(self.params.clearance_mm)
+        self.depth_m = self.params.pin_length_mm / 1000.0
+        # Insertion frame at the socket face, raised by the pin length: the plug's asset frame (its
+        # pin face) is there when the pin tips touch the face.
+        self.mouth_in_socket = Pose([0.0, 0.0, (f["face_z_mm"] + self.params.pin_length_mm) / 1000.0])
+        self.target_body = load_asset(world, self.socket_asset, "plug_socket", Pose([0.5, 0, 0]), fixed=True)
+        self.part_body = load_asset(world, self.part_asset, "plug", Pose([0.3, 0.3, 0.1]))
+        for b in (self.target_body, self.part_body):
+            world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
+        self.socket_pose = Pose([0.5, 0, 0])
+
+    def target_frame(self) -> Pose:
+        return self.socket_pose * self.mouth_in_socket
+
+    def initialize_episode(self, rng, options) -> None:
+        yaw = math.radians(rng.uniform(-20, 20))
+        self.socket_pose = Pose.from_rotation([rng.uniform(0.47, 0.53), rng.uniform(-0.04, 0.04), 0.0],
+                                              Rotation.from_euler("z", yaw))
+        set_asset_pose(self.world, self.target_body, self.socket_asset, self.socket_pose)
+        mouth = self.target_frame().p
+        obj_in_tcp = self.sample_grasp(rng, (3.0, 0.0), 3.0, (0.022, 0.026))
+        start = Pose.from_rotation(
+            mouth + [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), 0.0],
+            Rotation.from_euler("z", math.radians(rng.uniform(-10, 10))) * DOWN)
+        start = Pose(start.p + [0, 0, obj_in_tcp.p[2] + rng.uniform(0.04, 0.07)], start.q)
+        grasp_in_hand(self, self.part_body, self.part_asset, obj_in_tcp, start, self.params.body_thickness_mm / 1000.0)

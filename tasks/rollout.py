@@ -1,0 +1,165 @@
+"""Run episodes of a task (scripted expert or random actions), summarise, optionally record an MP4."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TWO_PHASE = ("tacsim/LightbulbScrewing-v0", "tacsim/PlugInsertion-v0", "tacsim/PegInHole-v0")
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """What `tacsim rollout` runs (JSON-serialisable)."""
+
+    task: str
+    episodes: int = 1
+    seed: int = 0
+    expert: bool = True
+    video: str | None = None
+    camera_size: int = 128
+    tactile_scale: float = 1.0
+    cameras: bool | None = None   # None: on only when recording a video
+    max_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.episodes, int) or self.episodes < 1:
+            raise ValueError(f"--episodes must be a positive integer, got {self.episodes!r}")
+        if self.video is not None and not str(self.video).lower().endswith(".mp4"):
+            raise ValueError(f"--video must name an .mp4 file, got {self.video!r}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"--max-steps must be positive, got {self.max_steps!r}")
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    success: bool
+    aligned: bool
+    steps: int
+    final_phase: str
+    unstable: bool
+    seconds: float
+    phases: list = field(default_factory=list, repr=False)
+
+
+def run_rollouts(cfg: RolloutConfig, progress=None) -> dict:
+    """Run ``cfg.episodes`` episodes with seeds ``seed, seed + 1, ...``.
+
+    Returns:
+        A summary dict: task, episodes, success_rate, alignment_rate (two-phase tasks), mean steps,
+        control steps per second, per-episode rows.
+    """
+    import gymnasium
+
+    import tasks
+    from tasks.base import MAX_STEPS, resolve_task
+    env_id = resolve_task(cfg.task)
+    cameras = cfg.video is not None if cfg.cameras is None else cfg.cameras
+    env = gymnasium.make(env_id, config=tasks.EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size,
+                                                        cameras=cameras, tactile=True,
+                                                        tactile_scale=cfg.tactile_scale))
+    max_steps = cfg.max_steps or MAX_STEPS[env_id]
+    writer = _VideoWriter(cfg.video, fps=env.unwrapped.config.control_hz) if cfg.video else None
+    results: list[EpisodeResult] = []
+    total_steps, t_all = 0, time.perf_counter()
+    try:
+        for ep in range(cfg.episodes):
+            seed = cfg.seed + ep
+            t0 = time.perf_counter()
+            obs, info = env.reset(seed=seed)
+            expert = env.unwrapped.expert() if cfg.expert else None
+            rng = np.random.default_rng(seed)
+            phases = [info["phase"]]
+            steps = 0
+            if writer:
+                writer.add(obs, info, ep, steps)
+            for steps in range(1, max_steps + 1):
+                action = expert.act(obs, info) if expert else rng.uniform(-1, 1, 7).astype(np.float32)
+                obs, _, terminated, truncated, info = env.step(action)
+                phases.append(info["phase"])
+                if writer:
+                    writer.add(obs, info, ep, steps)
+                if terminated or truncated:
+                    break
+            total_steps += steps
+            r = EpisodeResult(seed=seed, success=bool(info["success"]), aligned=bool(info["ever_aligned"]),
+                              steps=steps, final_phase=info["phase"], unstable=bool(info["unstable"]),
+                              seconds=time.perf_counter() - t0, phases=phases)
+            results.append(r)
+            if progress:
+                progress(r)
+    finally:
+        if writer:
+            writer.close()
+        env.close()
+    n = len(results)
+    summary = {
+        "task": env_id, "episodes": n, "seed": cfg.seed, "policy": "expert" if cfg.expert else "random",
+        "success_rate": sum(r.success for r in results) / n,
+        "mean_steps": float(np.mean([r.steps for r in results])),
+        "unstable": sum(r.unstable for r in results),
+        "steps_per_second": total_steps / max(time.perf_counter() - t_all, 1e-9),
+        "cameras": cameras, "video": cfg.video,
+    }
+    if env_id in TWO_PHASE:
+        summary["alignment_rate"] = sum(r.aligned for r in results) / n
+        summary["interaction_rate"] = summary["success_rate"]
+    summary["episodes_detail"] = [{"seed": r.seed, "success": r.success, "aligned": r.aligned, "steps": r.steps,
+                                   "final_phase": r.final_phase} for r in results]
+    return summary
+
+
+class _VideoWriter:
+    """Three cameras, the tactile image and an overlay of phase and contact force, one row per frame."""
+
+    def __init__(self, path: str, fps: float):
+        import av
+        self.container = av.open(str(path), mode="w")
+        self.stream = None
+        self.fps = int(round(fps))
+
+    def add(self, obs: dict, info: dict, episode: int, step: int) -> None:
+        import av
+        import cv2
+        cams = [obs[f"observation.images.{k}"] for k in ("base", "side", "wrist")]
+        h = max(256, cams[0].shape[0] * 2)
+        cams = [cv2.resize(c, (h * c.shape[1] // c.shape[0], h), interpolation=cv2.INTER_NEAREST) for c in cams]
+        tac = obs["observation.tactile.image"]
+        tac = cv2.resize(tac, (h * tac.shape[1] // tac.shape[0], h), interpolation=cv2.INTER_AREA)
+        frame = np.ascontiguousarray(np.concatenate(cams + [tac], axis=1))
+        bar = np.zeros((36, frame.shape[1], 3), np.uint8)
+        text = (f"ep {episode} step {step}  phase: {info['phase']}  aligned: {int(info['aligned'])}  "
+                f"success: {int(info['success'])}  gel normal force {info['tactile_normal_force_n']:.1f} N  "
+                f"part/tool contact {info.get('ft_force_n', 0.0):.1f} N")
+        cv2.putText(bar, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
+        frame = np.concatenate([bar, frame], axis=0)
+        frame = frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]
+        if self.stream is None:
+            self.stream = self.container.add_stream("libx264", rate=self.fps)
+            self.stream.width, self.stream.height = frame.shape[1], frame.shape[0]
+            self.stream.pix_fmt = "yuv420p"
+        for packet in self.stream.encode(av.VideoFrame.from_ndarray(frame, format="rgb24")):
+            self.container.mux(packet)
+
+    def close(self) -> None:
+        if self.stream is not None:
+            for packet in self.stream.encode():
+                self.container.mux(packet)
+        self.container.close()
+
+
+def format_table(summary: dict) -> str:
+    rows = summary["episodes_detail"]
+    lines = [f"{'seed':>6} {'success':>8} {'aligned':>8} {'steps':>6}  final phase", "-" * 44]
+    for r in rows:
+        lines.append(f"{r['seed']:>6} {str(r['success']):>8} {str(r['aligned']):>8} {r['steps']:>6}  {r['final_phase']}")
+    lines.append("-" * 44)
+    rate = f"success {summary['success_rate']:.0%}"
+    if "alignment_rate" in summary:
+        rate += f"  alignment {summary['alignment_rate']:.0%}"
+    lines.append(f"{summary['task']}: {summary['episodes']} episodes, {rate}, mean {summary['mean_steps']:.1f} steps, "
+                 f"{summary['steps_per_second']:.1f} control steps/s")
+    return "\n".join(lines)

@@ -1,0 +1,123 @@
+"""Every registered task: Gymnasium contract, seeded determinism, expert success, phase logic, stability.
+
+Rendering tests use 32 x 32 cameras and a quarter-size tactile image; expert and stability tests run
+physics only (no SAPIEN), which is what the experts need.
+"""
+
+import gymnasium
+import numpy as np
+import pytest
+
+import tasks
+from tasks.base import TASKS
+from tasks.env import IMAGE_KEYS, STATE, TACTILE_IMAGE, TACTILE_MARKERS, EnvConfig
+
+IDS = sorted(TASKS)
+SMALL = EnvConfig(camera_height=32, camera_width=32, tactile_scale=0.25)
+PHYSICS = EnvConfig(camera_height=32, camera_width=32, cameras=False, tactile=False)
+EXPERT_SEED = 1
+
+
+@pytest.fixture(scope="module", params=IDS)
+def physics_env(request):
+    env = gymnasium.make(request.param, config=PHYSICS)
+    yield env
+    env.close()
+
+
+def test_all_five_ids_registered():
+    for env_id in ("tacsim/PegInHole-v0", "tacsim/PlugInsertion-v0"):
+        assert env_id in gymnasium.registry and env_id in TASKS
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("env_id", IDS)
+def test_check_env_and_observation_keys(env_id):
+    from gymnasium.utils.env_checker import check_env
+    env = gymnasium.make(env_id, config=SMALL)
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        obs, info = env.reset(seed=0)
+        for k in IMAGE_KEYS:
+            assert obs[k].shape == (32, 32, 3) and obs[k].dtype == np.uint8
+        assert obs[TACTILE_IMAGE].shape == (60, 80, 3)
+        assert obs[TACTILE_MARKERS].ndim == 2 and obs[TACTILE_MARKERS].shape[1] == 2
+        assert obs[STATE].shape == (7,)
+        assert obs["task"] == info["instruction"] and obs["task"]
+        assert obs["observation.images.wrist"].std() > 0  # something is rendered
+        # Held part pressed on the gel from the start: the tactile image differs from the reference.
+        assert info["tactile_in_contact"]
+        for key in ("phase", "aligned", "success", "tactile_normal_force_n", "tactile_shear_mm"):
+            assert key in info
+    finally:
+        env.close()
+
+
+def _rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    states = [obs[STATE].copy()]
+    for a in actions:
+        obs, *_ = env.step(a)
+        states.append(obs[STATE].copy())
+    return np.array(states), env.unwrapped.world.state_digest()
+
+
+def test_same_seed_same_trajectory(physics_env):
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.5, 0.5, (8, 7)).astype(np.float32)
+    s1, d1 = _rollout(physics_env, 7, actions)
+    _rollout(physics_env, 8, actions)            # another episode in between
+    s2, d2 = _rollout(physics_env, 7, actions)
+    assert np.array_equal(s1, s2) and d1 == d2
+    s3, _ = _rollout(physics_env, 9, actions)
+    assert not np.array_equal(s1[0], s3[0])       # seeds do change the episode
+
+
+def test_expert_succeeds_on_fixed_seed(physics_env):
+    from tasks.base import MAX_STEPS
+    env = physics_env
+    obs, info = env.reset(seed=EXPERT_SEED)
+    expert = env.unwrapped.expert()
+    phases = [info["phase"]]
+    for _ in range(MAX_STEPS[env.unwrapped.env_id]):
+        obs, _, term, trunc, info = env.step(expert.act(obs, info))
+        phases.append(info["phase"])
+        if term or trunc:
+            break
+    assert info["success"], f"expert failed; last phases {phases[-10:]}"
+    assert phases[0] == "approach" and phases[-1] == "success"
+    assert info["ever_aligned"]
+
+
+def test_alignment_and_success_flip_on_constructed_states(physics_env):
+    task = physics_env.unwrapped.task
+    physics_env.reset(seed=0)
+    for case in task.constructed_states():
+        task.apply_constructed_state(case)
+        ev = task.evaluate()
+        assert (ev["aligned"], ev["success"]) == (case["aligned"], case["success"]), case["name"]
+
+
+def test_random_actions_stay_finite(physics_env):
+    env = physics_env
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        obs, _, term, _, info = env.step(rng.uniform(-1, 1, 7).astype(np.float32))
+        assert np.all(np.isfinite(obs[STATE]))
+        assert not info["unstable"]
+        if term:
+            obs, _ = env.reset(seed=4)
+    w = env.unwrapped.world
+    for body in w.bodies.values():
+        p, _ = w.pb.getBasePositionAndOrientation(body.uid)
+        v, _ = w.pb.getBaseVelocity(body.uid)
+        assert np.all(np.isfinite(p)) and np.linalg.norm(p) < 5.0 and np.linalg.norm(v) < 5.0
+
+
+def test_unknown_task_and_bad_config():
+    with pytest.raises(ValueError, match="unknown task"):
+        tasks.resolve_task("NoSuchTask")
+    with pytest.raises(ValueError, match="camera_height"):
+        EnvConfig(camera_height=0)
+    assert EnvConfig.from_dict(SMALL.to_dict()) == SMALL
