@@ -50,6 +50,8 @@ class Body:
     render_entities: dict[int, object] = field(default_factory=dict)
 
 
+COLLISION_MARGIN_M = 1e-4
+
 _GEOM_NAMES = {pb.GEOM_SPHERE: "sphere", pb.GEOM_BOX: "box", pb.GEOM_CYLINDER: "cylinder",
                pb.GEOM_CAPSULE: "capsule", pb.GEOM_MESH: "mesh", pb.GEOM_PLANE: "plane"}
 
@@ -101,8 +103,12 @@ class World:
             raise ValueError(f"a body named {name!r} already exists; bodies are loaded once and moved on reset")
         links = [-1] + list(range(self.pb.getNumJoints(uid)))
         for link in links:
-            # Sleeping would make results depend on history: keep every body awake.
-            self.pb.changeDynamics(uid, link, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
+            # Sleeping would make results depend on history: keep every body awake. Mesh (convex hull)
+            # shapes get a collision margin of millimetres *outside* the surface by default, so they
+            # would touch (and the gel would feel them) before their rendered surface arrives: with
+            # sub-millimetre clearances and a 0.06 mm/px sensor, keep the margin at 0.1 mm.
+            self.pb.changeDynamics(uid, link, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                                   collisionMargin=COLLISION_MARGIN_M)
         body = Body(uid=uid, name=name, links=links)
         if self.scene is not None and mirror:
             self._mirror(body)

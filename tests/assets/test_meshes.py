@@ -42,9 +42,14 @@ def test_visual_pieces_pass_checks_when_read_back(name, built):
     b = built[name]
     for link in b.meta["links"]:
         for vis in link["visual_entries"]:
-            mesh = trimesh.load(b.directory / vis["file"], force="mesh", process=True)
+            ((_, v, f),) = read_obj(b.directory / vis["file"])  # positions shared, normals per corner
+            mesh = trimesh.Trimesh(v * 1e3, f, process=False)
             facts = check_mesh(mesh, vis["file"])  # raises on failure
-            assert facts["volume_mm3"] > 0 or mesh.volume > 0
+            assert facts["volume_mm3"] == pytest.approx(b.meta["checks"][f"{link['name']}/{vis['name']}"]["volume_mm3"],
+                                                        rel=1e-5)
+            # trimesh (a third-party reader) agrees on the volume
+            assert trimesh.load(b.directory / vis["file"], force="mesh").volume * 1e9 == pytest.approx(
+                facts["volume_mm3"], rel=1e-4)
     ext = np.asarray(b.meta["extents_mm"])
     assert np.all(ext > 1.0) and np.all(ext < 300.0)
 
@@ -52,12 +57,10 @@ def test_visual_pieces_pass_checks_when_read_back(name, built):
 @pytest.mark.parametrize("name", NAMES)
 def test_parts_are_convex_and_cover_the_visual(name, built):
     b = built[name]
-    for link in b.links:
-        for v in b.hulls(link):
-            hull = trimesh.convex.convex_hull(v)
-            assert hull.volume > 0
-            # every stored vertex is a hull vertex or on its surface: the part is convex as stored
-            assert len(v) <= len(hull.vertices) + 0 or np.allclose(trimesh.convex.convex_hull(hull.vertices).volume, hull.volume)
+    for link in b.meta["links"]:
+        for obj, v, f in read_obj(b.directory / link["collision"]):
+            part = trimesh.Trimesh(v * 1e3, f, process=True)
+            assert part.is_watertight and part.is_convex and part.volume > 0, f"{link['name']}/{obj}"
     vis_volume = b.meta["visual_volume_mm3"]
     hull_volume = sum(link["hull_volume_mm3"] for link in b.meta["links"])
     assert 0.9 * vis_volume <= hull_volume <= 1.25 * vis_volume, (hull_volume, vis_volume)
