@@ -118,6 +118,8 @@ class TacsimEnv(gymnasium.Env):
                                    sensor_config=self.sensor_config)
         self.task = TASKS[self.env_id](**task_kwargs)
         self.task.world, self.task.robot = self.world, self.robot
+        if getattr(self.task, "grip_force_n", None) is not None:
+            self.robot.config = replace(self.robot.config, grip_force_n=float(self.task.grip_force_n))
         self.task.load_scene(self.world, self.robot)
         self.cameras = {}
         if cfg.cameras or render_mode is not None:
