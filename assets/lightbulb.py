@@ -282,7 +282,9 @@ def generate_socket(p: LightbulbParams) -> AssetGeometry:
         a = 2 * math.pi * k / LEDGE_BOXES
         c_, s_ = math.cos(a), math.sin(a)
         rc = 0.5 * (r_in + r_out)
-        ledge.append(Box((rc * c_, rc * s_, z_ledge - 0.5), (0.5 * (r_out - r_in), half_t, 0.5),
+        # 3 mm thick: a box primitive must be thicker than twice PyBullet's 1 mm margin, which it
+        # keeps on a child link.
+        ledge.append(Box((rc * c_, rc * s_, z_ledge - 1.5), (0.5 * (r_out - r_in), half_t, 1.5),
                          ((c_, -s_, 0.0), (s_, c_, 0.0), (0.0, 0.0, 1.0))))
     stop = LinkGeometry(
         "thread_stop", [], boxes=ledge, parent="socket", mass_g=1.0,

@@ -3,8 +3,10 @@
 PyBullet divergences handled here (see ``build.py`` for the file layout that makes them work):
 
 * the URDF importer gives every convex hull a 1 mm collision margin, which would close the
-  sub-millimetre clearances; ``load_pybullet`` sets it to ``PYBULLET_COLLISION_MARGIN_M`` (0) on
-  every link (possible because each link has exactly one collision shape with no offset);
+  sub-millimetre clearances; ``load_pybullet`` sets it to ``PYBULLET_COLLISION_MARGIN_M`` (1 um) on
+  the base (possible because the base has exactly one collision shape with no offset; child links
+  collide as box primitives, whose faces the margin does not move). Not 0: with a zero margin
+  Bullet's ray casts miss convex hulls entirely (contacts still work);
 * PyBullet recomputes inertia from the collision AABB unless ``URDF_USE_INERTIA_FROM_FILE`` is
   passed; it always is;
 * a PyBullet base pose is the base link's inertial frame, which here is the URDF link frame
@@ -20,7 +22,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-PYBULLET_COLLISION_MARGIN_M = 0.0
+PYBULLET_COLLISION_MARGIN_M = 1e-6
 
 
 def _mat(q: Sequence[float]) -> np.ndarray:
@@ -100,6 +102,8 @@ def load_sapien(asset: Any, scene: Any, position_m: Sequence[float] = (0, 0, 0),
     loader.load_multiple_collisions_from_file = True
     arts, actors, _ = loader.parse(str(asset.urdf))
     if arts:
+        # A fixed root ignores set_root_pose after building: the pose must be the builder's.
+        arts[0].set_initial_pose(pose)
         art = arts[0].build()
         art.set_root_pose(pose)
         return art

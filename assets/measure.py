@@ -1,8 +1,9 @@
-"""Distances between sets of convex parts, measured by PyBullet itself (collision margin 0).
+"""Distances between sets of convex parts, measured by PyBullet itself (collision margin 1 um, as
+``loaders.load_pybullet`` sets it).
 
 PyBullet is the physics truth of this project, so the clearances recorded in the meta are what its
 narrow phase reports between the very hulls that the URDF carries. Each hull becomes its own static
-body (a single convex shape, whose margin ``changeDynamics`` can zero; see ``loaders.py``).
+body (a single convex shape, whose margin ``changeDynamics`` can set; see ``loaders.py``).
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
+
+from .loaders import PYBULLET_COLLISION_MARGIN_M
 
 MM = 1e-3
 
@@ -29,7 +32,7 @@ def min_gap_mm(hulls_a: Sequence[Any], hulls_b: Sequence[Any], offset_b_mm: Sequ
                                                 physicsClientId=cid)
                 body = pb.createMultiBody(0.0, shape, basePosition=(np.asarray(offset, float) * MM).tolist(),
                                           physicsClientId=cid)
-                pb.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
+                pb.changeDynamics(body, -1, collisionMargin=PYBULLET_COLLISION_MARGIN_M, physicsClientId=cid)
                 ids.append(body)
             return ids
 

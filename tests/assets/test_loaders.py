@@ -1,5 +1,6 @@
 """Every asset loads in PyBullet and SAPIEN at the same asset-frame pose with the same scale:
-collision surfaces agree ray by ray, visual vertices agree with the cached visual mesh."""
+PyBullet's collision surfaces agree ray by ray with the cached parts, SAPIEN's collision and render
+vertices sit on the cached meshes, and PyBullet's visual shapes put the visual mesh in place."""
 
 from __future__ import annotations
 
@@ -62,7 +63,67 @@ def test_pybullet_body_matches_meta(name, built):
     assert abs(abs(np.dot(back_q, POSE_Q)) - 1) < 1e-9
 
 
-@pytest.fixture(scope="module")
+def _surface_offset(points, hulls_world, absolute=False):
+    """For each point, the smallest over hulls of its largest face-plane distance (positive outside
+    every hull), or with ``absolute`` of its magnitude (0 on the surface of some hull: overlapping
+    CoACD parts put surface points of one part inside another)."""
+    from scipy.spatial import ConvexHull
+
+    best = np.full(len(points), np.inf)
+    for h in hulls_world:
+        eq = ConvexHull(h).equations
+        d = (points @ eq[:, :3].T + eq[:, 3]).max(axis=1)
+        best = np.minimum(best, np.abs(d) if absolute else d)
+    return best
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_pybullet_collision_matches_cached_hulls(name, built):
+    """PyBullet's closest points to probes all around the posed body lie on the cached convex parts,
+    posed by hand: PyBullet's collision geometry has the asset's pose and scale (and a 1 um margin).
+    (Closest points, not rays: Bullet's ray casts against convex shapes are approximate, off by up to
+    a few mm at grazing angles; its GJK closest points are exact points of the shapes.)"""
+    from scipy.spatial import ConvexHull
+
+    b = built[name]
+    hulls = []
+    for link in b.links:
+        lp, lq = b.link_in_asset(link)
+        r_link = Rotation.from_quat(lq)
+        hulls += [POSE_R.apply(r_link.apply(v) + lp) + POSE_P for v in b.hulls(link)]
+    # Probes 2 mm off random face centroids (GJK's witness points drift with the distance: keep close).
+    rng = np.random.default_rng(1)
+    probes = []
+    for h in [hulls[i] for i in rng.choice(len(hulls), size=min(len(hulls), 30), replace=False)]:
+        ch = ConvexHull(h)
+        for f in rng.choice(len(ch.simplices), size=4):
+            probes.append(h[ch.simplices[f]].mean(0) + 2e-3 * ch.equations[f, :3])
+    probes = np.asarray(probes)
+    probes = probes[_surface_offset(probes, hulls) > 1e-3]
+    with bullet(gravity=False, ground=False) as cid:
+        body = assets.load_pybullet(b, POSE_P, POSE_Q, fixed_base=True, client=cid)
+        ball = pb.createCollisionShape(pb.GEOM_SPHERE, radius=1e-4, physicsClientId=cid)
+        on_body = []
+        for q in probes:
+            probe = pb.createMultiBody(0, ball, basePosition=q.tolist(), physicsClientId=cid)
+            pts = pb.getClosestPoints(body, probe, 1.0, physicsClientId=cid)
+            on_body.append(min(pts, key=lambda p: p[8])[5])
+            pb.removeBody(probe, physicsClientId=cid)
+    assert len(probes) >= 4
+    offset = _surface_offset(np.asarray(on_body), hulls, absolute=True)
+    # GJK's witness points are exact to ~1 um on most analytic parts (tens of um near the 220 mm
+    # plate) but drift by up to ~0.25 mm on the ~1000-vertex CoACD parts. Box primitives on child links keep PyBullet's 1 mm margin, which rounds
+    # their edges and corners: a closest point there can sit up to (sqrt(3) - 1) mm off the sharp box.
+    if any(link["collision_boxes"] for link in b.meta["links"][1:]):
+        tol = 0.75e-3
+    elif any(link["hulls_coacd"] for link in b.meta["links"]):
+        tol = 0.3e-3
+    else:
+        tol = 0.1e-3
+    assert np.median(offset) < 0.05e-3 and np.max(offset) < tol, offset
+
+
+@pytest.fixture()
 def sapien_scene():
     sapien = pytest.importorskip("sapien")
     try:
@@ -73,50 +134,55 @@ def sapien_scene():
 
 @pytest.mark.render
 @pytest.mark.parametrize("name", NAMES)
-def test_sapien_and_pybullet_agree(name, built, sapien_scene):
+def test_sapien_pose_and_scale_match(name, built, sapien_scene):
+    """SAPIEN's collision shapes sit exactly on the cached parts (PhysX cooks each part down to a
+    subset of its vertices, so the vertices are compared, not the surfaces), its boxes equal the
+    URDF's, and its render vertices equal the cached visual mesh posed the same way."""
     import sapien
+    from scipy.spatial import cKDTree
 
     b = built[name]
     obj = assets.load_sapien(b, sapien_scene, POSE_P, POSE_Q, fixed_base=True)
-    sapien_scene.step()  # articulations enter PhysX's scene queries on the first step
     entities = [link.entity for link in obj.links] if hasattr(obj, "links") else [obj]
-    try:
-        # Collision: the same rays hit at the same distance in both engines.
-        starts, targets = _rays(b)
-        dirs = targets - starts
-        length = np.linalg.norm(dirs, axis=1, keepdims=True)
-        ends = starts + dirs / length * (2 * length)
-        d_pb = _pybullet_hits(b, starts, ends)
-        d_sp = []
-        for s, dvec, L in zip(starts, dirs / length, 2 * length[:, 0]):
-            hit = sapien_scene.physx_system.raycast(s.tolist(), dvec.tolist(), float(L))
-            d_sp.append(np.nan if hit is None else hit.distance)
-        d_sp = np.array(d_sp)
-        assert np.sum(~np.isnan(d_pb)) >= 10
-        assert np.array_equal(np.isnan(d_pb), np.isnan(d_sp))
-        ok = ~np.isnan(d_pb)
-        assert np.max(np.abs(d_pb[ok] - d_sp[ok])) < 0.05 * MM
+    ref, boxes = [], []
+    for link in b.meta["links"]:
+        lp, lq = b.link_in_asset(link["name"])
+        r_link = POSE_R * Rotation.from_quat(lq)
+        ref += [r_link.apply(v) + POSE_R.apply(lp) + POSE_P for v in b.hulls(link["name"])]
+        for box in link["collision_boxes"]:
+            boxes.append((np.asarray(box["size_m"]) / 2, r_link.apply(box["xyz_m"]) + POSE_R.apply(lp) + POSE_P))
+    tree = cKDTree(np.vstack(ref))
+    n_convex = n_box = 0
+    for e in entities:
+        body = e.find_component_by_type(sapien.physx.PhysxRigidBaseComponent)
+        for shape in body.collision_shapes:
+            m = (e.pose * shape.local_pose).to_transformation_matrix()
+            if isinstance(shape, sapien.physx.PhysxCollisionShapeBox):
+                n_box += 1
+                assert any(np.allclose(shape.half_size, h, atol=1e-7) and np.allclose(m[:3, 3], c, atol=1e-7)
+                           for h, c in boxes)
+            else:
+                n_convex += 1
+                w = (shape.get_vertices() * shape.get_scale()) @ m[:3, :3].T + m[:3, 3]
+                dist, _ = tree.query(w)
+                assert dist.max() < 1e-6
+    assert n_convex + n_box == b.hull_count and n_box == len(boxes)
 
-        # Visual: SAPIEN's render vertices, in the world, equal the cached visual mesh posed the same way.
-        world = []
-        for e in entities:
-            rb = e.find_component_by_type(sapien.render.RenderBodyComponent)
-            if rb is None:
-                continue
-            for shape in rb.render_shapes:
-                m = (e.pose * shape.local_pose).to_transformation_matrix()
-                for part in shape.parts:
-                    v = part.vertices * shape.scale
-                    world.append(v @ m[:3, :3].T + m[:3, 3])
-        world = np.vstack(world)
-        expected = np.vstack([v for _, v, _ in read_obj(b.visual)])
-        expected = POSE_R.apply(expected) + POSE_P
-        assert np.allclose(world.min(0), expected.min(0), atol=1e-6)
-        assert np.allclose(world.max(0), expected.max(0), atol=1e-6)
-        assert len(world) >= len(np.unique(np.round(expected, 7), axis=0))
-    finally:
-        for e in entities:
-            sapien_scene.remove_entity(e)
+    world = []
+    for e in entities:
+        rb = e.find_component_by_type(sapien.render.RenderBodyComponent)
+        if rb is None:
+            continue
+        for shape in rb.render_shapes:
+            m = (e.pose * shape.local_pose).to_transformation_matrix()
+            for part in shape.parts:
+                world.append((part.vertices * shape.scale) @ m[:3, :3].T + m[:3, 3])
+    world = np.vstack(world)
+    expected = POSE_R.apply(np.vstack([v for _, v, _ in read_obj(b.visual)])) + POSE_P
+    assert np.allclose(world.min(0), expected.min(0), atol=1e-6)
+    assert np.allclose(world.max(0), expected.max(0), atol=1e-6)
+    dist, _ = cKDTree(expected).query(world)
+    assert dist.max() < 1e-6
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -129,6 +195,8 @@ def test_pybullet_visual_shapes_match_visual_mesh(name, built):
         body = assets.load_pybullet(b, POSE_P, POSE_Q, fixed_base=True, client=cid)
         for vs in pb.getVisualShapeData(body, physicsClientId=cid):
             li, scale, fname, lpos, lorn = vs[1], vs[3], vs[4].decode(), vs[5], vs[6]
+            if not fname:  # the invisible thread-stop link
+                continue
             if li == -1:
                 # visual frame is relative to the base's inertial frame = link frame here
                 lp, lq = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
