@@ -107,8 +107,17 @@ class MarkerConfig:
     shear_spread_sigma_mm: float = 1.5
     grid_rotation_deg: float = 0.0
     grid_offset_mm: tuple[float, float] = (0.0, 0.0)
+    # Manufacturing imperfection (randomization hooks): per-dot position jitter (Gaussian sigma), the
+    # probability that a dot is missing from the gel (not drawn; its position is still reported, as
+    # a tracker that interpolates would), and the seed of that layout.
+    dot_jitter_mm: float = 0.0
+    dot_dropout: float = 0.0
+    layout_seed: int = 0
 
     def __post_init__(self) -> None:
+        _nonneg("markers.dot_jitter_mm", self.dot_jitter_mm)
+        if not 0 <= self.dot_dropout < 1:
+            raise SensorConfigError(f"markers.dot_dropout must be in [0, 1), got {self.dot_dropout!r}")
         for name in ("rows", "cols"):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:

@@ -45,6 +45,7 @@ class OpticalConstants:
     background: np.ndarray                  # (H, W, 3) float32, flat gel without markers
     flat_shading: np.ndarray                # (3,) shading of an undeformed surface
     markers_initial: np.ndarray             # (N, 2) float32 pixel coordinates (x, y)
+    markers_visible: np.ndarray             # (N,) bool: False for dots missing from the gel
     dot_radius_px: float
     dot_rgb: np.ndarray                     # (3,) float32
     bulge_gain: float
@@ -65,8 +66,19 @@ def marker_grid(cfg: SensorConfig) -> np.ndarray:
     a = math.radians(m.grid_rotation_deg)
     rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
     pts = pts @ rot.T + np.asarray(m.grid_offset_mm)
+    if m.dot_jitter_mm > 0:
+        pts = pts + np.random.default_rng(m.layout_seed).normal(0.0, m.dot_jitter_mm, pts.shape)
     centre = np.array([(cfg.width_px - 1) / 2.0, (cfg.height_px - 1) / 2.0])
     return (pts / cfg.mm_per_px + centre).astype(np.float32)
+
+
+def marker_visibility(cfg: SensorConfig) -> np.ndarray:
+    n = cfg.markers.rows * cfg.markers.cols
+    if cfg.markers.dot_dropout == 0:
+        return np.ones(n, bool)
+    # A separate stream from the jitter's, so changing one does not move the other.
+    rng = np.random.default_rng([cfg.markers.layout_seed, 1])
+    return rng.random(n) >= cfg.markers.dot_dropout
 
 
 def shading(normals: np.ndarray, led_dirs: np.ndarray, led_colors: np.ndarray, ambient: float) -> np.ndarray:
@@ -97,7 +109,7 @@ def build_constants(cfg: SensorConfig) -> OpticalConstants:
         led_dirs=dirs.astype(np.float32), led_colors=colors.astype(np.float32),
         ambient=float(cfg.optics.ambient), shading_gain=float(cfg.optics.shading_gain),
         background=bg.astype(np.float32), flat_shading=flat.astype(np.float32),
-        markers_initial=marker_grid(cfg), dot_radius_px=cfg.markers.dot_radius_mm / cfg.mm_per_px,
+        markers_initial=marker_grid(cfg), markers_visible=marker_visibility(cfg), dot_radius_px=cfg.markers.dot_radius_mm / cfg.mm_per_px,
         dot_rgb=np.asarray(cfg.markers.dot_rgb, np.float32), bulge_gain=float(cfg.markers.bulge_gain),
         noise_bank=noise,
         noisy_background=np.clip(np.rint(bg.astype(np.float32)[None] + noise), 0, 255).astype(np.uint8),

@@ -246,7 +246,7 @@ def compose(clean: np.ndarray, positions_px: np.ndarray, const: OpticalConstants
     from the precomputed noisy background.
     """
     img = clean.reshape(-1, 3).copy()
-    idx, cov = dot_patches(positions_px, const.dot_radius_px, const.height, const.width)
+    idx, cov = dot_patches(positions_px[const.markers_visible], const.dot_radius_px, const.height, const.width)
     img[idx] = img[idx] * (1.0 - cov[:, None]) + const.dot_rgb[None, :] * cov[:, None]
     out = np.rint(img.reshape(clean.shape) + noise)
     return np.clip(out, 0, 255).astype(np.uint8)
@@ -315,7 +315,7 @@ def render_frame(indentation_mm: np.ndarray, const: OpticalConstants, shear_mm=(
     centre = contact_centre(ind_c, const.width, const.height)
     current = marker_displacement(const.markers_initial, spread_c, stick_c, shear, twist_rad, centre, const)
     # Dots: blend over the clean value (background + shading), then noise, round, clip.
-    idx, cov = dot_patches(current, const.dot_radius_px, const.height, const.width)
+    idx, cov = dot_patches(current[const.markers_visible], const.dot_radius_px, const.height, const.width)
     clean = const.background.reshape(-1, 3)[idx]
     if diff is not None:
         py, px = np.divmod(idx, const.width)

@@ -29,6 +29,7 @@ class TorchConstants:
     flat_offset: torch.Tensor      # (RGB,)
     background: torch.Tensor       # (H, W, 3)
     markers_initial: torch.Tensor  # (N, 2)
+    markers_visible: torch.Tensor  # (N,) bool
     dot_rgb: torch.Tensor
     noise_bank: torch.Tensor       # (K, H, W, 3)
 
@@ -41,7 +42,8 @@ class TorchConstants:
         return cls(const=const, device=dev, field_kernels=tuple(t(k) for k in const.field_kernels),
                    shear_kernel=t(const.shear_kernel), led_dirs=t(const.led_dirs), shade_matrix=t(m),
                    flat_offset=t(flat), background=t(const.background),
-                   markers_initial=t(const.markers_initial), dot_rgb=t(const.dot_rgb),
+                   markers_initial=t(const.markers_initial),
+                   markers_visible=torch.as_tensor(const.markers_visible, device=dev), dot_rgb=t(const.dot_rgb),
                    noise_bank=t(const.noise_bank))
 
 
@@ -148,6 +150,7 @@ def draw_dots(clean: torch.Tensor, positions: torch.Tensor, tc: TorchConstants) 
     dist = torch.sqrt((px - positions[..., 0, None, None]) ** 2 + (py - positions[..., 1, None, None]) ** 2)
     cov = torch.clamp(radius + 0.5 - dist, 0.0, 1.0)
     ok = (px >= 0) & (px < W) & (py >= 0) & (py < H) & (cov > 0)
+    ok &= tc.markers_visible.view(1, -1, 1, 1)
     b = torch.arange(B, device=clean.device).view(B, 1, 1, 1).expand_as(px)
     idx = ((b * H + py) * W + px)[ok]
     a = cov[ok][:, None]

@@ -1,0 +1,200 @@
+"""Randomization specs: frozen dataclasses with explicit ranges, YAML in and out, named presets.
+
+Two families:
+- perturbations (the paper's robustness tests): initial grasp offset, dynamic target displacement,
+  surface height change;
+- domain randomization: visual, physical and tactile-sensor parameters.
+
+Ranges are (low, high) tuples in the units their names carry; a sampler draws uniformly in them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PERTURBATIONS = ("grasp", "target", "height")
+DR_GROUPS = ("visual", "physics", "tactile")
+
+
+class SpecError(ValueError):
+    """A randomization spec is malformed."""
+
+
+def _range(name: str, r) -> None:
+    if not (isinstance(r, tuple) and len(r) == 2 and all(isinstance(v, (int, float)) and math.isfinite(v) for v in r)):
+        raise SpecError(f"{name} must be a (low, high) pair of finite numbers, got {r!r}")
+    if r[0] > r[1]:
+        raise SpecError(f"{name}: low {r[0]} is above high {r[1]}")
+
+
+class _Spec:
+    """Range validation for every tuple field, and plain-dict conversion."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, list):
+                v = tuple(v)
+                object.__setattr__(self, f.name, v)
+            if isinstance(v, tuple) and f.name.endswith(("_range", "_mm", "_deg", "_scale", "_s", "_px")) and len(v) == 2:
+                _range(f"{type(self).__name__}.{f.name}", v)
+
+
+@dataclass(frozen=True)
+class GraspPerturbation(_Spec):
+    """Offset of the object in the hand at the start (paper: +-5 mm translation, +-10 deg rotation).
+    Translation in the gripper's closing plane (x, y of the object frame), rotation about its axis."""
+
+    translation_mm: tuple[float, float] = (-5.0, 5.0)
+    rotation_deg: tuple[float, float] = (-10.0, 10.0)
+
+
+@dataclass(frozen=True)
+class TargetDisplacement(_Spec):
+    """The target moves once, at a random moment, by a distance in the table plane (paper: 3-5 cm)."""
+
+    distance_mm: tuple[float, float] = (30.0, 50.0)
+    # When, as a fraction of the expert's nominal episode length.
+    time_fraction_range: tuple[float, float] = (0.2, 0.5)
+
+
+@dataclass(frozen=True)
+class HeightChange(_Spec):
+    """The work surface is raised or lowered (paper: +2 cm and -2 cm)."""
+
+    delta_mm: tuple[float, float] = (-20.0, 20.0)
+    # Only the extremes, as in the paper's +-2 cm trials, unless False (then uniform in delta_mm).
+    extremes_only: bool = True
+
+
+@dataclass(frozen=True)
+class VisualDR(_Spec):
+    light_direction_jitter_deg: tuple[float, float] = (0.0, 25.0)
+    light_intensity_scale: tuple[float, float] = (0.6, 1.4)
+    light_color_jitter: float = 0.15               # per channel, multiplicative +-
+    object_color_jitter: float = 0.25              # per channel, additive +- on [0, 1] colours
+    table_color_jitter: float = 0.25
+    background_color_jitter: float = 0.25
+    camera_position_jitter_mm: tuple[float, float] = (0.0, 10.0)
+    camera_rotation_jitter_deg: tuple[float, float] = (0.0, 2.0)
+
+
+@dataclass(frozen=True)
+class PhysicsDR(_Spec):
+    friction_scale: tuple[float, float] = (0.6, 1.4)
+    mass_scale: tuple[float, float] = (0.7, 1.3)
+    damping_scale: tuple[float, float] = (0.5, 1.5)
+    clearance_mm: tuple[float, float] = (0.2, 0.5)
+
+
+@dataclass(frozen=True)
+class TactileDR(_Spec):
+    """Sensor randomization (cf. ManiSkill-ViTac's marker randomization, TacSL's colour jitter)."""
+
+    gel_stiffness_scale: tuple[float, float] = (0.7, 1.4)
+    led_intensity_scale: tuple[float, float] = (0.8, 1.2)
+    led_color_jitter: float = 0.1
+    background_jitter: float = 12.0                # digital numbers, per channel
+    marker_pitch_mm: tuple[float, float] = (1.8, 2.2)
+    grid_rotation_deg: tuple[float, float] = (-5.0, 5.0)
+    grid_translation_mm: tuple[float, float] = (-0.5, 0.5)
+    dot_jitter_mm: tuple[float, float] = (0.0, 0.1)
+    dot_dropout: tuple[float, float] = (0.0, 0.05)
+    pixel_noise: tuple[float, float] = (0.5, 3.0)  # sigma, digital numbers
+
+
+@dataclass(frozen=True)
+class RandomizationSpec:
+    """What to randomize and how: `perturb` and `dr` name the active groups."""
+
+    perturb: tuple[str, ...] = ()
+    dr: tuple[str, ...] = ()
+    grasp: GraspPerturbation = field(default_factory=GraspPerturbation)
+    target: TargetDisplacement = field(default_factory=TargetDisplacement)
+    height: HeightChange = field(default_factory=HeightChange)
+    visual: VisualDR = field(default_factory=VisualDR)
+    physics: PhysicsDR = field(default_factory=PhysicsDR)
+    tactile: TactileDR = field(default_factory=TactileDR)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "perturb", tuple(self.perturb))
+        object.__setattr__(self, "dr", tuple(self.dr))
+        for p in self.perturb:
+            if p not in PERTURBATIONS:
+                raise SpecError(f"unknown perturbation {p!r}; choose from {', '.join(PERTURBATIONS)}")
+        for d in self.dr:
+            if d not in DR_GROUPS:
+                raise SpecError(f"unknown randomization group {d!r}; choose from {', '.join(DR_GROUPS)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "RandomizationSpec":
+        if not isinstance(data, dict):
+            raise SpecError(f"a randomization spec is a mapping, got {type(data).__name__}")
+        nested = {f.name: f.type for f in fields(cls)}
+        kw = {}
+        for k, v in data.items():
+            if k not in nested:
+                raise SpecError(f"unknown field {k!r} in randomization spec; known: {', '.join(nested)}")
+            sub = {"grasp": GraspPerturbation, "target": TargetDisplacement, "height": HeightChange,
+                   "visual": VisualDR, "physics": PhysicsDR, "tactile": TactileDR}.get(k)
+            if sub is not None:
+                known = {f.name for f in fields(sub)}
+                bad = set(v) - known
+                if bad:
+                    raise SpecError(f"unknown field(s) {', '.join(sorted(bad))} in {k}; known: {', '.join(sorted(known))}")
+                kw[k] = sub(**{kk: tuple(vv) if isinstance(vv, list) else vv for kk, vv in v.items()})
+            else:
+                kw[k] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
+        return cls(**kw)
+
+    def save_yaml(self, path: str | Path) -> None:
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+
+    @classmethod
+    def load_yaml(cls, path: str | Path) -> "RandomizationSpec":
+        try:
+            data = yaml.safe_load(Path(path).read_text())
+        except yaml.YAMLError as exc:
+            raise SpecError(f"{path} is not valid YAML: {exc}") from None
+        return cls.from_dict(data)
+
+    def replace(self, **kw) -> "RandomizationSpec":
+        return dataclasses.replace(self, **kw)
+
+
+def _plain(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
+    if isinstance(obj, tuple):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+PRESETS: dict[str, RandomizationSpec] = {
+    "none": RandomizationSpec(),
+    "dr": RandomizationSpec(dr=DR_GROUPS),
+    "paper-grasp": RandomizationSpec(perturb=("grasp",)),
+    "paper-target": RandomizationSpec(perturb=("target",)),
+    "paper-height": RandomizationSpec(perturb=("height",)),
+    "full": RandomizationSpec(perturb=PERTURBATIONS, dr=DR_GROUPS),
+}
+
+
+def parse_groups(text: str | None, allowed: tuple[str, ...], what: str) -> tuple[str, ...]:
+    """'grasp,target' -> ('grasp', 'target'), with a clear error for unknown names."""
+    if not text:
+        return ()
+    out = tuple(t.strip() for t in text.split(",") if t.strip())
+    for t in out:
+        if t not in allowed:
+            raise SpecError(f"unknown {what} {t!r}; choose from {', '.join(allowed)}")
+    return out
