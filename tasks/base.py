@@ -111,12 +111,12 @@ DOWN = Rotation.from_euler("x", math.pi)  # tcp z (fingers) pointing at the tabl
 
 def load_asset(world, built, name: str, pose: Pose = Pose(), fixed: bool = False):
     """Load a ``BuiltAsset`` through the World (mirrored in SAPIEN) with its asset frame at ``pose``;
-    zero PyBullet's collision margin as ``assets.load_pybullet`` does (sub-mm clearances)."""
+    set PyBullet's collision margin as ``assets.load_pybullet`` does (sub-mm clearances)."""
     import assets
     pos, orn = assets.asset_to_base(built, pose.p, pose.q_xyzw)
     body = world.load_urdf(built.urdf, name, pose=Pose.from_xyzw(pos, orn), fixed_base=fixed)
     for link in body.links:
-        world.pb.changeDynamics(body.uid, link, collisionMargin=0.0)
+        world.pb.changeDynamics(body.uid, link, collisionMargin=assets.PYBULLET_COLLISION_MARGIN_M)
     return body
 
 
