@@ -58,6 +58,24 @@ class GelSightSensor:
             mount=(body, link, gel_frame * _CAMERA_IN_GEL))
         self.renders = 0  # depth captures actually rendered (tests check the no-contact shortcut)
 
+    def set_config(self, config: SensorConfig, seed: int | None = None) -> None:
+        """Swap the sensor description (domain randomization between episodes). The field of view
+        and depth resolution must stay those the depth camera was built with."""
+        old = self.config
+        if (config.width_px, config.height_px, config.mm_per_px, config.depth_render_scale,
+                config.gel.thickness_mm) != (old.width_px, old.height_px, old.mm_per_px,
+                                             old.depth_render_scale, old.gel.thickness_mm):
+            raise ValueError("set_config cannot change resolution, mm_per_px, depth_render_scale or gel "
+                             "thickness (the depth camera is built for them); make a new sensor instead")
+        self.config = config
+        self.const = build_constants(config)
+        g = config.gel
+        self.world.pb.changeDynamics(self.body.uid, self.link, contactStiffness=g.contact_stiffness_n_per_m,
+                                     contactDamping=g.contact_damping_n_s_per_m, lateralFriction=g.friction)
+        self._anchor = None
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+
     def gel_pose(self) -> Pose:
         return self.world.link_pose(self.body, self.link) * self.gel_frame
 

@@ -1,0 +1,1 @@
+"""Datasets on disk in the LeRobot v3 layout, written in atomic shards with manifests."""

@@ -1,0 +1,92 @@
+"""`tacsim dataset validate`: structure, counts, timestamps and hashes; problems name the file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from randomization.dataset import layout
+from randomization.dataset.manifest import verify_files
+from randomization.dataset.video import count_frames
+from randomization.dataset.writer import list_manifests
+
+
+def validate(root: str | Path, check_hash: bool = True) -> list[str]:
+    """Every problem found, as 'path: what is wrong'. Empty when the dataset is intact."""
+    root = Path(root)
+    problems: list[str] = []
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        return [f"meta/info.json: missing (not a finalized dataset; run the same generate command to resume)"]
+    try:
+        info = json.loads(info_path.read_text())
+    except json.JSONDecodeError as exc:
+        return [f"meta/info.json: not valid JSON ({exc})"]
+    if info.get("codebase_version") != layout.CODEBASE_VERSION:
+        problems.append(f"meta/info.json: codebase_version {info.get('codebase_version')!r} != {layout.CODEBASE_VERSION!r}")
+    manifests = list_manifests(root)
+    shards = [m["shard"] for m in manifests]
+    if shards != info.get("shards"):
+        problems.append(f"meta/info.json: lists shards {info.get('shards')} but meta/manifests has {shards}")
+    fps = info["fps"]
+    frames_total, episodes_total, expected_index = 0, 0, 0
+    listed = set()
+    for m in manifests:
+        file_problems = verify_files(root, m["files"], check_hash=check_hash)
+        problems += file_problems
+        listed.update(f["path"] for f in m["files"])
+        if file_problems or not m["frames"]:
+            frames_total += m["frames"]
+            episodes_total += len(m["episodes"])
+            expected_index += m["frames"]
+            continue
+        data_rel = layout.data_path(m["shard"])
+        try:
+            t = pq.read_table(root / data_rel)
+        except Exception as exc:  # a damaged file that still matches its manifest cannot happen; be safe
+            problems.append(f"{data_rel}: unreadable parquet ({exc})")
+            continue
+        n = t.num_rows
+        if n != m["frames"]:
+            problems.append(f"{data_rel}: {n} rows, manifest says {m['frames']}")
+        idx = t.column("index").to_numpy()
+        if not np.array_equal(idx, np.arange(expected_index, expected_index + n)):
+            problems.append(f"{data_rel}: global index is not contiguous from {expected_index}")
+        ep = t.column("episode_index").to_numpy()
+        fi = t.column("frame_index").to_numpy()
+        ts = t.column("timestamp").to_numpy()
+        for e in m["episodes"]:
+            sel = ep == e["episode_index"]
+            if sel.sum() != e["length"]:
+                problems.append(f"{data_rel}: episode {e['episode_index']} has {sel.sum()} frames, manifest says {e['length']}")
+                continue
+            if not np.array_equal(fi[sel], np.arange(e["length"])):
+                problems.append(f"{data_rel}: episode {e['episode_index']} frame_index is not 0..{e['length'] - 1}")
+            if not np.array_equal(ts[sel], (np.arange(e["length"]) / fps).astype(np.float32)):
+                problems.append(f"{data_rel}: episode {e['episode_index']} timestamps != frame_index / fps")
+        for key, feat in m["features"].items():
+            if feat["dtype"] != "video":
+                continue
+            rel = layout.video_path(key, m["shard"])
+            try:
+                nf = count_frames(root / rel)
+            except Exception as exc:
+                problems.append(f"{rel}: unreadable video ({exc})")
+                continue
+            if nf != n:
+                problems.append(f"{rel}: {nf} frames, the shard has {n}")
+        frames_total += m["frames"]
+        episodes_total += len(m["episodes"])
+        expected_index += n
+    if info.get("total_frames") != frames_total:
+        problems.append(f"meta/info.json: total_frames {info.get('total_frames')} != {frames_total} in the shards")
+    if info.get("total_episodes") != episodes_total:
+        problems.append(f"meta/info.json: total_episodes {info.get('total_episodes')} != {episodes_total} in the shards")
+    for sub in ("data", "videos", "meta/episodes"):
+        for p in sorted((root / sub).rglob("*")) if (root / sub).is_dir() else []:
+            if p.is_file() and str(p.relative_to(root)) not in listed:
+                problems.append(f"{p.relative_to(root)}: not listed in any shard manifest (stray or leftover file)")
+    return problems

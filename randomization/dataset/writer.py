@@ -1,0 +1,250 @@
+"""Write episodes as atomic shards, then finalize the dataset's global metadata.
+
+Order of operations (crash safety): every file of a shard is written under a temporary name,
+fsync'ed and renamed into place; the shard's manifest (sizes and sha256 of those files) is written
+last, the same way. A shard without a verifying manifest is incomplete and is simply written again
+on resume; one with a verifying manifest is never touched. `finalize` derives everything global
+(frame `index`, totals, stats, tasks) from the manifests, so it can be re-run at any time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from randomization.dataset import layout
+from randomization.dataset.manifest import atomic_replace, file_entry, load_manifest, verify_files, write_json_atomic
+from randomization.dataset.video import VideoWriter
+
+
+@dataclass
+class EpisodeRecord:
+    """One finished episode: per-key arrays with time first, and JSON-able metadata."""
+
+    episode_index: int
+    task_index: int
+    instruction: str
+    frames: dict[str, np.ndarray]
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def length(self) -> int:
+        return len(next(iter(self.frames.values())))
+
+
+def _tmp(path: Path) -> Path:
+    return path.with_name(f".tmp-{path.name}")
+
+
+def _write_parquet(table: pa.Table, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp(path)
+    pq.write_table(table, tmp, compression="zstd")
+    atomic_replace(tmp, path)
+
+
+def _numeric_column(arr: np.ndarray, feat: layout.Feature) -> pa.Array:
+    flat = np.ascontiguousarray(arr.reshape(len(arr), -1).astype(feat.dtype))
+    width = flat.shape[1]
+    if feat.shape == (1,) or feat.shape == ():
+        return pa.array(flat[:, 0])
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1)), width)
+
+
+def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -> dict:
+    """Mergeable statistics per numeric feature: count, sum, sum of squares, min, max (per element)."""
+    out = {}
+    for f in features:
+        if f.is_video:
+            continue
+        a = np.concatenate([e.frames[f.key].reshape(e.length, -1).astype(np.float64) for e in episodes])
+        out[f.key] = {"count": int(len(a)), "sum": a.sum(0).tolist(), "sumsq": (a * a).sum(0).tolist(),
+                      "min": a.min(0).tolist(), "max": a.max(0).tolist()}
+    return out
+
+
+def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features: list[layout.Feature],
+                fps: float, manifest_extra: dict) -> dict:
+    """Write one shard of finished episodes (possibly none, if all failed) and its manifest."""
+    root = Path(root)
+    rels: list[str] = []
+    feats = {f.key: f for f in features}
+    chunk, file_index = layout.shard_location(shard)
+    total = sum(e.length for e in episodes)
+    if episodes:
+        # Frames: the provisional `index` is shard-local; finalize() makes it global.
+        cols: dict[str, list] = {k: [] for k in layout.INDEX_COLUMNS}
+        offset = 0
+        for e in episodes:
+            n = e.length
+            fi = np.arange(n, dtype=np.int64)
+            cols["timestamp"].append((fi / fps).astype(np.float32))
+            cols["frame_index"].append(fi)
+            cols["episode_index"].append(np.full(n, e.episode_index, np.int64))
+            cols["index"].append(offset + fi)
+            cols["task_index"].append(np.full(n, e.task_index, np.int64))
+            offset += n
+        arrays = {k: pa.array(np.concatenate(v)) for k, v in cols.items()}
+        for f in features:
+            if not f.is_video:
+                arrays[f.key] = _numeric_column(np.concatenate([e.frames[f.key] for e in episodes]), f)
+        rel = layout.data_path(shard)
+        _write_parquet(pa.table(arrays), root / rel)
+        rels.append(rel)
+        # Videos: the shard's episodes back to back; episode meta records where each one sits.
+        spans: dict[str, list[tuple[float, float]]] = {}
+        for f in features:
+            if not f.is_video:
+                continue
+            rel = layout.video_path(f.key, shard)
+            path = root / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            h, w = f.shape[:2]
+            vw = VideoWriter(_tmp(path), fps, h, w, lossless=f.key in layout.LOSSLESS_VIDEO_KEYS)
+            spans[f.key] = []
+            for e in episodes:
+                start = vw.frames
+                for img in e.frames[f.key]:
+                    vw.add(img)
+                spans[f.key].append((start / fps, vw.frames / fps))
+            vw.close()
+            atomic_replace(_tmp(path), path)
+            rels.append(rel)
+        ep_cols: dict[str, list] = {"episode_index": [], "tasks": [], "length": [], "data/chunk_index": [],
+                                    "data/file_index": [], "dataset_from_index": [], "dataset_to_index": [],
+                                    "meta/json": []}
+        offset = 0
+        for i, e in enumerate(episodes):
+            ep_cols["episode_index"].append(e.episode_index)
+            ep_cols["tasks"].append([e.instruction])
+            ep_cols["length"].append(e.length)
+            ep_cols["data/chunk_index"].append(chunk)
+            ep_cols["data/file_index"].append(file_index)
+            ep_cols["dataset_from_index"].append(offset)
+            ep_cols["dataset_to_index"].append(offset + e.length)
+            ep_cols["meta/json"].append(json.dumps(e.meta, sort_keys=True))
+            offset += e.length
+            for key, sp in spans.items():
+                for name, val in (("chunk_index", chunk), ("file_index", file_index),
+                                  ("from_timestamp", sp[i][0]), ("to_timestamp", sp[i][1])):
+                    ep_cols.setdefault(f"videos/{key}/{name}", []).append(val)
+        rel = layout.episodes_path(shard)
+        _write_parquet(pa.table(ep_cols), root / rel)
+        rels.append(rel)
+    manifest = {
+        "shard": shard, "fps": fps, "frames": total,
+        "episodes": [{"episode_index": e.episode_index, "length": e.length, "task_index": e.task_index,
+                      "instruction": e.instruction, "success": bool(e.meta.get("success", True))}
+                     for e in episodes],
+        "features": {k: f.to_info() for k, f in feats.items()},
+        "stats": shard_stats(episodes, features) if episodes else {},
+        "files": [file_entry(root, r) for r in rels],
+        "index_offset": 0,
+        **manifest_extra,
+    }
+    write_json_atomic(root / layout.manifest_path(shard), manifest)
+    return manifest
+
+
+def shard_is_complete(root: Path, shard: int, check_hash: bool = True) -> bool:
+    m = load_manifest(Path(root), layout.manifest_path(shard))
+    return m is not None and not verify_files(Path(root), m["files"], check_hash=check_hash)
+
+
+def list_manifests(root: Path) -> list[dict]:
+    d = Path(root) / "meta" / "manifests"
+    if not d.is_dir():
+        return []
+    out = []
+    for p in sorted(d.glob("shard-*.json")):
+        m = json.loads(p.read_text())
+        out.append(m)
+    return sorted(out, key=lambda m: m["shard"])
+
+
+def _reindex_shard(root: Path, m: dict, offset: int) -> dict:
+    """Rewrite a shard's `index` / dataset_from_index columns to start at `offset`."""
+    data_rel, ep_rel = layout.data_path(m["shard"]), layout.episodes_path(m["shard"])
+    t = pq.read_table(root / data_rel)
+    local = t.column("index").to_numpy() - m["index_offset"]
+    t = t.set_column(t.schema.get_field_index("index"), "index", pa.array(local + offset))
+    _write_parquet(t, root / data_rel)
+    e = pq.read_table(root / ep_rel)
+    for name in ("dataset_from_index", "dataset_to_index"):
+        col = e.column(name).to_numpy() - m["index_offset"] + offset
+        e = e.set_column(e.schema.get_field_index(name), name, pa.array(col))
+    _write_parquet(e, root / ep_rel)
+    m = dict(m, index_offset=offset)
+    m["files"] = [file_entry(root, f["path"]) if f["path"] in (data_rel, ep_rel) else f for f in m["files"]]
+    write_json_atomic(root / layout.manifest_path(m["shard"]), m)
+    return m
+
+
+def finalize(root: Path, info_extra: dict | None = None) -> dict:
+    """Global metadata from the shard manifests: frame index, meta/info.json, stats.json, tasks.parquet."""
+    root = Path(root)
+    manifests = list_manifests(root)
+    if not manifests:
+        raise ValueError(f"{root} holds no shard manifests; nothing to finalize")
+    offset = 0
+    tasks: dict[int, str] = {}
+    features: dict = {}
+    fps = manifests[0]["fps"]
+    episodes = 0
+    for m in manifests:
+        if m["frames"] and m["index_offset"] != offset:
+            m = _reindex_shard(root, m, offset)
+        offset += m["frames"]
+        episodes += len(m["episodes"])
+        for e in m["episodes"]:
+            tasks[e["task_index"]] = e["instruction"]
+        features.update(m["features"])
+    total_frames = offset
+    # Statistics merged across shards (per element), as LeRobot's stats.json.
+    stats = {}
+    for key in features:
+        parts = [m["stats"][key] for m in manifests if key in m.get("stats", {})]
+        if not parts:
+            continue
+        n = sum(p["count"] for p in parts)
+        s = np.sum([p["sum"] for p in parts], axis=0)
+        ss = np.sum([p["sumsq"] for p in parts], axis=0)
+        mean = s / n
+        stats[key] = {"mean": mean.tolist(), "std": np.sqrt(np.maximum(ss / n - mean ** 2, 0)).tolist(),
+                      "min": np.min([p["min"] for p in parts], axis=0).tolist(),
+                      "max": np.max([p["max"] for p in parts], axis=0).tolist(), "count": [n]}
+    write_json_atomic(root / "meta" / "stats.json", stats)
+    _write_parquet(pa.table({"task_index": pa.array(sorted(tasks), pa.int64()),
+                             "task": pa.array([tasks[k] for k in sorted(tasks)])}), root / "meta" / "tasks.parquet")
+    all_features = {k: v for k, v in features.items()}
+    for k, dt in (("timestamp", "float32"), ("frame_index", "int64"), ("episode_index", "int64"),
+                  ("index", "int64"), ("task_index", "int64")):
+        all_features[k] = {"dtype": dt, "shape": [1], "names": None}
+    info = {
+        "codebase_version": layout.CODEBASE_VERSION, "robot_type": "franka_panda_gelsight_sim", "fps": fps,
+        "total_episodes": episodes, "total_frames": total_frames, "total_tasks": len(tasks),
+        "chunks_size": layout.CHUNK_SIZE, "data_path": layout.DATA_PATH, "video_path": layout.VIDEO_PATH,
+        "features": all_features, "total_shards": len(manifests),
+        "shards": [m["shard"] for m in manifests], **(info_extra or {}),
+    }
+    write_json_atomic(root / "meta" / "info.json", info)
+    return info
+
+
+def clean_partial(root: Path) -> int:
+    """Remove leftover temporary files of interrupted writes; returns how many."""
+    n = 0
+    for p in Path(root).rglob(".tmp-*"):
+        p.unlink()
+        n += 1
+    return n
+
+
+__all__ = ["EpisodeRecord", "write_shard", "shard_is_complete", "finalize", "list_manifests", "clean_partial",
+           "verify_files", "os"]
