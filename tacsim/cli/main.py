@@ -20,6 +20,7 @@ COMMAND_MODULES = (
     "tacsim.cli.demo",
     "assets.cli",
     "tasks.cli",
+    "randomization.cli",
 )
 
 

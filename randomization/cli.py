@@ -1,0 +1,100 @@
+"""CLI verbs of the randomization package: `tacsim generate` and `tacsim dataset ...`."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    g = sub.add_parser("generate", help="generate a randomized visuo-tactile dataset (LeRobot v3 layout)")
+    g.add_argument("--task", required=True, help="a task id or short name, a comma list, or 'all'")
+    g.add_argument("--episodes", type=int, required=True, help="episodes per task")
+    g.add_argument("--perturb", default="", help="comma list of grasp,target,height")
+    g.add_argument("--dr", default="", help="comma list of visual,physics,tactile")
+    g.add_argument("--spec", default=None, help="a randomization YAML (ranges); --perturb/--dr pick the groups")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--workers", type=int, default=1)
+    g.add_argument("--backend", choices=("local", "ray"), default="local")
+    g.add_argument("--mode", choices=("full", "cmp"), default="full",
+                   help="full: every stream; cmp: what CMP pre-training needs (wrist view, touch, state, ...)")
+    g.add_argument("--views", default="wrist", help="cmp mode: camera views to keep (comma list)")
+    g.add_argument("--shard-size", type=int, default=4, help="episodes per shard (the unit of crash safety)")
+    g.add_argument("--camera-size", type=int, default=96, help="RGB camera size (square, pixels)")
+    g.add_argument("--tactile-scale", type=float, default=1.0, help="GelSight image size relative to 240x320")
+    g.add_argument("--max-steps", type=int, default=None)
+    g.add_argument("--out", required=True)
+    g.set_defaults(func=run_generate)
+
+    d = sub.add_parser("dataset", help="validate, inspect, merge or view a dataset")
+    dsub = d.add_subparsers(dest="dataset_command", metavar="VERB", required=True)
+    v = dsub.add_parser("validate", help="check structure, counts, timestamps and hashes")
+    v.add_argument("dir")
+    v.add_argument("--fast", action="store_true", help="sizes only, no sha256")
+    v.set_defaults(func=run_validate)
+    i = dsub.add_parser("info", help="episodes, tasks, success and the perturbations drawn")
+    i.add_argument("dir")
+    i.set_defaults(func=run_info)
+    m = dsub.add_parser("merge", help="merge datasets into a new one")
+    m.add_argument("out")
+    m.add_argument("dirs", nargs="+")
+    m.set_defaults(func=run_merge)
+    w = dsub.add_parser("view", help="one episode's streams side by side, as MP4 or a PNG contact sheet")
+    w.add_argument("dir")
+    w.add_argument("--episode", type=int, required=True)
+    w.add_argument("--out", required=True)
+    w.set_defaults(func=run_view)
+
+
+def resolve_tasks(text: str) -> tuple[str, ...]:
+    import tasks  # noqa: F401
+    from tasks.base import TASKS, resolve_task
+    if text == "all":
+        return tuple(TASKS)
+    return tuple(resolve_task(t.strip()) for t in text.split(",") if t.strip())
+
+
+def run_generate(args) -> int:
+    from randomization.factory import GenerateConfig, generate
+    from randomization.specs import DR_GROUPS, PERTURBATIONS, RandomizationSpec, parse_groups
+    spec = RandomizationSpec.load_yaml(args.spec) if args.spec else RandomizationSpec()
+    spec = spec.replace(perturb=parse_groups(args.perturb, PERTURBATIONS, "perturbation") or spec.perturb,
+                        dr=parse_groups(args.dr, DR_GROUPS, "randomization group") or spec.dr)
+    cfg = GenerateConfig(tasks=resolve_tasks(args.task), episodes=args.episodes, out=args.out, seed=args.seed,
+                         spec=spec, mode=args.mode, workers=args.workers, backend=args.backend,
+                         shard_size=args.shard_size, camera_size=args.camera_size,
+                         tactile_scale=args.tactile_scale, max_steps=args.max_steps,
+                         cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
+    summary = generate(cfg)
+    print(json.dumps(summary))
+    return 0
+
+
+def run_validate(args) -> int:
+    from randomization.dataset.validate import validate
+    problems = validate(args.dir, check_hash=not args.fast)
+    for p in problems:
+        print(p)
+    print(json.dumps({"dir": args.dir, "valid": not problems, "problems": len(problems)}))
+    return 0 if not problems else 1
+
+
+def run_info(args) -> int:
+    from randomization.dataset.info import dataset_info
+    info = dataset_info(args.dir)
+    for line in info.pop("lines"):
+        print(line)
+    print(json.dumps(info))
+    return 0
+
+
+def run_merge(args) -> int:
+    from randomization.dataset.merge import merge
+    print(json.dumps(merge(args.out, args.dirs)))
+    return 0
+
+
+def run_view(args) -> int:
+    from randomization.dataset.view import view_episode
+    path = view_episode(args.dir, args.episode, args.out)
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,84 @@
+"""`tacsim dataset merge OUT DIR...`: copy shards of several datasets into one, renumbered."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from randomization.dataset import layout
+from randomization.dataset.manifest import file_entry, write_json_atomic
+from randomization.dataset.validate import validate
+from randomization.dataset.writer import finalize, list_manifests
+
+
+def merge(out: str | Path, dirs: list[str | Path]) -> dict:
+    """Episode indices and task indices are renumbered; each source must validate first."""
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"{out} exists and is not empty; merge writes a new dataset")
+    fps = None
+    tasks: dict[str, int] = {}
+    shard_out, ep_offset = 0, 0
+    for d in dirs:
+        d = Path(d)
+        problems = validate(d)
+        if problems:
+            raise ValueError(f"{d} does not validate ({problems[0]}); fix or regenerate it before merging")
+        info = json.loads((d / "meta" / "info.json").read_text())
+        if fps is None:
+            fps = info["fps"]
+        elif info["fps"] != fps:
+            raise ValueError(f"{d} runs at {info['fps']} fps, the others at {fps}: cannot merge")
+        max_ep = -1
+        for m in list_manifests(d):
+            remap_task = {}
+            for e in m["episodes"]:
+                remap_task[e["task_index"]] = tasks.setdefault(e["instruction"], len(tasks))
+            new = dict(m, shard=shard_out, index_offset=0)
+            rels = []
+            if m["frames"]:
+                t = pq.read_table(d / layout.data_path(m["shard"]))
+                ep = t.column("episode_index").to_numpy()
+                max_ep = max(max_ep, int(ep.max()))
+                t = t.set_column(t.schema.get_field_index("episode_index"), "episode_index", pa.array(ep + ep_offset))
+                ti = t.column("task_index").to_numpy()
+                t = t.set_column(t.schema.get_field_index("task_index"), "task_index",
+                                 pa.array([remap_task[int(x)] for x in ti], pa.int64()))
+                t = t.set_column(t.schema.get_field_index("index"), "index",
+                                 pa.array(t.column("index").to_numpy() - m["index_offset"]))
+                (out / layout.data_path(shard_out)).parent.mkdir(parents=True, exist_ok=True)
+                pq.write_table(t, out / layout.data_path(shard_out), compression="zstd")
+                rels.append(layout.data_path(shard_out))
+                e = pq.read_table(d / layout.episodes_path(m["shard"]))
+                c, f = layout.shard_location(shard_out)
+                cols = {n: e.column(n) for n in e.column_names}
+                cols["episode_index"] = pa.array(e.column("episode_index").to_numpy() + ep_offset)
+                cols["dataset_from_index"] = pa.array(e.column("dataset_from_index").to_numpy() - m["index_offset"])
+                cols["dataset_to_index"] = pa.array(e.column("dataset_to_index").to_numpy() - m["index_offset"])
+                for n in list(cols):
+                    if n.endswith("/chunk_index"):
+                        cols[n] = pa.array([c] * e.num_rows)
+                    elif n.endswith("/file_index"):
+                        cols[n] = pa.array([f] * e.num_rows)
+                (out / layout.episodes_path(shard_out)).parent.mkdir(parents=True, exist_ok=True)
+                pq.write_table(pa.table(cols), out / layout.episodes_path(shard_out), compression="zstd")
+                rels.append(layout.episodes_path(shard_out))
+                for key, feat in m["features"].items():
+                    if feat["dtype"] == "video":
+                        dst = out / layout.video_path(key, shard_out)
+                        dst.parent.mkdir(parents=True, exist_ok=True)
+                        shutil.copyfile(d / layout.video_path(key, m["shard"]), dst)
+                        rels.append(layout.video_path(key, shard_out))
+            new["episodes"] = [dict(e, episode_index=e["episode_index"] + ep_offset,
+                                    task_index=remap_task[e["task_index"]]) for e in m["episodes"]]
+            new["files"] = [file_entry(out, r) for r in rels]
+            new["merged_from"] = {"dir": str(d), "shard": m["shard"]}
+            write_json_atomic(out / layout.manifest_path(shard_out), new)
+            shard_out += 1
+        ep_offset += max_ep + 1
+    info = finalize(out, {"merged_from": [str(d) for d in dirs]})
+    return {"out": str(out), "episodes": info["total_episodes"], "frames": info["total_frames"], "shards": shard_out}

@@ -1,0 +1,54 @@
+"""`tacsim dataset view`: one episode's streams side by side (MP4) or as a contact sheet (PNG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from randomization.dataset.reader import DatasetReader
+from randomization.dataset.video import VideoWriter
+
+PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
+
+
+def _tiles(ep: dict, t: int, keys: list[str], height: int) -> np.ndarray:
+    tiles = []
+    for k in keys:
+        img = ep[k][t]
+        w = int(round(img.shape[1] * height / img.shape[0]))
+        tiles.append(cv2.resize(img, (w, height), interpolation=cv2.INTER_NEAREST))
+    row = np.concatenate(tiles, axis=1)
+    label = f"t={t}"
+    if "phase" in ep:
+        label += f"  {PHASES[int(np.ravel(ep['phase'][t])[0])]}"
+    if "observation.tactile.normal_force" in ep:
+        label += f"  F={float(np.ravel(ep['observation.tactile.normal_force'][t])[0]):.2f} N"
+    cv2.putText(row, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+    return row
+
+
+def view_episode(root: str | Path, episode: int, out: str | Path, height: int = 160) -> Path:
+    r = DatasetReader(root)
+    if episode not in r.episodes:
+        raise ValueError(f"episode {episode} is not in {root}; it has {sorted(r.episodes)[:10]}...")
+    ep = r.episode(episode)
+    keys = [k for k in r.video_keys]
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    n = len(ep["frame_index"])
+    if out.suffix.lower() == ".mp4":
+        first = _tiles(ep, 0, keys, height)
+        h, w = first.shape[:2]
+        vw = VideoWriter(out, r.fps, h - h % 2, w - w % 2, lossless=False)
+        for t in range(n):
+            vw.add(_tiles(ep, t, keys, height)[: h - h % 2, : w - w % 2])
+        vw.close()
+    elif out.suffix.lower() == ".png":
+        picks = np.linspace(0, n - 1, min(n, 6)).astype(int)
+        sheet = np.concatenate([_tiles(ep, t, keys, height) for t in picks], axis=0)
+        cv2.imwrite(str(out), sheet[..., ::-1])
+    else:
+        raise ValueError(f"--out must end in .mp4 or .png, got {out.name}")
+    return out

@@ -1,0 +1,273 @@
+"""The data factory: expert episodes under randomization -> a dataset in the LeRobot v3 layout.
+
+The unit of work is a shard (a task and a range of its episodes). `run_shard` builds an env, runs
+the expert on each episode with the episode's own draw from SeedSequence(seed, task, episode),
+keeps the successful demonstrations, logs the failed ones, and writes the shard atomically. The
+same function runs in a local process pool or as Ray tasks; resume skips shards whose manifest
+verifies, so a killed run continues where it stopped with identical episodes.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from importlib.metadata import version
+from pathlib import Path
+
+import numpy as np
+
+from randomization.dataset import layout
+from randomization.dataset.writer import EpisodeRecord, clean_partial, finalize, list_manifests, shard_is_complete, write_shard
+from randomization.sampling import draw_episode
+from randomization.specs import RandomizationSpec
+
+MODES = ("full", "cmp")
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """Everything that determines a dataset (saved in every manifest and in meta/info.json)."""
+
+    tasks: tuple[str, ...]
+    episodes: int
+    out: str
+    seed: int = 0
+    spec: RandomizationSpec = field(default_factory=RandomizationSpec)
+    mode: str = "full"
+    workers: int = 1
+    backend: str = "local"
+    shard_size: int = 4
+    camera_size: int = 96
+    tactile_scale: float = 1.0
+    cmp_views: tuple[str, ...] = ("wrist",)
+    max_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tasks", tuple(self.tasks))
+        if not self.tasks:
+            raise ValueError("name at least one task (--task NAME or --task all)")
+        if not isinstance(self.episodes, int) or self.episodes < 1:
+            raise ValueError(f"--episodes must be a positive integer, got {self.episodes!r}")
+        if self.mode not in MODES:
+            raise ValueError(f"--mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.backend not in ("local", "ray"):
+            raise ValueError(f"--backend must be local or ray, got {self.backend!r}")
+        if self.workers < 1 or self.shard_size < 1:
+            raise ValueError("--workers and shard size must be >= 1")
+        for v in self.cmp_views:
+            if v not in ("base", "side", "wrist"):
+                raise ValueError(f"unknown camera view {v!r}; use base, side, wrist")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["spec"] = self.spec.to_dict()
+        return d
+
+
+@dataclass(frozen=True)
+class ShardPlan:
+    shard: int
+    task: str
+    task_index: int
+    episodes: tuple[int, ...]        # per-task episode numbers (seed stream indices)
+    first_global_episode: int        # episode_index in the dataset of the first one
+
+
+def plan_shards(cfg: GenerateConfig) -> list[ShardPlan]:
+    plans, shard, global_ep = [], 0, 0
+    for ti, task in enumerate(cfg.tasks):
+        for start in range(0, cfg.episodes, cfg.shard_size):
+            eps = tuple(range(start, min(start + cfg.shard_size, cfg.episodes)))
+            plans.append(ShardPlan(shard, task, ti, eps, global_ep + start))
+            shard += 1
+        global_ep += cfg.episodes
+    return plans
+
+
+def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
+    h = w = cfg.camera_size
+    th, tw = env.observation_space["observation.tactile.image"].shape[:2]
+    n_markers = env.observation_space["observation.tactile.markers"].shape[0]
+    views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
+    feats = [layout.Feature("observation.state", "float32", (7,), ("x", "y", "z", "rx", "ry", "rz", "gripper")),
+             layout.Feature("action", "float32", (7,), ("dx", "dy", "dz", "drx", "dry", "drz", "gripper")),
+             layout.Feature("observation.previous_action", "float32", (7,)),
+             layout.Feature("phase", "int64", (1,)),
+             layout.Feature("contact", "int64", (1,)),
+             layout.Feature("observation.tactile.normal_force", "float32", (1,))]
+    if cfg.mode == "full":
+        feats += [layout.Feature("observation.tactile.markers", "float32", (n_markers, 2)),
+                  layout.Feature("next.success", "int64", (1,))]
+    feats += [layout.Feature(f"observation.images.{v}", "video", (h, w, 3)) for v in views]
+    feats.append(layout.Feature("observation.tactile.image", "video", (th, tw, 3)))
+    return feats
+
+
+def _package_versions() -> dict:
+    out = {"python": platform.python_version()}
+    for p in ("tacsim", "pybullet", "sapien", "numpy", "pyarrow", "av", "torch"):
+        try:
+            out[p] = version(p)
+        except Exception:
+            out[p] = None
+    return out
+
+
+def make_env(cfg: GenerateConfig, task: str):
+    import tasks  # noqa: F401  (registers the ids)
+    from tasks.env import EnvConfig, TacsimEnv
+    return TacsimEnv(task, EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size, cameras=True,
+                                     tactile=True, tactile_scale=cfg.tactile_scale))
+
+
+def apply_draw(env, draw) -> dict:
+    """Apply what the factory itself can apply (tactile sensor randomization) and return the reset
+    options that carry the rest of the draw to the task."""
+    from randomization.sensor_dr import randomized_sensor_config
+    sensor = env.robot.sensor
+    base = env.sensor_config
+    if sensor is not None and base is not None:
+        sensor.set_config(randomized_sensor_config(base, draw.values.get("tactile")))
+    return {"randomization": draw.values}
+
+
+def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int):
+    """One expert episode. Returns (EpisodeRecord or None, summary dict)."""
+    from tasks.base import MAX_STEPS
+    draw = draw_episode(cfg.spec, cfg.seed, plan.task, ep)
+    options = apply_draw(env, draw)
+    obs, info = env.reset(seed=draw.env_seed, options=options)
+    expert = env.expert()
+    max_steps = cfg.max_steps or MAX_STEPS[env.env_id]
+    views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
+    rec: dict[str, list] = {k: [] for k in ("observation.state", "action", "observation.previous_action", "phase",
+                                            "contact", "observation.tactile.normal_force",
+                                            "observation.tactile.markers", "next.success",
+                                            "observation.tactile.image", *[f"observation.images.{v}" for v in views])}
+    prev = np.zeros(7, np.float32)
+    for _ in range(max_steps):
+        action = np.asarray(expert.act(obs, info), np.float32)
+        rec["observation.state"].append(obs["observation.state"])
+        rec["action"].append(action)
+        rec["observation.previous_action"].append(prev)
+        rec["phase"].append([info["phase_index"]])
+        rec["contact"].append([int(info["tactile_in_contact"])])
+        rec["observation.tactile.normal_force"].append([info["tactile_normal_force_n"]])
+        rec["observation.tactile.markers"].append(obs["observation.tactile.markers"])
+        rec["observation.tactile.image"].append(obs["observation.tactile.image"])
+        for v in views:
+            rec[f"observation.images.{v}"].append(obs[f"observation.images.{v}"])
+        obs, _, terminated, truncated, info = env.step(action)
+        rec["next.success"].append([int(info["success"])])
+        prev = action
+        if terminated or truncated:
+            break
+    success = bool(info["success"])
+    summary = {"episode": ep, "task": plan.task, "success": success, "steps": len(rec["action"]),
+               "unstable": bool(info.get("unstable", False)), "final_phase": info["phase"], "draw": draw.to_dict()}
+    if not success:
+        return None, summary
+    if cfg.mode == "cmp":
+        for k in ("observation.tactile.markers", "next.success"):
+            rec.pop(k)
+    frames = {k: np.asarray(v) for k, v in rec.items()}
+    meta = {"success": True, "task": plan.task, "draw": draw.to_dict(), "steps": summary["steps"]}
+    return EpisodeRecord(plan.first_global_episode + ep - plan.episodes[0], plan.task_index,
+                         env.task.instruction, frames, meta), summary
+
+
+def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
+    """Run one shard end to end (in any process). Returns a small summary; writes the shard."""
+    cfg = config_from_dict(cfg_dict)
+    plan = ShardPlan(**{**plan_dict, "episodes": tuple(plan_dict["episodes"])})
+    root = Path(cfg.out)
+    t0 = time.perf_counter()
+    env = make_env(cfg, plan.task)
+    try:
+        records, summaries = [], []
+        for ep in plan.episodes:
+            rec, s = run_episode(env, cfg, plan, ep)
+            summaries.append(s)
+            if rec is not None:
+                records.append(rec)
+        feats = features_for(cfg, env)
+    finally:
+        env.close()
+    failed = [s for s in summaries if not s["success"]]
+    write_shard(root, plan.shard, records, feats, env.config.control_hz, {
+        "task": plan.task, "planned_episodes": list(plan.episodes), "failed": failed,
+        "seeds": {"global_seed": cfg.seed, "episode_seeds": [s["draw"]["env_seed"] for s in summaries]},
+        "versions": _package_versions(), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
+    })
+    return {"shard": plan.shard, "episodes": len(records), "failed": len(failed),
+            "frames": sum(r.length for r in records), "seconds": time.perf_counter() - t0}
+
+
+def config_from_dict(d: dict) -> GenerateConfig:
+    d = dict(d)
+    d["spec"] = RandomizationSpec.from_dict(d["spec"])
+    for k in ("tasks", "cmp_views"):
+        d[k] = tuple(d[k])
+    return GenerateConfig(**d)
+
+
+def _check_out_dir(cfg: GenerateConfig) -> None:
+    """A folder from another command must not be mixed into: compare the stored config."""
+    for m in list_manifests(Path(cfg.out)):
+        stored = m.get("config")
+        if stored and stored != cfg.to_dict():
+            diff = sorted(k for k in stored if stored.get(k) != cfg.to_dict().get(k))
+            raise ValueError(f"{cfg.out} holds shards of a different generate command (differs in {', '.join(diff)}); "
+                             "use another --out, or the same arguments to resume")
+
+
+def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
+    """Run (or resume) every shard, then finalize. Returns the final summary."""
+    from tqdm import tqdm
+    root = Path(cfg.out)
+    root.mkdir(parents=True, exist_ok=True)
+    _check_out_dir(cfg)
+    clean_partial(root)
+    plans = plan_shards(cfg)
+    todo = [p for p in plans if not shard_is_complete(root, p.shard)]
+    t0 = time.perf_counter()
+    done_eps = sum(len(p.episodes) for p in plans) - sum(len(p.episodes) for p in todo)
+    bar = tqdm(total=cfg.episodes * len(cfg.tasks), initial=done_eps, unit="ep", disable=not progress,
+               desc="generating")
+    stats = {"episodes": 0, "failed": 0, "frames": 0}
+
+    def on_result(r: dict) -> None:
+        for k in stats:
+            stats[k] += r[k]
+        bar.update(r["episodes"] + r["failed"])
+        el = time.perf_counter() - t0
+        rate = stats["episodes"] / max(stats["episodes"] + stats["failed"], 1)
+        bar.set_postfix(success=f"{rate:.0%}", fps=f"{stats['frames'] / el:.1f}")
+
+    cfg_dict = cfg.to_dict()
+    jobs = [(cfg_dict, asdict(p)) for p in todo]
+    if cfg.backend == "ray":
+        from randomization.ray_backend import run_with_ray
+        run_with_ray(jobs, cfg.workers, on_result)
+    elif cfg.workers == 1:
+        for j in jobs:
+            on_result(run_shard(*j))
+    else:
+        import multiprocessing as mp
+        # Spawned workers (no forked SAPIEN/PyBullet state), recycled after a few shards to bound memory.
+        with mp.get_context("spawn").Pool(cfg.workers, maxtasksperchild=4) as pool:
+            for r in pool.imap_unordered(_star, jobs):
+                on_result(r)
+    bar.close()
+    info = finalize(root, {"tacsim_generate": cfg_dict})
+    manifests = list_manifests(root)
+    failed = sum(len(m.get("failed", [])) for m in manifests)
+    return {"episodes": info["total_episodes"], "frames": info["total_frames"], "failed": failed,
+            "seconds": round(time.perf_counter() - t0, 2), "out": str(root), "mode": cfg.mode,
+            "new_episodes": stats["episodes"], "new_frames": stats["frames"]}
+
+
+def _star(job):
+    return run_shard(*job)
+
