@@ -67,7 +67,9 @@ class BuiltAsset:
         urdf: the URDF (load with ``loaders.load_pybullet`` / ``load_sapien``, which zero PyBullet's
             collision margin, use the URDF inertia and let SAPIEN split the multi-part collision OBJ).
         visual: every visual piece in one OBJ, in the asset frame (for viewing and checks).
-        collision: per link, one OBJ holding that link's convex parts as separate objects.
+        collision: per link, one OBJ holding that link's convex parts as separate objects (link
+            frame). The URDF references it, except for links that collide as box primitives, where
+            it is a copy of the boxes for inspection.
         meta: the parsed meta.json (params, facts, links, hull counts, checks, file hashes).
         cache_hit: True when loaded from the cache without rebuilding.
         seconds: wall time of this call (load or build).
@@ -215,7 +217,8 @@ def _quat(rot: np.ndarray) -> np.ndarray:
 
 
 def write_urdf(path: Path, robot: str, links: list[dict[str, Any]]) -> None:
-    """URDF with one <collision> per link (the multi-part OBJ) and one <visual> per piece."""
+    """URDF with one <visual> per piece and, per link, one <collision> (the multi-part OBJ) or one
+    <box> collision per box primitive."""
     out = [f'<?xml version="1.0"?>\n<robot name="{robot}">\n']
     for link in links:
         inertia = link["inertia_diag_kgm2"]
@@ -543,9 +546,10 @@ def _write_entry(folder: Path, spec: Any, params: Any, key: str, progress: Progr
     write_urdf(folder / urdf_rel, name, link_entries)
     files.append(urdf_rel)
     pieces = [(f"{link.name}_{p.name}", p.mesh) for link in geo.links for p in link.visuals]
-    if pieces:
-        write_obj(folder / "visual.obj", pieces)
-        files.append("visual.obj")
+    if not pieces:
+        raise AssetError(f"{name}: an asset needs at least one visual piece")
+    write_obj(folder / "visual.obj", pieces)
+    files.append("visual.obj")
 
     say("measure")
     facts = dict(geo.facts)
@@ -555,7 +559,7 @@ def _write_entry(folder: Path, spec: Any, params: Any, key: str, progress: Progr
     lo_b, hi_b = spec.hull_bounds(params)
     if not lo_b <= total_hulls <= hi_b:
         raise MeshCheckError(f"{name}: {total_hulls} convex parts, outside the documented bounds [{lo_b}, {hi_b}]")
-    ext = vis_all.extents.tolist() if vis_all is not None else None
+    ext = vis_all.extents.tolist()
     return {
         "format_version": FORMAT_VERSION,
         "name": name,
@@ -570,7 +574,7 @@ def _write_entry(folder: Path, spec: Any, params: Any, key: str, progress: Progr
         "units": "URDF and OBJ in metres; *_mm facts in millimetres in the asset frame",
         "frame": geo.frame_doc,
         "urdf": urdf_rel,
-        "visual": "visual.obj" if pieces else urdf_rel,
+        "visual": "visual.obj",
         "links": link_entries,
         "hull_count": total_hulls,
         "hull_bounds": [lo_b, hi_b],
