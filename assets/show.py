@@ -14,7 +14,7 @@ MAX_FACES = 60000  # above this the visual is drawn with a random subset of face
 
 
 def _asset_frame_parts(asset: Any) -> list[np.ndarray]:
-    """Convex parts as (F, 3, 3) triangle arrays in the asset frame, metres."""
+    """Convex parts as (vertices, faces) in the asset frame, metres."""
     from scipy.spatial import ConvexHull
     from scipy.spatial.transform import Rotation
 
@@ -27,9 +27,18 @@ def _asset_frame_parts(asset: Any) -> list[np.ndarray]:
         pos = np.asarray(pose["position_m"], float)
         for _, v, f in read_obj(asset.directory / info["collision"]):
             w = v @ rot.T + pos
-            tri = w[f] if len(f) else w[ConvexHull(w).simplices]
-            out.append(tri)
+            f = f if len(f) else ConvexHull(w).simplices
+            out.append((w, f))
     return out
+
+
+def _fine(v: np.ndarray, f: np.ndarray, max_edge: float) -> np.ndarray:
+    """Triangles split until no edge exceeds ``max_edge`` (matplotlib sorts whole polygons by depth,
+    so long thin triangles, as on a prism's sides, would be drawn in front of what hides them)."""
+    import trimesh
+
+    v2, f2 = trimesh.remesh.subdivide_to_size(v, f, max_edge, max_iter=8)
+    return v2[f2]
 
 
 def _shade(tris: np.ndarray, rgb: np.ndarray) -> np.ndarray:
@@ -60,31 +69,34 @@ def render_png(asset: Any, out: str | Path, dpi: int = 110) -> Path:
     for info in asset.meta["links"]:
         for vis in info["visual_entries"]:
             colours[f"{info['name']}_{vis['name']}"] = np.asarray(vis["rgba"][:3], float)
+    objs = read_obj(asset.visual)
+    size = float(np.ptp(np.vstack([v for _, v, _ in objs]), axis=0).max())
     vis_tris, vis_rgb = [], []
-    for name, v, f in read_obj(asset.visual):
-        vis_tris.append(v[f])
-        vis_rgb.append(np.broadcast_to(colours.get(name, np.array([0.7, 0.7, 0.7])), (len(f), 3)))
+    for name, v, f in objs:
+        tris = _fine(v, f, size / 25)
+        vis_tris.append(tris)
+        vis_rgb.append(np.broadcast_to(colours.get(name, np.array([0.7, 0.7, 0.7])), (len(tris), 3)))
     vt = np.concatenate(vis_tris)
     vc = np.concatenate(vis_rgb)
     if len(vt) > MAX_FACES:
         keep = np.random.default_rng(0).choice(len(vt), MAX_FACES, replace=False)
         vt, vc = vt[keep], vc[keep]
-    parts = _asset_frame_parts(asset)
+    parts = [_fine(v, f, size / 25) for v, f in _asset_frame_parts(asset)]
     cmap = plt.get_cmap("tab20")
 
     lo = np.min([vt.reshape(-1, 3).min(0)] + [p.reshape(-1, 3).min(0) for p in parts], axis=0)
     hi = np.max([vt.reshape(-1, 3).max(0)] + [p.reshape(-1, 3).max(0) for p in parts], axis=0)
     centre, half = (lo + hi) / 2, (hi - lo).max() / 2 * 1.05
 
+    part_tris = np.concatenate(parts)
+    part_rgb = np.concatenate([np.broadcast_to(np.asarray(cmap(j % 20))[:3], (len(p), 3)) for j, p in enumerate(parts)])
     fig = plt.figure(figsize=(10, 5))
-    for i, (title, groups) in enumerate([
-        ("visual mesh", [(vt, vc)]),
-        (f"{len(parts)} convex parts", [(p, np.asarray(cmap(j % 20))[:3]) for j, p in enumerate(parts)]),
-    ]):
+    for i, (title, tris, rgb) in enumerate([("visual mesh", vt, vc),
+                                            (f"{len(parts)} convex parts", part_tris, part_rgb)]):
         ax = fig.add_subplot(1, 2, i + 1, projection="3d")
-        for tris, rgb in groups:
-            tris_mm = tris * 1e3
-            ax.add_collection3d(Poly3DCollection(tris_mm, facecolors=_shade(tris_mm, rgb), edgecolors="none"))
+        # One collection per panel: mplot3d depth-sorts the polygons within a collection only.
+        tris_mm = tris * 1e3
+        ax.add_collection3d(Poly3DCollection(tris_mm, facecolors=_shade(tris_mm, rgb), edgecolors="none"))
         c, h = centre * 1e3, half * 1e3
         ax.set_xlim(c[0] - h, c[0] + h)
         ax.set_ylim(c[1] - h, c[1] + h)
