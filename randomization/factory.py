@@ -214,10 +214,12 @@ def config_from_dict(d: dict) -> GenerateConfig:
 
 def _check_out_dir(cfg: GenerateConfig) -> None:
     """A folder from another command must not be mixed into: compare the stored config."""
+    import json
+    want = json.loads(json.dumps(cfg.to_dict()))  # as stored: tuples become lists
     for m in list_manifests(Path(cfg.out)):
         stored = m.get("config")
-        if stored and stored != cfg.to_dict():
-            diff = sorted(k for k in stored if stored.get(k) != cfg.to_dict().get(k))
+        if stored and stored != want:
+            diff = sorted(k for k in stored if stored.get(k) != want.get(k))
             raise ValueError(f"{cfg.out} holds shards of a different generate command (differs in {', '.join(diff)}); "
                              "use another --out, or the same arguments to resume")
 

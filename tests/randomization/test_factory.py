@@ -1,0 +1,121 @@
+"""The data factory end to end: a small real dataset, crash safety under kill -9, worker count."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from randomization.dataset.reader import DatasetReader
+from randomization.dataset.validate import validate
+from randomization.factory import GenerateConfig, generate
+from randomization.specs import RandomizationSpec
+
+TASK = "tacsim/PegInHole-v0"
+ARGS = ["generate", "--task", "PegInHole", "--episodes", "2", "--shard-size", "1", "--camera-size", "16",
+        "--tactile-scale", "0.25", "--dr", "tactile", "--seed", "5"]
+
+
+def _config(out, workers=1):
+    return GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=16,
+                          tactile_scale=0.25, workers=workers, spec=RandomizationSpec(dr=("tactile",)))
+
+
+def _content(root):
+    """Everything an episode holds, decoded, keyed by episode index (files may differ in bytes)."""
+    r = DatasetReader(root)
+    out = {}
+    for e in sorted(r.episodes):
+        ep = r.episode(e)
+        out[e] = {k: v for k, v in ep.items() if k != "index"}
+        out[e]["meta"] = r.episode_meta(e)
+    return out
+
+
+def _same(a, b):
+    assert a.keys() == b.keys()
+    for e in a:
+        assert a[e]["meta"] == b[e]["meta"]
+        for k in a[e]:
+            if k != "meta":
+                assert np.array_equal(a[e][k], b[e][k]), (e, k)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "ds"
+    summary = generate(_config(out), progress=False)
+    return out, summary
+
+
+def test_small_dataset_validates_and_carries_its_draws(reference):
+    out, summary = reference
+    assert summary["episodes"] + summary["failed"] == 2 and summary["episodes"] >= 1
+    assert validate(out) == []
+    r = DatasetReader(out)
+    assert r.info["codebase_version"] == "v3.0" and r.info["total_frames"] == summary["frames"] == len(r)
+    assert {"observation.images.base", "observation.images.side", "observation.images.wrist",
+            "observation.tactile.image"} <= set(r.video_keys)
+    for e in r.episodes:
+        meta = r.episode_meta(e)
+        assert meta["draw"]["values"]["tactile"]["marker_pitch_mm"] > 0
+        ep = r.episode(e)
+        assert ep["observation.tactile.image"].shape[1:] == (60, 80, 3)
+        assert ep["phase"].min() >= 0 and ep["phase"].max() <= 4
+        assert np.array_equal(ep["timestamp"], (np.arange(len(ep["timestamp"])) / r.fps).astype(np.float32))
+    manifest = json.loads((out / "meta" / "manifests" / "shard-000000.json").read_text())
+    assert manifest["versions"]["pybullet"] == "3.2.7" and manifest["config"]["seed"] == 5
+    assert all(len(f["sha256"]) == 64 for f in manifest["files"])
+
+
+def test_kill_9_then_resume_gives_the_uninterrupted_dataset(reference, tmp_path):
+    ref_out, _ = reference
+    out = tmp_path / "ds"
+    cmd = [sys.executable, "-m", "tacsim.cli.main", *ARGS, "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    first = out / "meta" / "manifests" / "shard-000000.json"
+    deadline = time.time() + 600
+    while not first.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert first.exists(), "the first shard never finished"
+    os.killpg(proc.pid, signal.SIGKILL)  # mid-run: the second shard is being simulated
+    proc.wait()
+    assert not (out / "meta" / "manifests" / "shard-000001.json").exists()
+    assert validate(out)  # not finalized yet: the validator says so
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["new_episodes"] + (summary["failed"] if summary["new_episodes"] == 0 else 0) <= 2
+    assert validate(out) == []
+    _same(_content(out), _content(ref_out))
+
+
+def test_two_workers_give_the_same_episodes_as_one(reference, tmp_path):
+    ref_out, _ = reference
+    out = tmp_path / "w2"
+    generate(_config(out, workers=2), progress=False)
+    assert validate(out) == []
+    _same(_content(out), _content(ref_out))
+
+
+def test_a_different_command_cannot_reuse_the_folder(reference):
+    out, _ = reference
+    cfg = GenerateConfig(tasks=(TASK,), episodes=3, out=str(out), seed=5, shard_size=1, camera_size=16,
+                         tactile_scale=0.25, spec=RandomizationSpec(dr=("tactile",)))
+    with pytest.raises(ValueError, match="different generate command.*episodes"):
+        generate(cfg, progress=False)
+
+
+def test_bad_generate_arguments_are_refused(capsys):
+    from tacsim.cli.main import main
+    assert main(["generate", "--task", "PegInHole", "--episodes", "0", "--out", "/tmp/x"]) == 2
+    assert "--episodes must be a positive integer" in capsys.readouterr().err
+    assert main(["generate", "--task", "PegInHole", "--episodes", "1", "--perturb", "wind", "--out", "/tmp/x"]) == 2
+    assert "unknown perturbation 'wind'" in capsys.readouterr().err
+    assert main(["generate", "--task", "Juggling", "--episodes", "1", "--out", "/tmp/x"]) == 2
+    assert "unknown task" in capsys.readouterr().err
