@@ -121,23 +121,31 @@ def make_env(cfg: GenerateConfig, task: str):
                                      tactile=True, tactile_scale=cfg.tactile_scale))
 
 
-def apply_draw(env, draw) -> dict:
-    """Apply what the factory itself can apply (tactile sensor randomization) and return the reset
-    options that carry the rest of the draw to the task."""
+def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
+    """Apply what the factory itself can (tactile sensor, visual and physical randomization) and
+    return the reset options that carry the rest of the draw (perturbations, clearance) to the task,
+    plus the names of what was applied here."""
     from randomization.sensor_dr import randomized_sensor_config
+    applied = scene_randomizer.apply(draw.values)
     sensor = env.robot.sensor
     base = env.sensor_config
     if sensor is not None and base is not None:
         sensor.set_config(randomized_sensor_config(base, draw.values.get("tactile")))
-    return {"randomization": draw.values}
+        if draw.values.get("tactile"):
+            applied.append("tactile")
+    return {"randomization": draw.values}, applied
 
 
-def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int):
+def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_randomizer=None):
     """One expert episode. Returns (EpisodeRecord or None, summary dict)."""
+    from randomization.scene_dr import SceneRandomizer
     from tasks.base import MAX_STEPS
     draw = draw_episode(cfg.spec, cfg.seed, plan.task, ep)
-    options = apply_draw(env, draw)
+    scene_randomizer = scene_randomizer or SceneRandomizer(env)
+    options, applied = apply_draw(env, draw, scene_randomizer)
     obs, info = env.reset(seed=draw.env_seed, options=options)
+    # What the task itself applied from options["randomization"] (perturbations, clearance).
+    applied += list(getattr(env.task, "applied_randomization", []))
     expert = env.expert()
     max_steps = cfg.max_steps or MAX_STEPS[env.env_id]
     views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
@@ -164,7 +172,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int):
         if terminated or truncated:
             break
     success = bool(info["success"])
-    summary = {"episode": ep, "task": plan.task, "success": success, "steps": len(rec["action"]),
+    summary = {"episode": ep, "task": plan.task, "success": success, "steps": len(rec["action"]), "applied": applied,
                "unstable": bool(info.get("unstable", False)), "final_phase": info["phase"], "draw": draw.to_dict()}
     if not success:
         return None, summary
@@ -172,7 +180,8 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int):
         for k in ("observation.tactile.markers", "next.success"):
             rec.pop(k)
     frames = {k: np.asarray(v) for k, v in rec.items()}
-    meta = {"success": True, "task": plan.task, "draw": draw.to_dict(), "steps": summary["steps"]}
+    meta = {"success": True, "task": plan.task, "draw": draw.to_dict(), "applied": applied,
+            "steps": summary["steps"]}
     return EpisodeRecord(plan.first_global_episode + ep - plan.episodes[0], plan.task_index,
                          env.task.instruction, frames, meta), summary
 
@@ -183,11 +192,13 @@ def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
     plan = ShardPlan(**{**plan_dict, "episodes": tuple(plan_dict["episodes"])})
     root = Path(cfg.out)
     t0 = time.perf_counter()
+    from randomization.scene_dr import SceneRandomizer
     env = make_env(cfg, plan.task)
     try:
         records, summaries = [], []
+        randomizer = SceneRandomizer(env)
         for ep in plan.episodes:
-            rec, s = run_episode(env, cfg, plan, ep)
+            rec, s = run_episode(env, cfg, plan, ep, randomizer)
             summaries.append(s)
             if rec is not None:
                 records.append(rec)

@@ -82,8 +82,43 @@ class World:
         import sapien
         self.scene = sapien.Scene()
         self.scene.set_ambient_light(list(self.config.ambient_light))
-        self.scene.add_directional_light([0.3, 0.4, -1.0], [0.9, 0.9, 0.9], shadow=False)
+        self.key_light = self.scene.add_directional_light(list(self.NOMINAL_KEY_DIRECTION),
+                                                          list(self.NOMINAL_KEY_COLOR), shadow=False)
         self.scene.add_point_light([0.6, -0.6, 1.2], [0.6, 0.6, 0.6])
+
+    NOMINAL_KEY_DIRECTION = (0.3, 0.4, -1.0)
+    NOMINAL_KEY_COLOR = (0.9, 0.9, 0.9)
+
+    def set_key_light(self, direction, color) -> None:
+        """Direction (world, toward the scene) and RGB colour (intensity folded in) of the main light."""
+        import sapien
+        d = np.asarray(direction, np.float64)
+        d = d / np.linalg.norm(d)
+        # A directional light shines along its entity's +x axis.
+        from tacsim.camera import look_at
+        pose = look_at(np.zeros(3), d, up=(0.0, 0.0, 1.0) if abs(d[2]) < 0.99 else (1.0, 0.0, 0.0))
+        self.key_light.set_entity_pose(sapien.Pose(pose.p, pose.q))
+        self.key_light.set_color(list(np.clip(np.asarray(color, np.float64), 0.0, None)))
+
+    def set_color(self, body: Body, rgba) -> None:
+        """Render colour of every visual shape of a body (the physics is untouched)."""
+        import sapien
+        for entity in body.render_entities.values():
+            comp = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+            for shape in comp.render_shapes:
+                for part in shape.parts:
+                    part.material.base_color = list(rgba)
+
+    def colors(self, body: Body) -> list:
+        """Base colours of a body's render shapes, in order (what set_color changes)."""
+        import sapien
+        out = []
+        for entity in body.render_entities.values():
+            comp = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+            for shape in comp.render_shapes:
+                for part in shape.parts:
+                    out.append(list(part.material.base_color))
+        return out
 
     def close(self) -> None:
         if self.pb is not None:
