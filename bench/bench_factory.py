@@ -1,0 +1,64 @@
+"""Benchmark: the data factory, full and cmp mode, 1 and 2 workers (episodes/hour, frames/s, bytes/frame).
+
+    .venv/bin/python bench/bench_factory.py [--episodes 4] [--task PegInHole]
+
+Each configuration generates a fresh dataset into a temporary folder with the default sizes
+(96 x 96 cameras, 240 x 320 touch) and reports the wall time of the whole `generate` call
+(process start-up and shader compilation included, as a user sees it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def dir_bytes(root: Path, sub: str = "") -> int:
+    return sum(p.stat().st_size for p in (root / sub).rglob("*") if p.is_file())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--episodes", type=int, default=4)
+    ap.add_argument("--task", default="PegInHole")
+    ap.add_argument("--modes", default="full,cmp")
+    ap.add_argument("--workers", default="1,2")
+    args = ap.parse_args()
+    from randomization.cli import resolve_tasks
+    from randomization.factory import GenerateConfig, generate
+    from randomization.specs import RandomizationSpec
+    task = resolve_tasks(args.task)
+    base = {}
+    for mode in args.modes.split(","):
+        for workers in (int(w) for w in args.workers.split(",")):
+            out = Path(tempfile.mkdtemp(prefix="bench_factory_")) / "ds"
+            cfg = GenerateConfig(tasks=task, episodes=args.episodes, out=str(out), seed=0, mode=mode,
+                                 workers=workers, shard_size=max(1, args.episodes // 2),
+                                 spec=RandomizationSpec(dr=("visual", "physics", "tactile")))
+            t0 = time.perf_counter()
+            s = generate(cfg, progress=False)
+            dt = time.perf_counter() - t0
+            frames = max(s["frames"], 1)
+            rec = {"name": f"factory/{mode}/workers{workers}", "frames_per_s": round(s["frames"] / dt, 2),
+                   "episodes_per_hour": round(3600 * (s["episodes"] + s["failed"]) / dt, 1),
+                   "episodes": s["episodes"], "failed": s["failed"], "frames": s["frames"], "seconds": round(dt, 1),
+                   "bytes_per_frame": round(dir_bytes(out) / frames), "tactile_bytes_per_frame":
+                   round(dir_bytes(out, "videos/observation.tactile.image") / frames),
+                   "task": task[0], "machine": f"{platform.machine()} {os.cpu_count()} cpu"}
+            base.setdefault(mode, rec["frames_per_s"])
+            rec["speedup_vs_1_worker"] = round(rec["frames_per_s"] / base[mode], 2) if base[mode] else None
+            print(json.dumps(rec), flush=True)
+            shutil.rmtree(out.parent, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
