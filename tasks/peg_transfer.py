@@ -184,7 +184,11 @@ class TransferExpert(SpiralInsertExpert):
             # dithering (pushing along the estimate would drag the ring on the post and jam it).
             true = t.target_frame()
             rel = true.inv() * part
-            if -rel.p[2] > self.release_depth_m:
+            # Release at the depth, or earlier when the ring stops going down (caught on the post's
+            # side): past 2 mm the post is inside the bore, and the free ring slides down by itself.
+            # A rising force means it caught: pushing on would tilt it in the grasp until it wedges.
+            caught = info["ft_force_n"] > 3.0 or self.steps_in_stage > 12
+            if -rel.p[2] > self.release_depth_m or (caught and -rel.p[2] > 0.002):
                 self._go("release")
             self.estimate = true
             goal = self._tcp_for_part(self._part_goal([0.0, 0.0, rel.p[2] - 0.004]))
