@@ -1,0 +1,87 @@
+"""Trainers: metrics file, save/load round trip, resume equals the uninterrupted run, seed reproducibility."""
+
+import json
+
+import pytest
+import torch
+
+from policy import config as C
+from policy.data import CMPFrames, StreamMismatchError
+from policy.trainer import CheckpointError, load_checkpoint, load_cmp, load_tactile_ae, train_cmp, train_tactile_ae
+
+
+def _weights(path):
+    return load_checkpoint(path)["model"]
+
+
+def _same(a, b):
+    return all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_train_cmp_writes_metrics_and_round_trips(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    out = tmp_path / "cmp.pt"
+    m = train_cmp(corpus, out, smoke_cmp_cfg, smoke_train, progress=False)
+    for key in ("rec_mse", "nll", "codes_used", "perplexity", "dead_codes", "sigma_by_phase", "sigma_contact",
+                "sigma_free", "codes_used_contact", "codes_used_free"):
+        assert key in m, key
+    lines = [json.loads(x) for x in (tmp_path / "cmp.pt.metrics.jsonl").read_text().splitlines()]
+    assert {x["event"] for x in lines} == {"train", "eval", "final"}
+    assert "samples_per_s" in lines[0]
+    ck = load_checkpoint(out, "cmp")
+    assert ck["step"] == 6 and ck["config"]["model"] == C.to_dict(smoke_cmp_cfg)
+    assert C.from_dict(C.CMPConfig, ck["config"]["model"]) == smoke_cmp_cfg
+    model = load_cmp(out)
+    frames = CMPFrames(corpus, smoke_cmp_cfg)
+    b = frames.batch([0, 20, 40])
+    torch.manual_seed(0)
+    o1 = model(b["images"], b["prev_action"], b["tactile"])
+    o2 = load_cmp(out)(b["images"], b["prev_action"], b["tactile"])
+    assert torch.equal(o1["recon"], o2["recon"]) and torch.equal(o1["code"], o2["code"])
+    with pytest.raises(CheckpointError, match="cmp checkpoint, expected tactile-ae"):
+        load_tactile_ae(out)
+
+
+def test_same_seed_same_weights_and_resume_equals_uninterrupted(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    a, b, c = tmp_path / "a.pt", tmp_path / "b.pt", tmp_path / "c.pt"
+    train_cmp(corpus, a, smoke_cmp_cfg, smoke_train, progress=False)
+    train_cmp(corpus, b, smoke_cmp_cfg, smoke_train, progress=False)
+    assert _same(_weights(a), _weights(b))
+    train_cmp(corpus, c, smoke_cmp_cfg, C.replace(smoke_train, steps=3), progress=False)
+    assert load_checkpoint(c)["step"] == 3
+    train_cmp(corpus, c, smoke_cmp_cfg, smoke_train, progress=False)  # resumes at step 3
+    assert load_checkpoint(c)["step"] == 6
+    assert _same(_weights(a), _weights(c))
+    d = tmp_path / "d.pt"
+    train_cmp(corpus, d, smoke_cmp_cfg, C.replace(smoke_train, seed=1), progress=False)
+    assert not _same(_weights(a), _weights(d))
+
+
+def test_resume_refuses_another_model_config(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    out = tmp_path / "x.pt"
+    train_cmp(corpus, out, smoke_cmp_cfg, C.replace(smoke_train, steps=2), progress=False)
+    with pytest.raises(CheckpointError, match="different model config"):
+        train_cmp(corpus, out, C.replace(smoke_cmp_cfg, codebook_size=8), smoke_train, progress=False)
+
+
+def test_tactile_ae_then_frozen_in_cmp_then_fine_tune(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    ae = tmp_path / "ae.pt"
+    m = train_tactile_ae(corpus, ae, smoke_cmp_cfg.tactile, smoke_train, progress=False)
+    assert m["rec_mse"] > 0 and "codes_used" in m
+    ae_model = load_tactile_ae(ae)
+    cmp = tmp_path / "cmp.pt"
+    train_cmp(corpus, cmp, smoke_cmp_cfg, smoke_train, tactile_ae=ae, progress=False)
+    ck = load_checkpoint(cmp)
+    assert ck["config"]["run"]["freeze_ae"] is True
+    enc = {k[3:]: v for k, v in ck["model"].items() if k.startswith("ae.")}
+    assert _same(enc, ae_model.state_dict()), "the frozen AE changed during CMP training"
+    ft = tmp_path / "ft.pt"
+    train_cmp(corpus, ft, C.cmp_preset("smoke"), C.replace(smoke_train, steps=2), init=cmp, progress=False,
+              episodes=[0, 3])
+    ck2 = load_checkpoint(ft)
+    assert ck2["config"]["run"]["init"] == str(cmp) and ck2["step"] == 2 and ck2["config"]["run"]["episodes"] == [0, 3]
+
+
+def test_missing_stream_is_a_clear_error(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    cfg = C.replace(smoke_cmp_cfg, views=("wrist", "side"))
+    with pytest.raises(StreamMismatchError, match="missing camera stream 'observation.images.side'"):
+        train_cmp(corpus, tmp_path / "y.pt", cfg, smoke_train, progress=False)
