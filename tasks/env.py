@@ -229,8 +229,10 @@ class TacsimEnv(gymnasium.Env):
         self._last_tactile = frame
         state = np.nan_to_num(self.robot.state(), nan=0.0, posinf=1e3, neginf=-1e3).clip(-1e3, 1e3)
         obs = {**self._images(),
-               TACTILE_IMAGE: np.ascontiguousarray(frame.image, np.uint8),
-               TACTILE_MARKERS: np.asarray(frame.markers_current, np.float32).reshape(-1, 2),
+               # Copies: without touch the frame is the cached reference, and observations must
+               # not share arrays between calls (users keep them).
+               TACTILE_IMAGE: np.array(frame.image, np.uint8, copy=True, order="C"),
+               TACTILE_MARKERS: np.array(frame.markers_current, np.float32, copy=True).reshape(-1, 2),
                STATE: state.astype(np.float32),
                INSTRUCTION: self.task.instruction}
         self._obs = obs

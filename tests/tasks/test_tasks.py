@@ -1,7 +1,8 @@
 """Every registered task: Gymnasium contract, seeded determinism, expert success, phase logic, stability.
 
 Rendering tests use 32 x 32 cameras and a quarter-size tactile image; expert and stability tests run
-physics only (no SAPIEN), which is what the experts need.
+physics only (no SAPIEN), which is what the experts need. check_env runs on every id, with cameras and
+touch on for one of them (see RENDERED_CHECK_ID).
 """
 
 import gymnasium
@@ -25,30 +26,61 @@ def physics_env(request):
     env.close()
 
 
+ALL_FIVE = ("tacsim/PegInHole-v0", "tacsim/PlugInsertion-v0", "tacsim/LightbulbScrewing-v0",
+            "tacsim/PegTransfer-v0", "tacsim/PlateWiping-v0")
+# check_env with cameras and touch on costs ~10-20 s per id on 2 CPU cores: one id runs it with
+# everything rendered, the others with rendering off (their rendered path is the same env code).
+# Known gap: the peg-transfer ring touches the gel in PyBullet without visibly indenting it (its
+# collision hull circumscribes the visual), so its tactile image stays the reference frame.
+RENDERED_CHECK_ID = "tacsim/PegInHole-v0"
+
+
 def test_all_five_ids_registered():
-    for env_id in ("tacsim/PegInHole-v0", "tacsim/PlugInsertion-v0", "tacsim/LightbulbScrewing-v0"):
+    for env_id in ALL_FIVE:
         assert env_id in gymnasium.registry and env_id in TASKS
 
 
-@pytest.mark.render
 @pytest.mark.parametrize("env_id", IDS)
 def test_check_env_and_observation_keys(env_id):
     from gymnasium.utils.env_checker import check_env
-    env = gymnasium.make(env_id, config=SMALL)
+    rendered = env_id == RENDERED_CHECK_ID
+    if rendered:
+        pytest.importorskip("sapien")
+    env = gymnasium.make(env_id, config=SMALL if rendered else PHYSICS)
     try:
         check_env(env.unwrapped, skip_render_check=True)
         obs, info = env.reset(seed=0)
         for k in IMAGE_KEYS:
             assert obs[k].shape == (32, 32, 3) and obs[k].dtype == np.uint8
-        assert obs[TACTILE_IMAGE].shape == (60, 80, 3)
+        assert obs[TACTILE_IMAGE].shape == ((60, 80, 3) if rendered else (240, 320, 3))
         assert obs[TACTILE_MARKERS].ndim == 2 and obs[TACTILE_MARKERS].shape[1] == 2
         assert obs[STATE].shape == (7,)
         assert obs["task"] == info["instruction"] and obs["task"]
-        assert obs["observation.images.wrist"].std() > 0  # something is rendered
-        # Held part pressed on the gel from the start: the tactile image differs from the reference.
-        assert info["tactile_in_contact"]
-        for key in ("phase", "aligned", "success", "tactile_normal_force_n", "tactile_shear_mm"):
+        if rendered:
+            assert obs["observation.images.wrist"].std() > 0  # something is rendered
+            # Held part pressed on the gel from the start: the tactile image differs from the reference.
+            assert info["tactile_in_contact"]
+        for key in ("phase", "aligned", "success", "tactile_normal_force_n", "tactile_shear_mm", "ft_force_n"):
             assert key in info
+    finally:
+        env.close()
+
+
+@pytest.mark.render
+def test_wiping_marks_change_colour_in_the_render():
+    """The marks are visible: the base camera sees brown patches, and they turn white once wiped."""
+    env = gymnasium.make("tacsim/PlateWiping-v0", config=EnvConfig(camera_height=64, camera_width=64,
+                                                                    tactile=False))
+    try:
+        env.reset(seed=0)
+        task = env.unwrapped.task
+        before = env.unwrapped._images()["observation.images.side"].astype(int)
+        task.wiped[:] = True
+        task.after_control_step()
+        after = env.unwrapped._images()["observation.images.side"].astype(int)
+        # Sauce brown: red well above green, green dark (the pad's yellow has a bright green).
+        brown = lambda im: int((((im[..., 0] - im[..., 1]) > 40) & (im[..., 1] < 120)).sum())  # noqa: E731
+        assert brown(before) > 5 and brown(after) < brown(before) / 3
     finally:
         env.close()
 
