@@ -195,7 +195,10 @@ def tactile_preset(name: str) -> TactileAEConfig:
     if name == "paper":
         return TactileAEConfig()
     if name == "cpu":
-        return TactileAEConfig(base_channels=16, channel_mult=(1, 1, 2, 4), codebook_size=256)
+        # Half-resolution input (64x80), one downsampling level less: z keeps its 3x16x20 shape and a
+        # training step costs ~4x less than 128x160 on this 2-core machine.
+        return TactileAEConfig(base_channels=8, channel_mult=(1, 2, 4), codebook_size=256,
+                               norm=TactileNormConfig(height=64, width=80))
     if name == "smoke":
         return TactileAEConfig(base_channels=8, channel_mult=(1, 2, 2), codebook_size=32,
                                norm=TactileNormConfig(height=32, width=40))
@@ -220,7 +223,10 @@ def train_preset(name: str) -> TrainConfig:
     if name == "smoke":
         return TrainConfig(steps=20, batch_size=8, warmup_steps=2, eval_every=10, save_every=10, log_every=5,
                            eval_frames=64)
-    if name in ("cpu", "paper"):
+    if name == "cpu":
+        return TrainConfig(steps=600, batch_size=16, warmup_steps=50, eval_every=150, save_every=150,
+                           log_every=25, eval_frames=512)
+    if name == "paper":
         return TrainConfig()
     raise ConfigError(f"unknown preset {name!r}; use smoke, cpu or paper")
 

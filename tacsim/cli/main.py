@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "assets.cli",
     "tasks.cli",
     "randomization.cli",
+    "policy.cli",
 )
 
 

@@ -1,0 +1,123 @@
+"""Verbs of the policy package: `tacsim train tactile-ae|cmp` and `tacsim cmp inspect|import-real`."""
+
+from __future__ import annotations
+
+import json
+
+
+def _train_args(p) -> None:
+    p.add_argument("--data", required=True, help="dataset root (LeRobot v3 layout: a tacsim corpus or real data)")
+    p.add_argument("--out", required=True, help="checkpoint file; an existing one of the same config is resumed")
+    p.add_argument("--preset", choices=("smoke", "cpu", "paper"), default="cpu",
+                   help="model and training sizes (paper: the authors' sizes; smoke: tiny, for tests)")
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--batch-size", type=int, default=None)
+    p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
+    p.add_argument("--eval-every", type=int, default=None)
+    p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint at --out and start over")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def register(sub) -> None:
+    train = sub.add_parser("train", help="train the tactile autoencoder or the Cross-Modal Predictor")
+    tsub = train.add_subparsers(dest="model", metavar="MODEL", required=True)
+    ae = tsub.add_parser("tactile-ae", help="UniT-style tactile autoencoder (128x160 -> 3x16x20)")
+    _train_args(ae)
+    ae.set_defaults(func=run_train_ae)
+    cmp = tsub.add_parser("cmp", help="Cross-Modal Predictor with contact primitives")
+    _train_args(cmp)
+    cmp.add_argument("--tactile-ae", default=None, help="a tactile-ae checkpoint to freeze (else the AE trains jointly)")
+    cmp.add_argument("--init", default=None, help="a CMP checkpoint to fine-tune from (e.g. sim-pretrained, on real data)")
+    cmp.add_argument("--views", default=None, help="camera views, comma list (default: the preset's)")
+    cmp.add_argument("--episodes", default=None, help="train only on these episode indices (comma list or A-B)")
+    cmp.add_argument("--lambda-pred", type=float, default=None, help="weight of the prediction NLL")
+    cmp.add_argument("--var-weight", type=float, default=None, help="weight of the log-variance term in the NLL")
+    cmp.set_defaults(func=run_train_cmp)
+
+    c = sub.add_parser("cmp", help="inspect a trained CMP; import real recordings")
+    csub = c.add_subparsers(dest="action", metavar="ACTION", required=True)
+    ins = csub.add_parser("inspect", help="per-frame primitives, sigma, phase; t-SNE, sigma and reconstruction plots")
+    ins.add_argument("ckpt")
+    ins.add_argument("--data", required=True)
+    ins.add_argument("--out", required=True)
+    ins.add_argument("--tsne-points", type=int, default=1500)
+    ins.set_defaults(func=run_inspect)
+    imp = csub.add_parser("import-real", help="plain folder of real recordings -> dataset (see policy/realdata.py)")
+    imp.add_argument("src")
+    imp.add_argument("--out", required=True)
+    imp.add_argument("--fps", type=float, default=None)
+    imp.set_defaults(func=run_import)
+
+
+def _episodes(text: str | None) -> list[int] | None:
+    if not text:
+        return None
+    out: list[int] = []
+    for part in text.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out += list(range(int(a), int(b) + 1))
+        else:
+            out.append(int(part))
+    return out
+
+
+def _train_cfg(args):
+    from policy import config as C
+
+    t = C.train_preset(args.preset)
+    over = {"steps": args.steps, "batch_size": args.batch_size, "lr": args.lr, "seed": args.seed,
+            "num_threads": args.threads, "eval_every": args.eval_every,
+            "lambda_pred": getattr(args, "lambda_pred", None), "var_weight": getattr(args, "var_weight", None)}
+    t = C.replace(t, **{k: v for k, v in over.items() if v is not None})
+    if args.steps is not None and args.eval_every is None:
+        t = C.replace(t, eval_every=max(1, t.steps // 4), save_every=max(1, min(t.save_every, t.steps)))
+    return t
+
+
+def _print(metrics: dict) -> None:
+    print(json.dumps({k: (round(v, 5) if isinstance(v, float) else v) for k, v in metrics.items()}, indent=1))
+
+
+def run_train_ae(args) -> int:
+    from policy import config as C
+    from policy.trainer import train_tactile_ae
+
+    m = train_tactile_ae(args.data, args.out, C.tactile_preset(args.preset), _train_cfg(args), fresh=args.fresh,
+                         progress=not args.quiet)
+    _print(m)
+    print(f"checkpoint: {args.out}  metrics: {args.out}.metrics.json")
+    return 0
+
+
+def run_train_cmp(args) -> int:
+    from policy import config as C
+    from policy.trainer import train_cmp
+
+    cfg = C.cmp_preset(args.preset)
+    if args.views:
+        cfg = C.replace(cfg, views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
+    m = train_cmp(args.data, args.out, cfg, _train_cfg(args), tactile_ae=args.tactile_ae, init=args.init,
+                  fresh=args.fresh, progress=not args.quiet, episodes=_episodes(args.episodes))
+    _print(m)
+    print(f"checkpoint: {args.out}  metrics: {args.out}.metrics.json")
+    return 0
+
+
+def run_inspect(args) -> int:
+    from policy.inspect_cmp import inspect_cmp
+
+    s = inspect_cmp(args.ckpt, args.data, args.out, tsne_points=args.tsne_points)
+    _print(s)
+    print(f"wrote {args.out}/frames.csv, primitives.npz, summary.json, tsne.png, sigma.png, recon.png")
+    return 0
+
+
+def run_import(args) -> int:
+    from policy.realdata import import_plain_folder
+
+    info = import_plain_folder(args.src, args.out, fps=args.fps)
+    print(f"{args.out}: {info['total_episodes']} episodes, {info['total_frames']} frames")
+    return 0

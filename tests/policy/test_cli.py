@@ -1,0 +1,28 @@
+"""The verbs end to end on the synthetic corpus: train tactile-ae, train cmp (frozen AE), inspect."""
+
+import json
+
+from tacsim.cli.main import main
+
+
+def test_train_and_inspect_verbs(corpus, tmp_path, capsys):
+    ae, cmp, ins = tmp_path / "ae.pt", tmp_path / "cmp.pt", tmp_path / "inspect"
+    common = ["--preset", "smoke", "--steps", "4", "--quiet"]
+    assert main(["train", "tactile-ae", "--data", str(corpus), "--out", str(ae), *common]) == 0
+    assert main(["train", "cmp", "--data", str(corpus), "--tactile-ae", str(ae), "--out", str(cmp), *common]) == 0
+    assert json.loads((tmp_path / "cmp.pt.metrics.json").read_text())["metrics"]["step"] == 4
+    assert main(["cmp", "inspect", str(cmp), "--data", str(corpus), "--out", str(ins), "--tsne-points", "60"]) == 0
+    for name in ("frames.csv", "primitives.npz", "summary.json", "tsne.png", "sigma.png", "recon.png"):
+        assert (ins / name).stat().st_size > 0, name
+    rows = (ins / "frames.csv").read_text().splitlines()
+    assert rows[0].split(",")[:6] == ["episode", "frame", "task", "phase", "contact", "sigma"] and len(rows) == 181
+
+
+def test_user_errors_are_one_line(corpus, tmp_path, capsys):
+    rc = main(["train", "cmp", "--data", str(corpus), "--out", str(tmp_path / "x.pt"), "--preset", "smoke",
+               "--views", "wrist,side", "--steps", "1", "--quiet"])
+    assert rc == 2
+    assert "missing camera stream 'observation.images.side'" in capsys.readouterr().err
+    assert main(["train", "cmp", "--data", str(corpus), "--init", str(tmp_path / "none.pt"),
+                 "--out", str(tmp_path / "y.pt"), "--preset", "smoke", "--quiet"]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
