@@ -1,0 +1,136 @@
+"""Policy benchmarks and checks: CMP training throughput and inference latency, time to a reconstruction
+error, and the sim-to-real gain of pre-training. Readable top to bottom; one JSON line per result.
+
+    python bench/bench_policy.py speed                       # samples/s and latency (cpu + paper presets)
+    python bench/bench_policy.py time-to-error LOG.jsonl MSE  # from a trainer's metrics.jsonl
+    python bench/bench_policy.py sim2real --pretrained CKPT --real DIR --steps 150 --ft-episodes 0,1,5,6
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench._common import timeit  # noqa: E402
+from policy import config as C  # noqa: E402
+from policy.cmp import CrossModalPredictor  # noqa: E402
+
+
+def speed(args) -> None:
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    for preset in args.presets.split(","):
+        cfg = C.cmp_preset(preset)
+        m = CrossModalPredictor(cfg)
+        opt = torch.optim.AdamW(m.parameters(), lr=1e-4)
+        h, w = cfg.tactile.norm.height, cfg.tactile.norm.width
+        v, s = len(cfg.views), cfg.image_size
+        for bs in (args.batch,):
+            x = (torch.rand(bs, v, 3, s, s), torch.randn(bs, 7), torch.rand(bs, 3, h, w) * 2 - 1)
+
+            def step():
+                o = m(*x)
+                loss = m.loss(o, x[2])["loss"]
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+
+            m.train()
+            sec = timeit(step, min_seconds=args.seconds, warmup=2, min_iters=3)
+            print(json.dumps({"name": f"cmp_train_{preset}", "batch": bs, "samples_per_s": round(bs / sec, 2),
+                              "s_per_step": round(sec, 3), "params_M": round(sum(p.numel() for p in m.parameters()) / 1e6, 2),
+                              "threads": 1}))
+        m.eval()
+        x1 = (torch.rand(1, v, 3, s, s), torch.randn(1, 7), torch.rand(1, 3, h, w) * 2 - 1)
+        with torch.no_grad():
+            sec = timeit(lambda: m(*x1), min_seconds=args.seconds, warmup=2, min_iters=3)
+        print(json.dumps({"name": f"cmp_infer_{preset}", "batch": 1, "ms_per_frame": round(1000 * sec, 2), "threads": 1}))
+
+
+def time_to_error(args) -> None:
+    rows = [json.loads(x) for x in Path(args.log).read_text().splitlines()]
+    sps = {r["step"]: r["samples_per_s"] for r in rows if r["event"] == "train"}
+    ck_cfg = json.loads(Path(args.log.replace(".jsonl", ".json")).read_text())["config"]
+    bs = ck_cfg["train"]["batch_size"]
+    for r in rows:
+        if r["event"] in ("eval", "final") and r["rec_mse"] <= args.mse:
+            step = r["step"]
+            rate = sps.get(step) or sps[max(k for k in sps if k <= step)]
+            print(json.dumps({"name": "time_to_rec_mse", "target_mse": args.mse, "reached_mse": round(r["rec_mse"], 5),
+                              "step": step, "seconds": round(step * bs / rate, 1), "batch": bs,
+                              "train_frames": ck_cfg["run"]["train_frames"], "data": ck_cfg["run"]["data"]}))
+            return
+    print(json.dumps({"name": "time_to_rec_mse", "target_mse": args.mse, "reached": False}))
+
+
+def sim2real(args) -> None:
+    """Fine-tune the sim-pretrained CMP and a from-scratch CMP on the same few 'real' episodes for the
+    same number of steps; evaluate both on the remaining (held-out) real episodes."""
+    from policy.data import CMPFrames
+    from policy.metrics import run_cmp, summarize
+    from policy.trainer import load_checkpoint, load_cmp, train_cmp
+    from randomization.dataset.reader import DatasetReader
+
+    ft_eps = [int(e) for e in args.ft_episodes.split(",")]
+    all_eps = sorted(DatasetReader(args.real).episodes)
+    test_eps = [e for e in all_eps if e not in ft_eps]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    pre_cfg = C.from_dict(C.CMPConfig, load_checkpoint(args.pretrained, "cmp")["config"]["model"])
+    tcfg = C.replace(C.train_preset("cpu"), steps=args.steps, eval_every=10 ** 9, save_every=args.steps,
+                     warmup_steps=min(20, args.steps // 5), lr=args.lr, seed=args.seed)
+    results = {}
+    for name, init in (("pretrained", args.pretrained), ("scratch", None)):
+        ck = out / f"ft_{name}.pt"
+        t0 = time.perf_counter()
+        train_cmp(args.real, ck, pre_cfg, tcfg, init=init, fresh=True, progress=False, episodes=ft_eps,
+                  val_fraction=0.0)
+        model = load_cmp(ck)
+        frames = CMPFrames(args.real, model.cfg, episodes=test_eps)
+        s = summarize(run_cmp(model, frames, np.arange(len(frames))), model)
+        results[name] = {k: s[k] for k in ("rec_mse", "nll", "pred_mse", "sigma_contact", "sigma_free",
+                                           "codes_used_contact", "codes_used_free") if k in s}
+        results[name]["train_seconds"] = round(time.perf_counter() - t0, 1)
+    gain = 1 - results["pretrained"]["rec_mse"] / results["scratch"]["rec_mse"]
+    rec = {"name": "sim2real_finetune", "steps": args.steps, "ft_episodes": ft_eps, "test_episodes": test_eps,
+           "test_frames": len(frames), "real": args.real, "pretrained": args.pretrained, **results,
+           "rec_mse_reduction_by_pretraining": round(gain, 3)}
+    (out / "sim2real.json").write_text(json.dumps(rec, indent=2))
+    print(json.dumps(rec))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="what", required=True)
+    s = sub.add_parser("speed")
+    s.add_argument("--presets", default="cpu,paper")
+    s.add_argument("--batch", type=int, default=16)
+    s.add_argument("--seconds", type=float, default=5.0)
+    s.set_defaults(func=speed)
+    t = sub.add_parser("time-to-error")
+    t.add_argument("log")
+    t.add_argument("mse", type=float)
+    t.set_defaults(func=time_to_error)
+    r = sub.add_parser("sim2real")
+    r.add_argument("--pretrained", required=True)
+    r.add_argument("--real", required=True)
+    r.add_argument("--ft-episodes", required=True)
+    r.add_argument("--steps", type=int, default=150)
+    r.add_argument("--lr", type=float, default=3e-4)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", default="out/policy/sim2real")
+    r.set_defaults(func=sim2real)
+    args = p.parse_args()
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
