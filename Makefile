@@ -11,7 +11,9 @@ install:
 demo: install
 	@$(VENV)/bin/tacsim demo --out $(OUT)
 
-test: install
+# The tests also cover the optional extras (Ray), so they install them.
+test:
+	@bash scripts/install.sh --extras
 	@$(PY) -m pytest -q $(PYTEST_ARGS)
 
 bench: install

@@ -9,23 +9,34 @@ from __future__ import annotations
 import os
 
 
-def run_with_ray(jobs: list, workers: int, on_result) -> None:
+def _import_roots() -> list[str]:
+    """Where tacsim's top-level packages live, so local Ray workers import the same code."""
+    from pathlib import Path
+
+    import randomization
+    return [str(Path(randomization.__file__).resolve().parents[1])]
+
+
+def run_with_ray(jobs: list, workers: int, on_result, fn=None) -> None:
+    """Run fn(*job) for every job as a Ray task (fn defaults to factory.run_shard)."""
     try:
         import ray
     except ImportError:
         raise ValueError("--backend ray needs the optional Ray extra: .venv/bin/pip install ray==2.60.0 "
                          "(or use --backend local)") from None
-    from randomization.factory import run_shard
+    if fn is None:
+        from randomization.factory import run_shard as fn
     started = False
     if not ray.is_initialized():
         address = os.environ.get("RAY_ADDRESS")
         if address:
             ray.init(address=address)
         else:
-            ray.init(num_cpus=workers, include_dashboard=False, _node_ip_address="127.0.0.1")
+            ray.init(num_cpus=workers, include_dashboard=False, _node_ip_address="127.0.0.1",
+                     runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(_import_roots())}})
         started = True
     try:
-        remote = ray.remote(num_cpus=1, max_retries=3, max_calls=4)(run_shard)
+        remote = ray.remote(num_cpus=1, max_retries=3, max_calls=4)(fn)
         pending = [remote.remote(*j) for j in jobs]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)

@@ -80,5 +80,20 @@ ensure_venv() {
     say "virtualenv ready ($VENV)"
 }
 
+ensure_extras() {
+    local stamp="$VENV/.tacsim-extras-stamp" want
+    want="$(sha256sum "$ROOT/requirements-extras.lock" | cut -d' ' -f1)"
+    if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+        say "optional extras up to date"
+        return
+    fi
+    say "installing optional extras (requirements-extras.lock: Ray)"
+    "$VENV/bin/pip" install -q --disable-pip-version-check --no-deps -r "$ROOT/requirements-extras.lock"
+    echo "$want" > "$stamp"
+}
+
 ensure_vulkan
 ensure_venv
+if [ "${1:-}" = "--extras" ]; then
+    ensure_extras
+fi

@@ -119,3 +119,35 @@ def test_bad_generate_arguments_are_refused(capsys):
     assert "unknown perturbation 'wind'" in capsys.readouterr().err
     assert main(["generate", "--task", "Juggling", "--episodes", "1", "--out", "/tmp/x"]) == 2
     assert "unknown task" in capsys.readouterr().err
+
+
+def test_ray_backend_gives_the_same_episodes(reference, tmp_path):
+    pytest.importorskip("ray", reason="Ray is an optional extra; `make test` installs it")
+    ref_out, _ = reference
+    out = tmp_path / "ray"
+    cfg = GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=16,
+                         tactile_scale=0.25, workers=2, backend="ray", spec=RandomizationSpec(dr=("tactile",)))
+    generate(cfg, progress=False)
+    assert validate(out) == []
+    _same(_content(out), _content(ref_out))
+
+
+def _die_once(marker: str, value: int) -> dict:
+    """A task whose first attempt kills its worker process (as an OOM kill or segfault would)."""
+    import os
+    from pathlib import Path
+    if not Path(marker).exists():
+        Path(marker).write_text("died")
+        os._exit(1)
+    return {"value": value, "pid": os.getpid()}
+
+
+def test_ray_retries_a_task_whose_worker_died(tmp_path):
+    pytest.importorskip("ray", reason="Ray is an optional extra; `make test` installs it")
+    import cloudpickle
+
+    from randomization.ray_backend import run_with_ray
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    results = []
+    run_with_ray([(str(tmp_path / "marker"), 7)], 1, results.append, fn=_die_once)
+    assert (tmp_path / "marker").read_text() == "died" and results[0]["value"] == 7
