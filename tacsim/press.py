@@ -112,12 +112,11 @@ def _add_indenter(world: World, cfg: PressConfig, workdir: Path):
     if cfg.indenter == "edge":
         return world.add_primitive("indenter", "box", (2 * r, r, r), mass=mass, rgba=(0.7, 0.6, 0.2, 1)), r * math.sqrt(2)
     mesh = load_indenter_mesh(cfg.indenter, cfg.mesh_units)
-    mesh.apply_translation([0, 0, -mesh.bounds[0][2]])
     obj = workdir / "indenter.obj"
     mesh.export(str(obj))
     body = world.add_mesh("indenter", obj, mass=mass, rgba=(0.75, 0.75, 0.8, 1))
-    com = np.asarray(world.pb.getBasePositionAndOrientation(body.uid)[0])
-    return body, 0.0 if com is None else 0.0
+    # The body frame is the mesh frame, lowest point at z = 0; run_press measures it from the AABB.
+    return body, 0.0
 
 
 def _base_orientation(cfg: PressConfig) -> Rotation:

@@ -20,7 +20,7 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
     problems: list[str] = []
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
-        return [f"meta/info.json: missing (not a finalized dataset; run the same generate command to resume)"]
+        return ["meta/info.json: missing (not a finalized dataset; run the same generate command to resume)"]
     try:
         info = json.loads(info_path.read_text())
     except json.JSONDecodeError as exc:
