@@ -18,6 +18,8 @@ from typing import Any
 
 import yaml
 
+from tacsim.plain import to_plain
+
 PERTURBATIONS = ("grasp", "target", "height")
 DR_GROUPS = ("visual", "physics", "tactile")
 
@@ -133,7 +135,7 @@ class RandomizationSpec:
                 raise SpecError(f"unknown randomization group {d!r}; choose from {', '.join(DR_GROUPS)}")
 
     def to_dict(self) -> dict[str, Any]:
-        return _plain(self)
+        return to_plain(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "RandomizationSpec":
@@ -169,14 +171,6 @@ class RandomizationSpec:
 
     def replace(self, **kw) -> "RandomizationSpec":
         return dataclasses.replace(self, **kw)
-
-
-def _plain(obj):
-    if dataclasses.is_dataclass(obj):
-        return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
-    if isinstance(obj, tuple):
-        return [_plain(v) for v in obj]
-    return obj
 
 
 PRESETS: dict[str, RandomizationSpec] = {

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from tacsim.plain import to_plain
 
 DEFAULT_CONFIG_PATH = Path(__file__).parent / "configs" / "gelsight_mini.yaml"
 
@@ -177,7 +179,7 @@ class SensorConfig:
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        return _to_plain(self)
+        return to_plain(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "SensorConfig":
@@ -207,14 +209,6 @@ def load_sensor_config(path: str | Path | None = None) -> SensorConfig:
         return SensorConfig.from_dict(data)
     except SensorConfigError as exc:
         raise SensorConfigError(f"sensor config {path}: {exc}") from None
-
-
-def _to_plain(obj: Any) -> Any:
-    if is_dataclass(obj):
-        return {f.name: _to_plain(getattr(obj, f.name)) for f in fields(obj)}
-    if isinstance(obj, (tuple, list)):
-        return [_to_plain(v) for v in obj]
-    return obj
 
 
 _NESTED = {"gel": GelConfig, "optics": OpticsConfig, "markers": MarkerConfig, "noise": NoiseConfig}
