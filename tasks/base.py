@@ -8,6 +8,10 @@ A task is one class with a fixed set of hooks, decorated with ``@register_task(i
 * ``evaluate() -> dict``: at least ``aligned``, ``success``, ``phase`` (one of PHASES);
 * ``instruction``: the language instruction;
 * ``make_expert(rng) -> Expert``: a scripted expert with privileged access to the task.
+
+Perturbations (``tasks.perturbations``): a task names what it can apply in ``perturbations`` and
+the bodies of its work surface in ``surface_parts``; the base class applies the height change and the
+target jump, and ``sample_grasp`` the grasp offset, and records them in ``applied_randomization``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tacsim.transforms import Pose
+from tasks.perturbations import Requested, grasp_in_tcp
 
 PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
 TASKS: dict[str, type] = {}
@@ -76,6 +81,91 @@ class Task:
         self.robot = None
         self.step_count = 0
         self.ever_aligned = False
+        self.requested = Requested()
+        self.applied_randomization: list[str] = []
+        self.applied_perturbations: dict = {}
+        self.height_delta_m = 0.0
+        self.target_jump_step: int | None = None
+        self.target_shift_m = np.zeros(2)
+        self._table_dz = 0.0
+
+    # -- perturbations ---------------------------------------------------------------------------
+    perturbations: tuple[str, ...] = ()        # which of grasp / target / height this task applies
+    grasp_limits = (5.0, 5.0, 10.0)            # |along jaw| mm, |along fingers| mm, |tilt| deg
+    nominal_episode_steps = 100                # N of the target jump's time fraction
+    # The work surface: (body attribute, asset attribute, pose attribute) of each body that moves
+    # with the target (height change, target jump).
+    surface_parts: tuple[tuple[str, str, str], ...] = ()
+
+    def begin_episode(self, options: dict | None) -> None:
+        """Called by the env's reset before ``initialize_episode``: parse the draw, forget the last
+        episode's perturbations, put the table back."""
+        self.requested = Requested.from_options(options)
+        self.applied_randomization = []
+        self.applied_perturbations = {}
+        self.height_delta_m = 0.0
+        self.target_jump_step = None
+        self.target_shift_m = np.zeros(2)
+        self._set_table_dz(0.0)
+
+    def apply_reset_perturbations(self) -> None:
+        """Called by the env's reset after ``initialize_episode``: height change, jump schedule."""
+        req = self.requested
+        if req.height_mm is not None and "height" in self.perturbations:
+            d = req.height_mm / 1000.0
+            self._shift_surface(np.array([0.0, 0.0, d]))
+            self._set_table_dz(min(d, 0.0))
+            self.height_delta_m = d
+            self.applied_perturbations["height"] = {"delta_mm": req.height_mm}
+            self.applied_randomization.append("perturb.height")
+        if req.target is not None and "target" in self.perturbations:
+            dx, dy, f = req.target
+            self.target_jump_step = max(1, int(round(f * self.nominal_episode_steps)))
+            self.applied_perturbations["target"] = {"displacement_mm": [dx, dy], "step": self.target_jump_step}
+            self.applied_randomization.append("perturb.target")
+
+    def after_env_step(self) -> None:
+        """Called by the env after each control step (``step_count`` already counts it)."""
+        if self.target_jump_step is not None and self.step_count == self.target_jump_step:
+            dx, dy, _ = self.requested.target
+            d = np.array([dx, dy, 0.0]) / 1000.0
+            self._shift_surface(d)
+            self.target_shift_m = self.target_shift_m + d[:2]
+
+    def _shift_surface(self, d: np.ndarray) -> None:
+        for body_attr, asset_attr, pose_attr in self.surface_parts:
+            pose = getattr(self, pose_attr)
+            new = Pose(np.asarray(pose.p, float) + d, pose.q)
+            setattr(self, pose_attr, new)
+            set_asset_pose(self.world, getattr(self, body_attr), getattr(self, asset_attr), new)
+        self.on_surface_moved(d)
+
+    def on_surface_moved(self, d: np.ndarray) -> None:
+        """Hook: the work surface moved by ``d`` (m, world); update task state tied to it."""
+
+    def _set_table_dz(self, dz: float) -> None:
+        if dz == self._table_dz or self.world is None or "table" not in self.world.bodies:
+            return
+        table = self.world.bodies["table"]
+        p, q = self.world.pb.getBasePositionAndOrientation(table.uid)
+        self.world.set_pose(table, Pose.from_xyzw([p[0], p[1], p[2] + dz - self._table_dz], q))
+        self._table_dz = dz
+
+    def sample_grasp(self, rng, offset_mm: tuple[float, float], tilt_deg: float, grasp_depth_m: tuple[float, float]):
+        """Object asset frame in the tcp frame: object z = -tcp z (pointing down), shifted along the
+        jaw (tcp x) and the fingers (tcp z), tilted about the closing axis (tcp y). The nominal
+        offsets are always drawn (same rng stream); a requested grasp perturbation replaces them."""
+        dx = rng.uniform(-offset_mm[0], offset_mm[0]) / 1000.0
+        dz = rng.uniform(*grasp_depth_m)
+        tilt = math.radians(rng.uniform(-tilt_deg, tilt_deg))
+        if "grasp" in self.perturbations:
+            dx, dz, tilt, applied = grasp_in_tcp(dx, dz, tilt, grasp_depth_m, self.requested.grasp, self.grasp_limits)
+            if applied is not None:
+                self.applied_perturbations["grasp"] = applied
+                self.applied_randomization.append("perturb.grasp")
+        self.grasp_offsets = (dx, dz, tilt)
+        return Pose.from_rotation([0, 0, 0], Rotation.from_euler("y", tilt)) * \
+            Pose.from_rotation([dx, 0.0, dz], Rotation.from_euler("x", math.pi))
 
     # -- hooks ---------------------------------------------------------------------------------
     def load_scene(self, world, robot) -> None:

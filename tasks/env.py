@@ -182,7 +182,9 @@ class TacsimEnv(gymnasium.Env):
         self.task.ever_aligned = False
         self.world.control_steps = 0
         self._flush_contacts()
+        self.task.begin_episode(options or {})
         self.task.initialize_episode(self.np_random, options or {})
+        self.task.apply_reset_perturbations()
         sensor_seed, self._expert_seed = (int(x) for x in self.np_random.integers(2**31, size=2))
         if self.robot.sensor is not None:
             # Per-episode sensor state: no shear anchor, noise choice seeded by the episode.
@@ -211,6 +213,7 @@ class TacsimEnv(gymnasium.Env):
         self.robot.apply_action(a)
         run_control_step(self.task)
         self.task.step_count += 1
+        self.task.after_env_step()
         v, _ = self.robot.tcp_velocity()
         state = self.robot.state()
         unstable = bool(not np.all(np.isfinite(state)) or np.linalg.norm(v) > self.config.max_tcp_speed_m_per_s)

@@ -91,15 +91,6 @@ class InsertionTask(Task):
     def contact_readings(self) -> dict:
         return {"ft_force_n": self.part_contact_n()}
 
-    def sample_grasp(self, rng, offset_mm: tuple[float, float], tilt_deg: float, grasp_depth_m: tuple[float, float]):
-        """Part asset frame in the tcp frame: part z = -tcp z (pointing down), shifted along the jaw
-        (tcp x) and the fingers (tcp z), tilted about the closing axis (tcp y)."""
-        dx = rng.uniform(-offset_mm[0], offset_mm[0]) / 1000.0
-        dz = rng.uniform(*grasp_depth_m)
-        tilt = math.radians(rng.uniform(-tilt_deg, tilt_deg))
-        return Pose.from_rotation([0, 0, 0], Rotation.from_euler("y", tilt)) * \
-            Pose.from_rotation([dx, 0.0, dz], Rotation.from_euler("x", math.pi))
-
     def make_expert(self, rng):
         return SpiralInsertExpert(self, rng)
 
@@ -126,16 +117,44 @@ class SpiralInsertExpert(Expert):
     drop_mm: float = 1.0
     hover_m: float = 0.015
 
+    jump_detect_m: float = 0.005
+    height_margin_when_unknown_m: float = 0.025
+
     def __post_init__(self) -> None:
         t = self.task
         r = t.estimate_error_mm * math.sqrt(self.rng.uniform()) / 1000.0
         a = self.rng.uniform(0, 2 * math.pi)
         frame = t.target_frame()
         self.estimate = frame * Pose([r * math.cos(a), r * math.sin(a), 0.0])
+        # A changed work-surface height is not known: plan for the nominal height, hover higher by
+        # the margin, descend slowly through it and take the height from the first touch.
+        self.height_unknown = "perturb.height" in t.applied_randomization
+        if self.height_unknown:
+            self.estimate = Pose(self.estimate.p - [0.0, 0.0, t.height_delta_m], self.estimate.q)
+        self._seen_target = np.array(frame.p, float)
+        self.replans = 0
         self.stage = "above"
         self.theta = 0.0
         self.contact_z = None
         self.steps_in_stage = 0
+
+    @property
+    def height_margin_m(self) -> float:
+        return self.height_margin_when_unknown_m if self.height_unknown else 0.0
+
+    def _watch_target(self) -> bool:
+        """Re-read the target pose (privileged, as a person watching it): if it jumped, move the
+        estimate with it and back off to re-approach. True when it did."""
+        now = np.array(self.task.target_frame().p, float)
+        d = now - self._seen_target
+        if float(np.linalg.norm(d[:2])) < self.jump_detect_m:
+            return False
+        self._seen_target = now
+        self.estimate = Pose(self.estimate.p + [d[0], d[1], 0.0], self.estimate.q)
+        self.theta = 0.0
+        self.replans += 1
+        self._go("retreat")
+        return True
 
     def _tcp_for_part(self, part_target: Pose) -> Pose:
         """The tcp pose that puts the part's asset frame at ``part_target`` (grasp read live)."""
@@ -167,11 +186,31 @@ class SpiralInsertExpert(Expert):
         rel = self.estimate.inv() * t.part_pose()
         if info.get("success"):
             return action_towards(robot, robot.target, -1.0)
+        if self._watch_target():
+            rel = self.estimate.inv() * t.part_pose()
+        hover = self.hover_m + self.height_margin_m
+        if self.stage == "retreat":
+            # Straight up from where the part is, to the hover height, then re-approach.
+            goal = self._tcp_for_part(self._part_goal([rel.p[0], rel.p[1], hover]))
+            if rel.p[2] > hover - 2e-3 and self.steps_in_stage > 1:
+                self._go("above")
+            return action_towards(robot, goal, -1.0, max_speed=0.5)
         if self.stage == "above":
-            goal = self._tcp_for_part(self._part_goal([0, 0, self.hover_m]))
-            if np.linalg.norm(rel.p - [0, 0, self.hover_m]) < 1.5e-3 and self.steps_in_stage > 3:
+            goal = self._tcp_for_part(self._part_goal([0, 0, hover]))
+            if np.linalg.norm(rel.p - [0, 0, hover]) < 1.5e-3 and self.steps_in_stage > 3:
                 self._go("descend")
             return action_towards(robot, goal, -1.0, max_speed=1.0)
+        if self.stage == "descend" and self.height_unknown:
+            if info["ft_force_n"] > 1.0:
+                # First touch: that is the surface (the mouth's height).
+                self.estimate = Pose(self.estimate.p + [0.0, 0.0, rel.p[2]], self.estimate.q)
+                self.height_unknown = False
+                self.contact_z = 0.0
+                self._go("spiral")
+                return action_towards(robot, robot.target, -1.0)
+            speed = 0.25 if rel.p[2] > self.height_margin_when_unknown_m + 0.004 else 0.12
+            goal = self._tcp_for_part(self._part_goal([0, 0, rel.p[2] - 0.004]))
+            return action_towards(robot, goal, -1.0, max_speed=speed)
         if self.stage == "descend":
             if info["ft_force_n"] > 1.0 or rel.p[2] < -self.drop_mm / 1000.0:
                 self.contact_z = float(rel.p[2])

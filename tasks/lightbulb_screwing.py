@@ -28,6 +28,9 @@ from tacsim.transforms import Pose
 
 @register_task("tacsim/LightbulbScrewing-v0", max_episode_steps=400)
 class LightbulbScrewing(InsertionTask):
+    # Grasp only (untested): the socket carries the screw mechanism's constraint.
+    perturbations = ("grasp",)
+    grasp_limits = (5.0, 2.0, 10.0)
     """**Task description**: the robot holds an E27 A60 lightbulb by its glass (44 mm diameter
     there) between the GelSight gel and the opposite finger, above a fixed lampholder. Put the
     threaded shell into the socket mouth (0.4 mm radial clearance) until it rests on the thread,

@@ -33,6 +33,9 @@ class PegInHole(InsertionTask):
     instruction = "insert the peg into the hole"
     clearance_mm = 0.4
     depth_m = 0.020
+    perturbations = ("grasp", "target", "height")
+    surface_parts = (("target_body", "board_asset", "board_pose"),)
+    nominal_episode_steps = 85      # the expert's median episode, physics only (seeds 0-5: 64-108)
 
     def load_scene(self, world, robot) -> None:
         import assets

@@ -55,6 +55,11 @@ class PlateWiping(Task):
     face_margin_m = 0.003        # a patch counts as under the pad this far inside the face outline
     contact_gap_m = 1.5e-3
     wipe_every_substeps = 4      # mark sampling at 120 Hz with the default 480 Hz physics
+    perturbations = ("grasp", "height")
+    # The knob is a 30 mm ball: off-centre more than a few mm along the jaw it rolls out.
+    grasp_limits = (3.0, 2.0, 10.0)
+    surface_parts = (("plate_body", "plate_asset", "plate_pose"),)
+    nominal_episode_steps = 50       # the expert's typical episode (physics only); no target jump here
 
     def load_scene(self, world, robot) -> None:
         import assets
@@ -117,11 +122,8 @@ class PlateWiping(Task):
         self.wiped[:] = False
         self.force_n = self.max_force_n = 0.0
         self._substep_i = 0
-        dx = rng.uniform(-0.002, 0.002)
-        dz = rng.uniform(self.grasp_z - 0.001, self.grasp_z + 0.001)
-        tilt = math.radians(rng.uniform(-3.0, 3.0))
-        obj_in_tcp = Pose.from_rotation([0, 0, 0], Rotation.from_euler("y", tilt)) * \
-            Pose.from_rotation([dx, 0.0, dz], Rotation.from_euler("x", math.pi))
+        obj_in_tcp = self.sample_grasp(rng, (2.0, 0.0), 3.0, (self.grasp_z - 0.001, self.grasp_z + 0.001))
+        dz = self.grasp_offsets[1]
         surface = self.plate_pose.p[2] + self.surface_z
         start = Pose.from_rotation([*(self.region_center + rng.uniform(-0.03, 0.03, 2)),
                                     surface + dz + rng.uniform(0.04, 0.07)], DOWN)
@@ -129,6 +131,10 @@ class PlateWiping(Task):
         # Settling in the hand must not count as wiping.
         self.wiped[:] = False
         self.force_n = self.max_force_n = 0.0
+        self._update_mark_visuals()
+
+    def on_surface_moved(self, d) -> None:
+        self.region_center = self.region_center + np.asarray(d[:2])
         self._update_mark_visuals()
 
     # -- marks ---------------------------------------------------------------------------------
@@ -240,6 +246,7 @@ class WipeExpert(Expert):
     speed_m: float = 0.006          # path advance per control step
     force_gain_m_per_n: float = 0.0004
     hover_m: float = 0.015
+    height_margin_m: float = 0.025
     waypoints: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -263,6 +270,10 @@ class WipeExpert(Expert):
         self.steps_in_stage = 0
         self.z_offset = 0.0        # target below the surface contact height (m), integrated from force
         self.pos = np.asarray(self.waypoints[0], float)
+        # The plate's height: nominal unless it was changed (then unknown: hover higher by a margin,
+        # descend slowly through it, take the height from the first touch).
+        self.height_unknown = "perturb.height" in t.applied_randomization
+        self.surface = float(t.plate_pose.p[2] - t.height_delta_m + t.surface_z)
 
     def _go(self, stage: str) -> None:
         self.stage, self.steps_in_stage = stage, 0
@@ -280,21 +291,26 @@ class WipeExpert(Expert):
         self.steps_in_stage += 1
         if info.get("success"):
             return action_towards(robot, robot.target, -1.0)
-        surface = t.plate_pose.p[2] + t.surface_z
+        surface = self.surface
         face = t.tool_pose().p
         f = float(info["ft_force_n"])
+        margin = self.height_margin_m if self.height_unknown else 0.0
         if self.stage == "above":
-            goal = self._tcp_for_face(self.pos, surface + self.hover_m)
-            if np.linalg.norm(face[:2] - self.pos) < 2e-3 and abs(face[2] - surface - self.hover_m) < 3e-3 \
+            goal = self._tcp_for_face(self.pos, surface + self.hover_m + margin)
+            if np.linalg.norm(face[:2] - self.pos) < 2e-3 and abs(face[2] - surface - self.hover_m - margin) < 3e-3 \
                     and self.steps_in_stage > 3:
                 self._go("descend")
             return action_towards(robot, goal, -1.0, max_speed=1.0)
         if self.stage == "descend":
             if f > 1.0:
                 self.z_offset = 0.0
+                if self.height_unknown:
+                    # First touch: the face is on the well.
+                    self.surface = surface = float(face[2])
+                    self.height_unknown = False
                 self._go("wipe")
             else:
-                speed = 0.25 if face[2] - surface > 0.006 else 0.08
+                speed = 0.25 if face[2] - surface > 0.006 + margin else 0.08
                 return action_towards(robot, self._tcp_for_face(self.pos, face[2] - 0.004), -1.0, max_speed=speed)
         # wipe: advance along the path, regulate the force by moving the target height.
         self.z_offset += self.force_gain_m_per_n * (self.press_n - f)

@@ -32,6 +32,9 @@ class PlugInsertion(InsertionTask):
 
     instruction = "insert the plug into the socket"
     yaw_symmetry_rad = math.pi
+    perturbations = ("grasp", "target", "height")
+    surface_parts = (("target_body", "socket_asset", "socket_pose"),)
+    nominal_episode_steps = 100
 
     def load_scene(self, world, robot) -> None:
         import assets
