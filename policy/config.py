@@ -11,17 +11,11 @@ import dataclasses
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from tacsim.plain import to_plain
+
 
 class ConfigError(ValueError):
     """A config field has an impossible value; the message names the field and what is allowed."""
-
-
-def _plain(obj):
-    if dataclasses.is_dataclass(obj):
-        return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
-    if isinstance(obj, tuple):
-        return [_plain(v) for v in obj]
-    return obj
 
 
 def _build(cls, data: dict):
@@ -182,7 +176,7 @@ _NESTED = {("TactileAEConfig", "norm"): TactileNormConfig, ("CMPConfig", "tactil
 
 
 def to_dict(cfg) -> dict[str, Any]:
-    return _plain(cfg)
+    return to_plain(cfg)
 
 
 def from_dict(cls, data: dict):
