@@ -3,6 +3,12 @@
     python bench/bench_tasks.py                       # both measurements, every task
     python bench/bench_tasks.py --only rates --episodes 50 --tasks PegInHole
     python bench/bench_tasks.py --only speed --steps 30
+    python bench/bench_tasks.py --only rates --perturb grasp --tasks PlugInsertion --episodes 20
+
+``--perturb grasp|target|height`` draws each episode's perturbation with the data factory's sampler
+(``randomization.sampling.draw_episode`` on the ``paper-<name>`` preset, global seed ``--seed``,
+episode index 0..N-1) and resets with its ``env_seed`` and ``options={"randomization": values}``,
+as ``randomization.factory.run_episode`` does.
 
 Expert rates run physics only (RGB cameras and touch off: the experts use privileged state and the
 wrist force, not images). Speed is measured with all cameras and touch at the default sizes
@@ -27,6 +33,32 @@ def expert_rates(task: str, episodes: int, seed: int) -> dict:
                                               f"{r.steps} steps", flush=True))
     s["wall_s"] = time.perf_counter() - t
     return s
+
+
+def perturbed_rates(task: str, episodes: int, seed: int, perturb: str) -> dict:
+    from randomization.sampling import draw_episode
+    from randomization.specs import PRESETS
+    from tasks.base import MAX_STEPS
+    from tasks.env import EnvConfig, TacsimEnv
+    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=False))
+    t, ok, steps, applied = time.perf_counter(), 0, [], 0
+    for ep in range(episodes):
+        draw = draw_episode(PRESETS[f"paper-{perturb}"], seed, env.env_id, ep)
+        obs, info = env.reset(seed=draw.env_seed, options={"randomization": draw.values})
+        applied += f"perturb.{perturb}" in env.task.applied_randomization
+        expert = env.expert()
+        for n in range(MAX_STEPS[env.env_id]):
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            if term or trunc:
+                break
+        ok += bool(info["success"])
+        steps.append(n + 1)
+        print(f"  {task} {perturb} episode {ep}: {'ok' if info['success'] else 'FAIL'} {n + 1} steps "
+              f"{json.dumps(draw.values[perturb])}", flush=True)
+    env.close()
+    wall = time.perf_counter() - t
+    return {"success_rate": ok / episodes, "episodes": episodes, "applied": applied, "mean_steps": float(np.mean(steps)),
+            "steps_per_second": sum(steps) / wall, "wall_s": wall}
 
 
 def control_rate(task: str, steps: int, render: bool, seed: int = 0) -> float:
@@ -59,12 +91,18 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--only", choices=("rates", "speed"), default=None)
+    ap.add_argument("--perturb", choices=("grasp", "target", "height"), default=None,
+                    help="expert rates under one of the paper's perturbations (see the module docstring)")
     args = ap.parse_args()
     ids = [tasks.resolve_task(t) for t in (args.tasks or sorted(tasks.TASKS))]
     out = {}
     for env_id in ids:
         row = {}
-        if args.only in (None, "rates"):
+        if args.only in (None, "rates") and args.perturb:
+            s = perturbed_rates(env_id, args.episodes, args.seed, args.perturb)
+            row.update(success_rate=s["success_rate"], episodes=s["episodes"], perturbed=s["applied"],
+                       mean_steps=s["mean_steps"], physics_steps_per_s=s["steps_per_second"])
+        elif args.only in (None, "rates"):
             s = expert_rates(env_id, args.episodes, args.seed)
             row.update(success_rate=s["success_rate"], alignment_rate=s.get("alignment_rate"), episodes=s["episodes"],
                        mean_steps=s["mean_steps"], physics_steps_per_s=s["steps_per_second"])
