@@ -30,7 +30,9 @@ class CLIError(Exception):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tacsim", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="tacsim", description="tacsim: visuo-tactile robot simulation (PyBullet + SAPIEN + GelSight "
+                                   "optics), randomized data factory and tactile policy tools.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
