@@ -117,8 +117,9 @@ def _package_versions() -> dict:
 def make_env(cfg: GenerateConfig, task: str):
     import tasks  # noqa: F401  (registers the ids)
     from tasks.env import EnvConfig, TacsimEnv
+    views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
     return TacsimEnv(task, EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size, cameras=True,
-                                     tactile=True, tactile_scale=cfg.tactile_scale))
+                                     camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale))
 
 
 def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:

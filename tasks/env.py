@@ -28,6 +28,8 @@ class EnvConfig:
     Attributes:
         camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels).
         cameras: render the RGB cameras (off: the image keys hold zeros).
+        camera_views: which of base, side, wrist are rendered when cameras is on (the others hold
+            zeros): a CMP corpus that keeps only the wrist view need not pay for the other two.
         tactile: run the GelSight sensor (needs SAPIEN; it renders depth only in contact).
             Off: the tactile keys hold the no-contact values.
         tactile_scale: GelSight image size relative to the native 240 x 320 (same field of view).
@@ -39,6 +41,7 @@ class EnvConfig:
     camera_height: int = 128
     camera_width: int = 128
     cameras: bool = True
+    camera_views: tuple = ("base", "side", "wrist")
     tactile: bool = True
     tactile_scale: float = 1.0
     control_hz: float = 20.0
@@ -55,6 +58,10 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.tactile_scale must be in [0.05, 1], got {self.tactile_scale!r}")
         if not 1 <= self.control_hz <= 100:
             raise ValueError(f"EnvConfig.control_hz must be in [1, 100] Hz, got {self.control_hz!r}")
+        object.__setattr__(self, "camera_views", tuple(self.camera_views))
+        bad = [v for v in self.camera_views if v not in ("base", "side", "wrist")]
+        if bad:
+            raise ValueError(f"EnvConfig.camera_views: unknown view(s) {bad}; use base, side, wrist")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -167,8 +174,9 @@ class TacsimEnv(gymnasium.Env):
             self.world.sync_render()
             self.world.update_render()
         for key in IMAGE_KEYS:
-            cam = self.cameras.get(key.rsplit(".", 1)[-1])
-            if cam is None or not cfg.cameras:
+            view = key.rsplit(".", 1)[-1]
+            cam = self.cameras.get(view)
+            if cam is None or not cfg.cameras or view not in cfg.camera_views:
                 out[key] = np.zeros((cfg.camera_height, cfg.camera_width, 3), np.uint8)
             else:
                 cam.take_picture()
