@@ -13,7 +13,6 @@ file's sha256, so an edited file gets a new cache key).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -21,6 +20,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from .build import sha256_file
 from .errors import AssetFileNotFoundError, AssetParameterError, MeshCheckError
 from .spec import (AssetGeometry, AssetSpec, CoacdJob, CoacdSettings, LinkGeometry, VisualPiece, check,
                    check_int_range, check_positive, rgba)
@@ -56,14 +56,6 @@ class UserMeshParams:
         check(self, "units", self.units in UNITS_TO_MM, f"must be one of {sorted(UNITS_TO_MM)}")
         check_positive(self, "mass_g", "coacd_threshold")
         check_int_range(self, "coacd_max_hulls", 1, 64)
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def load_and_repair(path: str | Path, units: str = "m", remesh: bool = False) -> tuple[Any, list[str], bool]:
@@ -124,7 +116,7 @@ def load_and_repair(path: str | Path, units: str = "m", remesh: bool = False) ->
 def generate_user(p: UserMeshParams) -> AssetGeometry:
     from . import geometry as g
 
-    if file_sha256(Path(p.path)) != p.file_sha256:
+    if sha256_file(Path(p.path)) != p.file_sha256:
         raise MeshCheckError(f"{p.path} changed since it was added; run `tacsim assets add` again")
     mesh, repairs, closed = load_and_repair(p.path, p.units, p.remesh)
     lo, hi = mesh.bounds
@@ -200,7 +192,7 @@ def user_params(path: str | Path, name: str, *, units: str = "m", mass_g: float 
     path = Path(path).expanduser().resolve()
     if not path.is_file():
         raise AssetFileNotFoundError(f"mesh file not found: {path}")
-    params = UserMeshParams(str(path), file_sha256(path), units, mass_g, coacd_threshold, coacd_max_hulls, remesh)
+    params = UserMeshParams(str(path), sha256_file(path), units, mass_g, coacd_threshold, coacd_max_hulls, remesh)
     load_and_repair(path, units, remesh)  # fail early, before any CoACD run
     return params
 

@@ -48,12 +48,11 @@ class Body:
     name: str
     links: list[int] = field(default_factory=list)          # -1 for the base, then joint indices
     render_entities: dict[int, object] = field(default_factory=dict)
+    # URDF base frame in the base's inertial frame (PyBullet reports the latter as the base pose).
+    base_from_inertial: Pose = field(default_factory=Pose)
 
 
 COLLISION_MARGIN_M = 1e-4
-
-_GEOM_NAMES = {pb.GEOM_SPHERE: "sphere", pb.GEOM_BOX: "box", pb.GEOM_CYLINDER: "cylinder",
-               pb.GEOM_CAPSULE: "capsule", pb.GEOM_MESH: "mesh", pb.GEOM_PLANE: "plane"}
 
 
 class World:
@@ -144,7 +143,9 @@ class World:
             # sub-millimetre clearances and a 0.06 mm/px sensor, keep the margin at 0.1 mm.
             self.pb.changeDynamics(uid, link, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
                                    collisionMargin=COLLISION_MARGIN_M)
-        body = Body(uid=uid, name=name, links=links)
+        info = self.pb.getDynamicsInfo(uid, -1)
+        body = Body(uid=uid, name=name, links=links,
+                    base_from_inertial=Pose.from_xyzw(info[3], info[4]).inv())
         if self.scene is not None and mirror:
             self._mirror(body)
         self.bodies[name] = body
@@ -196,8 +197,7 @@ class World:
         if link == -1:
             # PyBullet reports the base's inertial frame; undo the URDF inertial offset.
             p, q = self.pb.getBasePositionAndOrientation(body.uid)
-            info = self.pb.getDynamicsInfo(body.uid, -1)
-            return Pose.from_xyzw(p, q) * Pose.from_xyzw(info[3], info[4]).inv()
+            return Pose.from_xyzw(p, q) * body.base_from_inertial
         else:
             s = self.pb.getLinkState(body.uid, link, computeForwardKinematics=True)
             p, q = s[4], s[5]

@@ -10,7 +10,6 @@ on resume; one with a verifying manifest is never touched. `finalize` derives ev
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -244,7 +243,3 @@ def clean_partial(root: Path) -> int:
         p.unlink()
         n += 1
     return n
-
-
-__all__ = ["EpisodeRecord", "write_shard", "shard_is_complete", "finalize", "list_manifests", "clean_partial",
-           "verify_files", "os"]

@@ -113,14 +113,14 @@ class GelSightSensor:
         other = max(by_body, key=by_body.get)
         pts = np.array([c[6] for c in contacts if c[2] == other])
         centre_gel = to_gel.apply(pts.mean(axis=0))
-        shear_mm, twist = self._shear_and_twist(other, to_gel, centre_gel, normal)
+        shear_mm, twist = self._shear_and_twist(other, to_gel, centre_gel, normal, contacts)
         ind = self.capture_indentation()
         if not ind.any():  # touching PyBullet-wise but not penetrating visibly (sub-pixel contact)
             return reference_frame(self.const, noise_index)
         return render_frame(ind, self.const, shear_mm=shear_mm, twist_rad=twist, noise_index=noise_index,
                             normal_force_n=normal, shear_force_n=(float(friction_gel[0]), float(friction_gel[1])))
 
-    def _shear_and_twist(self, other: int, to_gel: Pose, centre_gel: np.ndarray, normal_n: float):
+    def _shear_and_twist(self, other: int, to_gel: Pose, centre_gel: np.ndarray, normal_n: float, contacts: list):
         """Tangential displacement (mm) and twist (rad) of the object relative to the gel since the
         contact began, limited by friction: beyond friction * normal force the object slips and the
         anchor slides with it."""
@@ -141,7 +141,7 @@ class GelSightSensor:
             self._anchor = Pose(self._anchor.p + np.array([excess[0], excess[1], 0.0]) / 1000.0, self._anchor.q)
             shear = shear - excess
         # Torsional slip: the twist that moves the contact's rim by the shear limit.
-        twist_limit = limit_mm / max(self._contact_radius_mm(), 1.0)
+        twist_limit = limit_mm / max(_contact_radius_mm(contacts), 1.0)
         if abs(twist) > twist_limit:
             excess = twist - math.copysign(twist_limit, twist)
             rz = Pose.from_rotation(np.zeros(3), Rotation.from_rotvec([0.0, 0.0, excess]))
@@ -150,9 +150,10 @@ class GelSightSensor:
             twist -= excess
         return (float(shear[0]), float(shear[1])), twist
 
-    def _contact_radius_mm(self) -> float:
-        pts = np.array([c[6] for c in self.contacts()])
-        if len(pts) < 2:
-            return 1.0
-        centre = pts.mean(axis=0)
-        return float(np.linalg.norm(pts - centre, axis=1).max() * 1000.0)
+
+def _contact_radius_mm(contacts: list) -> float:
+    """Largest distance of a contact point from their centroid (mm); 1 mm for a single point."""
+    pts = np.array([c[6] for c in contacts])
+    if len(pts) < 2:
+        return 1.0
+    return float(np.linalg.norm(pts - pts.mean(axis=0), axis=1).max() * 1000.0)
