@@ -38,7 +38,7 @@ import numpy as np
 
 from .errors import AssetError, MeshCheckError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 ENV_CACHE_DIR = "TACSIM_CACHE_DIR"
 DEFAULT_CACHE_DIR = Path("~/.cache/tacsim/assets")
 MM = 1e-3

@@ -85,6 +85,9 @@ def plan_shards(cfg: GenerateConfig) -> list[ShardPlan]:
     return plans
 
 
+ENV_CONTACT_N = 0.05  # N: held object on the environment, above PyBullet's resting-contact jitter
+
+
 def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
     h = w = cfg.camera_size
     th, tw = env.observation_space["observation.tactile.image"].shape[:2]
@@ -95,6 +98,7 @@ def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
              layout.Feature("observation.previous_action", "float32", (7,)),
              layout.Feature("phase", "int64", (1,)),
              layout.Feature("contact", "int64", (1,)),
+             layout.Feature("contact.environment", "int64", (1,)),
              layout.Feature("observation.tactile.normal_force", "float32", (1,))]
     if cfg.mode == "full":
         feats += [layout.Feature("observation.tactile.markers", "float32", (n_markers, 2)),
@@ -151,7 +155,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     max_steps = cfg.max_steps or MAX_STEPS[env.env_id]
     views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
     rec: dict[str, list] = {k: [] for k in ("observation.state", "action", "observation.previous_action", "phase",
-                                            "contact", "observation.tactile.normal_force",
+                                            "contact", "contact.environment", "observation.tactile.normal_force",
                                             "observation.tactile.markers", "next.success",
                                             "observation.tactile.image", *[f"observation.images.{v}" for v in views])}
     prev = np.zeros(7, np.float32)
@@ -162,6 +166,9 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
         rec["observation.previous_action"].append(prev)
         rec["phase"].append([info["phase_index"]])
         rec["contact"].append([int(info["tactile_in_contact"])])
+        # The held object (or tool) touching the world, not the gel: the grasped object presses
+        # on the gel in almost every frame, so "in contact versus free space" is defined by this.
+        rec["contact.environment"].append([int(info.get("ft_force_n", 0.0) > ENV_CONTACT_N)])
         rec["observation.tactile.normal_force"].append([info["tactile_normal_force_n"]])
         rec["observation.tactile.markers"].append(obs["observation.tactile.markers"])
         rec["observation.tactile.image"].append(obs["observation.tactile.image"])

@@ -179,7 +179,22 @@ def run_press(cfg: PressConfig) -> PressResult:
             a = i / n
             rot = Rotation.from_euler("z", a * cfg.twist_deg, degrees=True) * rot0
             frame = drive((a * sx, a * sy, target_z), rot, 2)
-        frame = drive((sx, sy, target_z), rot, 6)  # let the constraint catch up with its target
+        # The constraint is itself compliant: against the gel's friction it settles short of its
+        # target and the indenter rolls a little (the stiffer the gel, the larger the friction and
+        # the lag). Correct position and orientation until the indenter really sits at the commanded
+        # shear and twist, as for the depth.
+        want = np.array([sx, sy])
+        want_rot = Rotation.from_euler("z", cfg.twist_deg, degrees=True) * rot0
+        aim, aim_rot = want.copy(), want_rot
+        for _ in range(25):
+            frame = drive((aim[0], aim[1], target_z), aim_rot, 3)
+            p, q = world.pb.getBasePositionAndOrientation(body.uid)
+            err = want - np.asarray(p[:2])
+            err_rot = (want_rot * Rotation.from_quat(q).inv()).as_rotvec()
+            if np.abs(err).max() < 5e-6 and np.abs(err_rot).max() < math.radians(0.05):
+                break
+            aim = aim + err
+            aim_rot = Rotation.from_rotvec(err_rot) * aim_rot
         measured = penetration_mm()
         area = float(frame.contact_mask.sum()) * sensor_cfg.mm_per_px ** 2
         return PressResult(config=cfg, frame=frame, reference=reference, measured_depth_mm=measured,

@@ -38,7 +38,7 @@ class GelConfig:
     thickness_mm: float = 4.0
     kernel_sigmas_mm: tuple[float, ...] = (0.25, 0.6, 1.2)
     kernel_weights: tuple[float, ...] = (0.5, 0.3, 0.2)
-    contact_stiffness_n_per_m: float = 5000.0
+    contact_stiffness_n_per_m: float = 20000.0
     contact_damping_n_s_per_m: float = 50.0
     friction: float = 1.0
     shear_stiffness_n_per_mm: float = 2.0

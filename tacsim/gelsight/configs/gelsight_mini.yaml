@@ -12,8 +12,10 @@ gel:
   kernel_sigmas_mm: [0.25, 0.6, 1.2]
   kernel_weights: [0.5, 0.3, 0.2]
   # Penalty stiffness of the gel in the physics engine (N/m) and its damping (N s/m): sets how
-  # deep a given force presses (about 1 mm at 5 N).
-  contact_stiffness_n_per_m: 5000.0
+  # deep a given force presses (about 0.25 mm at 5 N, 1 mm at 20 N). The vendor's hint (about 80 N
+  # to bottom out a 0.5 mm groove across the gel) bounds it from above for wide contacts; a softer
+  # gel (5000 N/m was tried) lets a pinched tool tilt in the grasp and wiping fails.
+  contact_stiffness_n_per_m: 20000.0
   contact_damping_n_s_per_m: 50.0
   friction: 1.0
   # Tangential stiffness of the gel (N/mm): shear displacement at which sticking turns to slip is
