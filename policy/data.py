@@ -7,11 +7,20 @@ Tactile normalisation is one pure function (`normalize_tactile`) applied to sim 
 alike: resize to the configured size (128x160), then subtract (or divide by) the episode's
 no-contact background frame and scale into [-1, 1]. Subtracting the background removes what differs
 most between sensors (LED colours, gel tint, illumination falloff) and keeps the contact signal.
+
+"In contact versus free space" (the split of the CMP's claims, and the background's frames) is the
+factory's `contact.environment` column: 1 while the held object or tool touches the world. The
+sensor's own `contact` flag is no use for it on factory corpora: the grasped object presses on the
+gel in ~99 % of frames. Corpora without the column (written before it existed) fall back to the task
+phase (approach, pre-contact = free space; alignment, interaction, success = contact) with a
+ContactLabelWarning that says so; data with neither (real recordings) has no split.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+
+import warnings
 
 import numpy as np
 import torch
@@ -22,10 +31,30 @@ from policy.config import CMPConfig, TactileNormConfig
 TACTILE_KEY = "observation.tactile.image"
 STATE_KEY = "observation.state"
 PREV_ACTION_KEY = "observation.previous_action"
+ENV_CONTACT_KEY = "contact.environment"
+SENSOR_CONTACT_KEY = "contact"
+FIRST_CONTACT_PHASE = 2  # tasks.PHASES: approach, pre-contact | alignment, interaction, success
 
 
 class StreamMismatchError(ValueError):
     """A dataset lacks a stream the model needs, or a stream has the wrong shape."""
+
+
+class ContactLabelWarning(UserWarning):
+    """A dataset lacks `contact.environment`: contact versus free space is taken from a weaker label."""
+
+
+def environment_contact(ep: dict) -> tuple[np.ndarray | None, str]:
+    """An episode's contact-versus-free-space label (T,) 0/1 and where it came from.
+
+    Returns (label, source) with source "contact.environment" (the factory's column), "phase" (the
+    fallback for corpora without it: phase >= alignment counts as contact) or "none" (label None).
+    """
+    if ENV_CONTACT_KEY in ep:
+        return np.asarray(ep[ENV_CONTACT_KEY]).reshape(-1).astype(np.int64), ENV_CONTACT_KEY
+    if "phase" in ep:
+        return (np.asarray(ep["phase"]).reshape(-1) >= FIRST_CONTACT_PHASE).astype(np.int64), "phase"
+    return None, "none"
 
 
 def resize_frames(frames: np.ndarray | torch.Tensor, height: int, width: int, chunk: int = 256) -> torch.Tensor:
@@ -45,7 +74,8 @@ def tactile_background(frames: torch.Tensor, contact: np.ndarray | None, cfg: Ta
 
     Args:
         frames: (T, 3, H, W) uint8, already resized.
-        contact: (T,) 0/1 or None (real recordings without a contact label).
+        contact: (T,) 0/1 (contact with the environment, see environment_contact) or None (real
+            recordings without a contact label).
     """
     if contact is not None and (np.asarray(contact).reshape(-1) == 0).any():
         sel = frames[torch.as_tensor(np.asarray(contact).reshape(-1) == 0)]
@@ -108,8 +138,10 @@ class CMPFrames:
     """All frames of a dataset, ready for the CMP.
 
     Attributes (all length N): images uint8 (N, V, 3, S, S), tactile uint8 (N, 3, H, W), background
-    index into `backgrounds`, prev_action float (N, A), phase int (-1 if absent), contact int (-1 if
-    absent), task, episode, frame.
+    index into `backgrounds`, prev_action float (N, A), phase int (-1 if absent), contact int (1 in
+    contact with the environment, 0 free space, -1 unknown; see environment_contact), sensor_contact
+    int (the sensor's own flag, -1 if absent), task, episode, frame. `contact_source` names where
+    `contact` came from: "contact.environment", "phase" (a ContactLabelWarning was issued) or "none".
     """
 
     def __init__(self, root: str | Path, cfg: CMPConfig, episodes: list[int] | None = None, with_images: bool = True,
@@ -126,7 +158,8 @@ class CMPFrames:
         self.with_images = with_images
         norm = cfg.tactile.norm
         eps = sorted(reader.episodes) if episodes is None else list(episodes)
-        imgs, tact, bgs, bg_idx, prev, phase, contact, task, epi, frame = ([] for _ in range(10))
+        imgs, tact, bgs, bg_idx, prev, phase, contact, sensor, task, epi, frame = ([] for _ in range(11))
+        sources = set()
         for k, e in enumerate(eps):
             ep = reader.episode(e)
             n = len(ep["frame_index"])
@@ -136,7 +169,8 @@ class CMPFrames:
             else:
                 imgs.append(torch.zeros((n, 0, 3, 1, 1), dtype=torch.uint8))
             t = resize_frames(ep[TACTILE_KEY], norm.height, norm.width)
-            c = ep["contact"].reshape(-1) if "contact" in ep else None
+            c, src = environment_contact(ep)
+            sources.add(src)
             tact.append(t)
             bgs.append(tactile_background(t, c, norm))
             bg_idx.append(np.full(n, k))
@@ -150,6 +184,7 @@ class CMPFrames:
             prev.append(pa.astype(np.float32))
             phase.append(ep["phase"].reshape(-1) if "phase" in ep else np.full(n, -1))
             contact.append(c if c is not None else np.full(n, -1))
+            sensor.append(ep[SENSOR_CONTACT_KEY].reshape(-1) if SENSOR_CONTACT_KEY in ep else np.full(n, -1))
             task.append(ep["task_index"].reshape(-1))
             epi.append(np.full(n, e))
             frame.append(ep["frame_index"].reshape(-1))
@@ -160,6 +195,13 @@ class CMPFrames:
         self.prev_action = torch.as_tensor(np.concatenate(prev))
         self.phase = np.concatenate(phase).astype(np.int64)
         self.contact = np.concatenate(contact).astype(np.int64)
+        self.sensor_contact = np.concatenate(sensor).astype(np.int64)
+        self.contact_source = "+".join(sorted(sources))
+        if "phase" in sources:
+            warnings.warn(f"{self.root} has no {ENV_CONTACT_KEY!r} column (a corpus from before the factory "
+                          "recorded it): contact versus free space is taken from the task phase (alignment, "
+                          "interaction, success = contact). Regenerate the corpus for the measured label.",
+                          ContactLabelWarning, stacklevel=2)
         self.task = np.concatenate(task).astype(np.int64)
         self.episode = np.concatenate(epi).astype(np.int64)
         self.frame = np.concatenate(frame).astype(np.int64)

@@ -1,11 +1,14 @@
 """`tacsim cmp inspect`: per-frame primitives, sigma and phase of a trained CMP, and its pictures.
 
 Writes into OUT:
-    frames.csv        one row per frame: episode, frame, task, phase, contact, sigma, code, rec_mse
+    frames.csv        one row per frame: episode, frame, task, phase, contact, sigma, code, rec_mse,
+                      sensor_contact (contact: 1 = the held object touches the world, from the corpus's
+                      contact.environment, or from the phase for old corpora (summary's contact_source);
+                      sensor_contact: the sensor's own flag, 1 in almost every frame of a grasp)
     primitives.npz    the same plus h (event features) and q (quantised primitives) as arrays
     summary.json      policy.metrics.summarize on these frames, plus the checkpoint's config
     tsne.png          t-SNE of the event features h (pre-quantisation primitives), by phase and by task
-    sigma.png         predicted sigma over time for a few episodes, contact frames shaded
+    sigma.png         predicted sigma over time for a few episodes, environment-contact frames shaded
     recon.png         normalised tactile frames (top) beside the CMP's reconstructions (bottom)
 """
 
@@ -50,10 +53,10 @@ def inspect_cmp(ckpt: str | Path, data: str | Path, out: str | Path, tsne_points
     np.savez_compressed(out / "primitives.npz", **{k: v for k, v in pf.items()})
     with open(out / "frames.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["episode", "frame", "task", "phase", "contact", "sigma", "code", "rec_mse"])
+        w.writerow(["episode", "frame", "task", "phase", "contact", "sigma", "code", "rec_mse", "sensor_contact"])
         for i in range(len(idx)):
             w.writerow([pf["episode"][i], pf["frame"][i], pf["task"][i], pf["phase"][i], pf["contact"][i],
-                        f"{pf['sigma'][i]:.6g}", pf["code"][i], f"{pf['rec_mse'][i]:.6g}"])
+                        f"{pf['sigma'][i]:.6g}", pf["code"][i], f"{pf['rec_mse'][i]:.6g}", pf["sensor_contact"][i]])
 
     # t-SNE on a seeded subset.
     rng = np.random.default_rng(seed)
@@ -71,7 +74,7 @@ def inspect_cmp(ckpt: str | Path, data: str | Path, out: str | Path, tsne_points
             else:
                 label = str(v)
             ax.scatter(emb[m, 0], emb[m, 1], s=6, label=label, alpha=0.7)
-        ax.set_title(f"t-SNE of event features h, by {key}")
+        ax.set_title(f"t-SNE of event features h, by {key}" + (f" ({summary['contact_source']})" if key == "contact" else ""))
         ax.legend(fontsize=7, markerscale=2)
         ax.set_xticks([]), ax.set_yticks([])
     fig.tight_layout()
@@ -86,7 +89,7 @@ def inspect_cmp(ckpt: str | Path, data: str | Path, out: str | Path, tsne_points
         m = pf["episode"] == e
         t, s, c, ph = pf["frame"][m], pf["sigma"][m], pf["contact"][m], pf["phase"][m]
         ax.fill_between(t, 0, 1, where=c == 1, color="orange", alpha=0.25, transform=ax.get_xaxis_transform(),
-                        label="contact")
+                        label=f"contact ({summary['contact_source']})")
         ax.plot(t, s, color="k", lw=1.2, label="sigma")
         ax2 = ax.twinx()
         ax2.step(t, ph, where="post", color="tab:blue", lw=0.8, alpha=0.6)

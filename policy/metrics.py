@@ -15,7 +15,8 @@ PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
 @torch.no_grad()
 def run_cmp(model: CrossModalPredictor, frames: CMPFrames, idx: np.ndarray, batch_size: int = 64,
             var_weight: float = 1.0, keep_recon: bool = False) -> dict:
-    """Per-frame outputs on frames `idx` (eval mode): sigma, logvar, nll, rec_mse, code, h, q (+ recon)."""
+    """Per-frame outputs on frames `idx` (eval mode): sigma, logvar, nll, rec_mse, code, h, q (+ recon),
+    and the frames' labels (phase, contact = environment contact, sensor_contact, task, episode, frame)."""
     was = model.training
     model.eval()
     out = {k: [] for k in ("sigma", "logvar", "nll", "rec_mse", "code", "h", "q", "pred_mse")}
@@ -37,8 +38,9 @@ def run_cmp(model: CrossModalPredictor, frames: CMPFrames, idx: np.ndarray, batc
     model.train(was)
     res = {k: torch.cat(v).numpy() for k, v in out.items()}
     res["index"] = np.asarray(idx)
-    for k in ("phase", "contact", "task", "episode", "frame"):
+    for k in ("phase", "contact", "sensor_contact", "task", "episode", "frame"):
         res[k] = getattr(frames, k)[idx]
+    res["contact_source"] = np.asarray(frames.contact_source)
     if keep_recon:
         res["recon"] = torch.cat(recon).numpy()
     return res
@@ -46,7 +48,11 @@ def run_cmp(model: CrossModalPredictor, frames: CMPFrames, idx: np.ndarray, batc
 
 def summarize(per_frame: dict, model: CrossModalPredictor) -> dict:
     """The metrics file's figures: reconstruction error, NLL, code usage/perplexity, dead codes, sigma by phase
-    and in contact versus free space, and how many codes contact and free-space frames use."""
+    and in contact versus free space, and how many codes contact and free-space frames use.
+
+    Contact versus free space is per_frame["contact"] (policy.data.environment_contact); `contact_source`
+    in the result says which label that was ("contact.environment", or "phase" for old corpora).
+    """
     k = model.cfg.codebook_size
     s = {"rec_mse": float(per_frame["rec_mse"].mean()), "nll": float(per_frame["nll"].mean()),
          "pred_mse": float(per_frame["pred_mse"].mean()), "sigma_mean": float(per_frame["sigma"].mean()),
@@ -58,6 +64,7 @@ def summarize(per_frame: dict, model: CrossModalPredictor) -> dict:
     s["sigma_by_phase"] = {PHASES[p] if 0 <= p < len(PHASES) else str(p): float(per_frame["sigma"][phase == p].mean())
                            for p in np.unique(phase) if p >= 0}
     contact = per_frame["contact"]
+    s["contact_source"] = str(per_frame.get("contact_source", "unknown"))
     for name, mask in (("contact", contact == 1), ("free", contact == 0)):
         if mask.any():
             uu = code_usage(per_frame["code"][mask], k)

@@ -5,6 +5,10 @@ random time, presses while moving sideways, then lifts. The tactile frame is a b
 sensor noise in free space; in contact a Gaussian blob at a random offset (not visible to the camera)
 whose depth follows the press. So vision predicts *when* contact happens but not *where* on the gel:
 the ingredients of the CMP's claims (high sigma in contact, many codes in contact, one in free space).
+
+The columns mimic a factory corpus: `contact.environment` is 1 while the blob touches (the label of
+contact versus free space) and the sensor's own `contact` flag is 1 in every frame (in the factory
+the grasped object presses on the gel throughout), so nothing downstream can lean on it.
 """
 
 from __future__ import annotations
@@ -17,13 +21,15 @@ from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, finalize, write_shard
 
 
-def synthetic_features(camera: int, tactile_hw: tuple[int, int], views=("wrist",)) -> list[layout.Feature]:
+def synthetic_features(camera: int, tactile_hw: tuple[int, int], views=("wrist",),
+                       environment_contact: bool = True) -> list[layout.Feature]:
     th, tw = tactile_hw
     return [layout.Feature("observation.state", "float32", (7,)),
             layout.Feature("action", "float32", (7,)),
             layout.Feature("observation.previous_action", "float32", (7,)),
             layout.Feature("phase", "int64", (1,)),
             layout.Feature("contact", "int64", (1,)),
+            *([layout.Feature("contact.environment", "int64", (1,))] if environment_contact else []),
             layout.Feature("observation.tactile.normal_force", "float32", (1,)),
             *[layout.Feature(f"observation.images.{v}", "video", (camera, camera, 3)) for v in views],
             layout.Feature("observation.tactile.image", "video", (th, tw, 3))]
@@ -65,7 +71,8 @@ def synthetic_episode(rng: np.random.Generator, index: int, task: int, length: i
             c[m - half:m + half, m - half:m + half] = [200, 180 - 60 * task, 120]
             cams[v][k] = np.clip(c + rng.normal(0, 3, c.shape), 0, 255).astype(np.uint8)
     frames = {"observation.state": state, "action": action, "observation.previous_action": prev,
-              "phase": phase[:, None].astype(np.int64), "contact": contact[:, None],
+              "phase": phase[:, None].astype(np.int64), "contact": np.ones((length, 1), np.int64),
+              "contact.environment": contact[:, None],
               "observation.tactile.normal_force": (depth * 5)[:, None].astype(np.float32),
               "observation.tactile.image": tact, **{f"observation.images.{v}": cams[v] for v in views}}
     return EpisodeRecord(index, task, f"synthetic task {task}", frames, {"success": True})
@@ -73,17 +80,24 @@ def synthetic_episode(rng: np.random.Generator, index: int, task: int, length: i
 
 def make_synthetic_corpus(root: str | Path, episodes: int = 4, length: int = 40, camera: int = 32,
                           tactile_hw: tuple[int, int] = (48, 64), tasks: int = 2, seed: int = 0, views=("wrist",),
-                          background=None, led_gain: float = 1.0, fps: float = 10.0) -> Path:
-    """Write a small synthetic corpus (one shard per task) and finalize it; returns the root."""
+                          background=None, led_gain: float = 1.0, fps: float = 10.0,
+                          environment_contact: bool = True) -> Path:
+    """Write a small synthetic corpus (one shard per task) and finalize it; returns the root.
+
+    environment_contact=False leaves out the `contact.environment` column, as in corpora written
+    before the factory recorded it.
+    """
     root = Path(root)
     rng = np.random.default_rng(seed)
-    feats = synthetic_features(camera, tactile_hw, views)
+    feats = synthetic_features(camera, tactile_hw, views, environment_contact)
     ep = 0
     for task in range(tasks):
         recs = []
         for _ in range(episodes):
             recs.append(synthetic_episode(rng, ep, task, length, camera, tactile_hw, views, background, led_gain))
             ep += 1
+        for r in recs:
+            r.frames = {f.key: r.frames[f.key] for f in feats}
         write_shard(root, task, recs, feats, fps, {"synthetic": True})
     finalize(root)
     return root

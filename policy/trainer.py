@@ -296,7 +296,7 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
     run = {"data": str(data), "tactile_ae": None if tactile_ae is None else str(tactile_ae),
            "init": None if init is None else str(init), "freeze_ae": freeze_ae,
            "train_frames": int(len(tr)), "val_frames": int(len(va)), "episodes": episodes,
-           "tactile_source_hw": list(frames.source_hw)}
+           "tactile_source_hw": list(frames.source_hw), "contact_source": frames.contact_source}
     ws = _start("cmp", out, model_cfg, train_cfg, run, model, fresh)
     ev = _eval_subset(va, train_cfg.eval_frames)
 

@@ -15,7 +15,10 @@ def test_train_and_inspect_verbs(corpus, tmp_path, capsys):
     for name in ("frames.csv", "primitives.npz", "summary.json", "tsne.png", "sigma.png", "recon.png"):
         assert (ins / name).stat().st_size > 0, name
     rows = (ins / "frames.csv").read_text().splitlines()
-    assert rows[0].split(",")[:6] == ["episode", "frame", "task", "phase", "contact", "sigma"] and len(rows) == 181
+    assert rows[0].split(",") == ["episode", "frame", "task", "phase", "contact", "sigma", "code", "rec_mse",
+                                  "sensor_contact"] and len(rows) == 181
+    summary = json.loads((ins / "summary.json").read_text())["metrics"]
+    assert summary["contact_source"] == "contact.environment" and summary["frames_free"] > 0
 
 
 def test_user_errors_are_one_line(corpus, tmp_path, capsys):
