@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass
@@ -95,6 +96,37 @@ def _origin(m: np.ndarray) -> dict:
     return {"xyz": " ".join(f"{v:.9g}" for v in m[:3, 3]), "rpy": " ".join(f"{v:.9g}" for v in rpy)}
 
 
+# The Panda's visual meshes carry ~100k triangles, which cost ~14 ms per camera picture on lavapipe
+# (more than physics). SAPIEN draws them flat white anyway (the mirror's material replaces their
+# texture), so a decimated copy looks the same at the camera sizes used here (<= 224 px): at 3000
+# faces a link's surface moves by <= 2.5 mm (99th percentile; link6, the worst), under a pixel of
+# the fixed cameras. The hand and fingers stay whole: the wrist camera sees them from centimetres.
+VISUAL_FACES_PER_LINK = 3000
+KEEP_FULL_DETAIL = ("hand.obj", "finger.obj")
+
+
+def _decimated_visual(src: Path, out_dir: Path) -> Path:
+    """A copy of a visual mesh with at most VISUAL_FACES_PER_LINK triangles (quadric decimation)."""
+    import trimesh
+    if src.name in KEEP_FULL_DETAIL:
+        return src
+    dst = out_dir / src.name
+    if dst.is_file():
+        return dst
+    loaded = trimesh.load(str(src), force="mesh")
+    # Geometry only, vertices merged by position: texture seams would otherwise split the surface
+    # into patches whose borders the decimation erodes into cracks.
+    mesh = trimesh.Trimesh(loaded.vertices, loaded.faces, process=True)
+    if len(mesh.faces) > VISUAL_FACES_PER_LINK:
+        mesh = mesh.simplify_quadric_decimation(face_count=VISUAL_FACES_PER_LINK)
+        trimesh.repair.fix_normals(mesh)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = dst.with_name(f".{dst.stem}.{os.getpid()}.tmp.obj")
+    mesh.export(str(tmp), include_normals=True)
+    os.replace(tmp, dst)
+    return dst
+
+
 def compose_urdf(fingertip, out_dir: str | Path) -> Path:
     """Write the Panda + GelSight fingertip URDF (idempotent, keyed by the fingertip's cache key).
 
@@ -105,9 +137,9 @@ def compose_urdf(fingertip, out_dir: str | Path) -> Path:
     Returns:
         Path of the composed URDF.
     """
-    key = hashlib.sha256(f"{fingertip.key}|{FINGER_PAD_Z_M}|v1".encode()).hexdigest()[:16]
+    key = hashlib.sha256(f"{fingertip.key}|{FINGER_PAD_Z_M}|{VISUAL_FACES_PER_LINK}|v2".encode()).hexdigest()[:16]
     out = Path(out_dir) / f"panda_gelsight_{key}.urdf"
-    if out.is_file():
+    if out.is_file() and all(Path(m.get("filename")).is_file() for m in ET.parse(out).getroot().iter("mesh")):
         return out
     mesh_dir = PANDA_URDF.parent
     tree = ET.parse(PANDA_URDF)
@@ -116,6 +148,9 @@ def compose_urdf(fingertip, out_dir: str | Path) -> Path:
         fn = mesh.get("filename")
         if fn.startswith("package://"):
             mesh.set("filename", str(mesh_dir / fn[len("package://"):]))
+    for visual in root.iter("visual"):
+        for mesh in visual.iter("mesh"):
+            mesh.set("filename", str(_decimated_visual(Path(mesh.get("filename")), Path(out_dir) / f"panda_visual_{key}")))
     ft = ET.parse(fingertip.urdf).getroot()
     # Mount frame on the left finger: back face on the finger's inner face (finger y = 0), +z (toward
     # the gel) along finger -y (its closing direction), +x along the finger toward its tip.

@@ -9,6 +9,7 @@ each control step `sync_render` copies link poses across. Bodies are loaded once
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -286,6 +287,31 @@ class World:
         import sapien
         for entity in body.render_entities.values():
             entity.find_component_by_type(sapien.render.RenderBodyComponent).visibility = 1.0 if visible else 0.0
+
+    @contextmanager
+    def render_only(self, links):
+        """Draw only the given (PyBullet uid, link) pairs of the World's bodies while the block runs
+        (entities that no body owns are untouched); visibilities are restored afterwards.
+
+        A camera that can only see what touches it (the gel's depth camera) need not draw the whole
+        arm: on lavapipe the Panda's ~100k visual triangles cost ~14 ms a picture, the few bodies
+        in contact well under 1 ms. Read the picture inside the block."""
+        import sapien
+        keep = {(int(u), int(k)) for u, k in links}
+        hidden = []
+        for body in self.bodies.values():
+            for link, entity in body.render_entities.items():
+                if (body.uid, link) in keep:
+                    continue
+                comp = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+                if comp.visibility > 0.0:
+                    hidden.append((comp, comp.visibility))
+                    comp.visibility = 0.0
+        try:
+            yield
+        finally:
+            for comp, v in hidden:
+                comp.visibility = v
 
     def update_render(self) -> None:
         if self.scene is None:

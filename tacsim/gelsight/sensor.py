@@ -82,12 +82,21 @@ class GelSightSensor:
     def contacts(self) -> list:
         return self.world.pb.getContactPoints(bodyA=self.body.uid, linkIndexA=self.link)
 
-    def capture_indentation(self) -> np.ndarray:
-        """Render the depth camera and return the indentation map (H, W) in mm at output size."""
+    def capture_indentation(self, contacts: list | None = None) -> np.ndarray:
+        """Render the depth camera and return the indentation map (H, W) in mm at output size.
+
+        With ``contacts`` (PyBullet contact points on the gel) only the links they name are drawn:
+        nothing else can be inside the gel, and skipping the arm makes the picture ~4x cheaper."""
+        links = None if contacts is None else {(c[2], c[4]) for c in contacts}
         self.world.update_render()
-        self.depth_camera.take_picture()
+        if links is None:
+            self.depth_camera.take_picture()
+            depth_mm = self.depth_camera.depth() * 1000.0
+        else:
+            with self.world.render_only(links):
+                self.depth_camera.take_picture()
+                depth_mm = self.depth_camera.depth() * 1000.0
         self.renders += 1
-        depth_mm = self.depth_camera.depth() * 1000.0
         ind = indentation_from_depth(depth_mm, self.config.gel.thickness_mm)
         if ind.shape != (self.config.height_px, self.config.width_px):
             ind = cv2.resize(ind, (self.config.width_px, self.config.height_px), interpolation=cv2.INTER_LINEAR)
@@ -114,7 +123,7 @@ class GelSightSensor:
         pts = np.array([c[6] for c in contacts if c[2] == other])
         centre_gel = to_gel.apply(pts.mean(axis=0))
         shear_mm, twist = self._shear_and_twist(other, to_gel, centre_gel, normal, contacts)
-        ind = self.capture_indentation()
+        ind = self.capture_indentation(contacts)
         if not ind.any():  # touching PyBullet-wise but not penetrating visibly (sub-pixel contact)
             return reference_frame(self.const, noise_index)
         return render_frame(ind, self.const, shear_mm=shear_mm, twist_rad=twist, noise_index=noise_index,

@@ -1,5 +1,7 @@
 """The Franka + GelSight robot: composed URDF, impedance controller, coupled gripper (physics only)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -42,6 +44,29 @@ def test_composed_urdf_has_sensor_and_tcp(fingertip, tmp_path):
     for name in ("gelsight_housing", "gelsight_gel", "tcp", "panda_leftfinger", "gelsight_mount"):
         assert f'"{name}"' in text
     assert compose_urdf(fingertip, tmp_path) == path  # idempotent
+
+
+def test_decimated_arm_visuals_keep_the_shape(fingertip, tmp_path):
+    """The arm's visual meshes are decimated for render speed; what the cameras see must stay the
+    same surface: bounds within 2 mm (under a pixel of the fixed cameras at 224 px) and area within
+    3 % of PyBullet's originals."""
+    import xml.etree.ElementTree as ET
+    import trimesh
+    from tacsim.robot import PANDA_URDF, VISUAL_FACES_PER_LINK
+    root = ET.parse(compose_urdf(fingertip, tmp_path)).getroot()
+    checked = 0
+    for visual in root.iter("visual"):
+        for mesh in visual.iter("mesh"):
+            path = Path(mesh.get("filename"))
+            original = PANDA_URDF.parent / "meshes" / "visual" / path.name
+            if not original.is_file() or path == original:
+                continue  # the fingertip's own meshes, or arm links that use their collision mesh
+            new, old = trimesh.load(str(path), force="mesh"), trimesh.load(str(original), force="mesh")
+            assert len(new.faces) <= VISUAL_FACES_PER_LINK < len(old.faces)
+            assert np.abs(new.bounds - old.bounds).max() < 2e-3, path.name
+            assert new.area == pytest.approx(old.area, rel=0.03), path.name
+            checked += 1
+    assert checked == 6  # link1-6 (the hand and fingers keep full detail for the wrist camera)
 
 
 def test_ik_reset_and_hold(rig):
