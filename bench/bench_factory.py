@@ -5,6 +5,10 @@
 Each configuration generates a fresh dataset into a temporary folder with the default sizes
 (96 x 96 cameras, 240 x 320 touch) and reports the wall time of the whole `generate` call
 (process start-up and shader compilation included, as a user sees it).
+
+The last row, `factory/physics-floor`, replays the same episodes' expert with cameras and touch off
+in this process (no writing): the frames/s that physics and the controller alone allow, an upper
+bound for every mode on this machine.
 """
 
 from __future__ import annotations
@@ -58,6 +62,31 @@ def main() -> None:
             rec["speedup_vs_1_worker"] = round(rec["frames_per_s"] / base[mode], 2) if base[mode] else None
             print(json.dumps(rec), flush=True)
             shutil.rmtree(out.parent, ignore_errors=True)
+    print(json.dumps(physics_floor(task[0], args.episodes)), flush=True)
+
+
+def physics_floor(task: str, episodes: int) -> dict:
+    """Frames/s of the expert's episodes with rendering off (same draws as the factory, seed 0)."""
+    from randomization.sampling import draw_episode
+    from randomization.specs import RandomizationSpec
+    from tasks.base import MAX_STEPS
+    from tasks.env import EnvConfig, TacsimEnv
+    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=False))
+    spec = RandomizationSpec(dr=("physics",))
+    frames, t0 = 0, time.perf_counter()
+    for ep in range(episodes):
+        draw = draw_episode(spec, 0, task, ep)
+        obs, info = env.reset(seed=draw.env_seed, options={"randomization": draw.values})
+        expert = env.expert()
+        for _ in range(MAX_STEPS[env.env_id]):
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            frames += 1
+            if term or trunc:
+                break
+    dt = time.perf_counter() - t0
+    env.close()
+    return {"name": "factory/physics-floor", "frames_per_s": round(frames / dt, 2), "frames": frames,
+            "seconds": round(dt, 1), "task": task, "machine": f"{platform.machine()} {os.cpu_count()} cpu"}
 
 
 if __name__ == "__main__":

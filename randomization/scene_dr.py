@@ -105,5 +105,6 @@ class SceneRandomizer:
             if nominal["mass"] > 0:
                 pb.changeDynamics(uid, link, mass=nominal["mass"] * v["mass_scale"],
                                   linearDamping=0.04 * v["damping_scale"], angularDamping=0.04 * v["damping_scale"])
-        # Clearance is geometry: it needs the task to build its assets with the drawn clearance.
+        # Clearance is geometry: the task applies it at reset from options (tasks.clearance) and
+        # lists "physics.clearance" in its own applied list when it can.
         return ["physics.friction", "physics.mass", "physics.damping"] if v else []

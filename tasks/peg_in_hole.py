@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tasks.base import DOWN, grasp_in_hand, load_asset, register_task, set_asset_pose
+from tasks.clearance import ClearanceVariants, requested_clearance_mm
 from tasks.insertion import InsertionTask
 from tacsim.transforms import Pose
 
@@ -20,6 +22,8 @@ class PegInHole(InsertionTask):
 
     **Randomizations**:
       - board position on the table: x in [0.47, 0.53] m, y in [-0.04, 0.04] m; yaw in [-20, 20] deg;
+      - hole clearance (only when a draw asks, ``physics.clearance_mm``): 0.2-0.5 mm in 0.05 mm
+        levels (``tasks.clearance``);
       - grasp: peg offset along the jaw +-3 mm, peg bottom 38-42 mm below the tcp, tilt about the
         closing axis +-3 deg;
       - start: tcp 80-110 mm above the board top, +-40 mm laterally from the hole, yaw +-10 deg.
@@ -50,11 +54,25 @@ class PegInHole(InsertionTask):
         for b in (self.target_body, self.part_body):
             world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
         self.board_pose = Pose([0.5, 0, 0])
+        self.boards = ClearanceVariants(
+            world, (self.target_body, self.board_asset, self.clearance_mm),
+            build=lambda c: assets.build_asset("hole_board", dataclasses.replace(self.params, clearance_mm=c)),
+            load=self._load_board, name="hole_board")
+
+    def _load_board(self, built, name: str):
+        body = load_asset(self.world, built, name, Pose([0.5, 0, 0]), fixed=True)
+        self.world.pb.changeDynamics(body.uid, -1, lateralFriction=0.5)
+        return body
 
     def target_frame(self) -> Pose:
         return self.board_pose * self.hole_in_board
 
     def initialize_episode(self, rng, options) -> None:
+        want = requested_clearance_mm(options)
+        self.target_body, self.board_asset, self.clearance_mm = self.boards.select(want)
+        self.applied_clearance_mm = self.clearance_mm
+        if want is not None:
+            self.applied_randomization.append("physics.clearance")
         yaw = math.radians(rng.uniform(-20, 20))
         self.board_pose = Pose.from_rotation([rng.uniform(0.47, 0.53), rng.uniform(-0.04, 0.04), 0.0],
                                              Rotation.from_euler("z", yaw))

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from scipy.spatial.transform import Rotation
 
 from tasks.base import DOWN, grasp_in_hand, load_asset, register_task, set_asset_pose
+from tasks.clearance import ClearanceVariants, requested_clearance_mm
 from tasks.insertion import InsertionTask
 from tacsim.transforms import Pose
 
@@ -20,6 +22,8 @@ class PlugInsertion(InsertionTask):
 
     **Randomizations**:
       - socket position: x in [0.47, 0.53] m, y in [-0.04, 0.04] m; yaw in [-20, 20] deg;
+      - pin clearance (only when a draw asks, ``physics.clearance_mm``): 0.2-0.5 mm in 0.05 mm
+        levels (``tasks.clearance``);
       - grasp: plug offset along the jaw +-3 mm, pin face 22-26 mm below the tcp, tilt about the
         closing axis +-3 deg;
       - start: pin tips 40-70 mm above the socket face, +-40 mm laterally, tcp yaw +-10 deg.
@@ -52,11 +56,25 @@ class PlugInsertion(InsertionTask):
         for b in (self.target_body, self.part_body):
             world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
         self.socket_pose = Pose([0.5, 0, 0])
+        self.sockets = ClearanceVariants(
+            world, (self.target_body, self.socket_asset, self.clearance_mm),
+            build=lambda c: assets.build_asset("plug_socket", dataclasses.replace(self.params, clearance_mm=c)),
+            load=self._load_socket, name="plug_socket")
+
+    def _load_socket(self, built, name: str):
+        body = load_asset(self.world, built, name, Pose([0.5, 0, 0]), fixed=True)
+        self.world.pb.changeDynamics(body.uid, -1, lateralFriction=0.5)
+        return body
 
     def target_frame(self) -> Pose:
         return self.socket_pose * self.mouth_in_socket
 
     def initialize_episode(self, rng, options) -> None:
+        want = requested_clearance_mm(options)
+        self.target_body, self.socket_asset, self.clearance_mm = self.sockets.select(want)
+        self.applied_clearance_mm = self.clearance_mm
+        if want is not None:
+            self.applied_randomization.append("physics.clearance")
         yaw = math.radians(rng.uniform(-20, 20))
         self.socket_pose = Pose.from_rotation([rng.uniform(0.47, 0.53), rng.uniform(-0.04, 0.04), 0.0],
                                               Rotation.from_euler("z", yaw))
