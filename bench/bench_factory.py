@@ -69,9 +69,10 @@ def physics_floor(task: str, episodes: int) -> dict:
     """Frames/s of the expert's episodes with rendering off (same draws as the factory, seed 0)."""
     from randomization.sampling import draw_episode
     from randomization.specs import RandomizationSpec
-    from tasks.base import MAX_STEPS
+    from tasks.base import MAX_STEPS, TASKS
     from tasks.env import EnvConfig, TacsimEnv
-    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=False))
+    kw = {"clearance_levels": True} if getattr(TASKS[task], "supports_clearance", False) else {}
+    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=False), **kw)
     spec = RandomizationSpec(dr=("physics",))
     frames, t0 = 0, time.perf_counter()
     for ep in range(episodes):

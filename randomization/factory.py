@@ -120,10 +120,14 @@ def _package_versions() -> dict:
 
 def make_env(cfg: GenerateConfig, task: str):
     import tasks  # noqa: F401  (registers the ids)
+    from tasks.base import TASKS
     from tasks.env import EnvConfig, TacsimEnv
     views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
+    # Tasks that can vary their clearance load their counterpart's clearance levels only when the
+    # physics group is drawn (the parked copies cost a little per physics step).
+    kw = {"clearance_levels": True} if "physics" in cfg.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
     return TacsimEnv(task, EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size, cameras=True,
-                                     camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale))
+                                     camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale), **kw)
 
 
 def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:

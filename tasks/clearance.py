@@ -1,15 +1,17 @@
 """Clearance randomization: the fixed counterpart of an insertion, built at several clearances.
 
 Clearance is geometry, and PyBullet cannot resize a loaded collision shape (and leaks memory when
-URDFs are reloaded), so a task that supports it loads one copy of its counterpart per clearance
-level at scene load, in a fixed order, and parks the unused copies out of sight under the table.
-A reset moves the copy nearest to the drawn clearance into place. Loading every level up front
-keeps the set of bodies (and so PyBullet's uids and pair order) the same in every process, which
-keeps episodes bit-identical across workers and resumes; the builds are cached, so only the first
-run on a machine pays for them (~0.3 s a level).
+URDFs are reloaded), so a task that supports it (``supports_clearance = True``), when built with
+``clearance_levels=True`` (the factory does so under ``--dr physics``), loads one copy of its
+counterpart per clearance level at scene load, in a fixed order, and parks the unused copies out of
+sight under the table. A reset moves the copy nearest to the drawn clearance into place. Loading
+every level up front keeps the set of bodies (and so PyBullet's uids and pair order) the same in
+every process, which keeps episodes bit-identical across workers and resumes; the builds are
+cached, so only the first run on a machine pays for them (~0.3 s a level). Parked copies still
+cost PyBullet a little per step (their bounding boxes are updated), which is why it is opt-in.
 
-The draw's ``physics.clearance_mm`` is snapped to the nearest level; the value really used is in
-``Task.applied_clearance_mm`` and the episode's ``applied`` list says ``physics.clearance``.
+The draw's ``physics.clearance_mm`` is snapped to the nearest level; the value really used is the
+task's ``clearance_mm`` and the episode's ``applied`` list says ``physics.clearance``.
 """
 
 from __future__ import annotations
@@ -46,14 +48,17 @@ class ClearanceVariants:
         build: clearance mm -> BuiltAsset of the same counterpart at that clearance.
         load: (built asset, name) -> body, loaded fixed (the task's own loader and dynamics).
         name: body name prefix.
+        enabled: load the levels; without them only the nominal counterpart exists and a requested
+            clearance is an error.
     """
 
-    def __init__(self, world, nominal: tuple, build: Callable, load: Callable, name: str):
+    def __init__(self, world, nominal: tuple, build: Callable, load: Callable, name: str, enabled: bool = True):
         self.world = world
         body, asset, nominal_mm = nominal
         self.nominal_mm = float(nominal_mm)
+        self.enabled = bool(enabled)
         self.variants: dict[float, tuple] = {self.nominal_mm: (body, asset)}
-        for i, c in enumerate(LEVELS_MM):
+        for i, c in enumerate(LEVELS_MM if self.enabled else ()):
             if abs(c - self.nominal_mm) < 1e-9:
                 continue
             built = build(c)
@@ -71,6 +76,9 @@ class ClearanceVariants:
     def select(self, clearance_mm: float | None) -> tuple:
         """Bring in the level nearest ``clearance_mm`` (None: the nominal one); park the previous one.
         Returns (body, built asset, clearance mm used). The caller then poses the returned body."""
+        if clearance_mm is not None and not self.enabled:
+            raise ValueError("this env was built without clearance levels: pass clearance_levels=True to the task "
+                             "(TacsimEnv(task, clearance_levels=True)) to randomize physics.clearance_mm")
         want = self.nominal_mm if clearance_mm is None else min(self.variants, key=lambda c: abs(c - clearance_mm))
         if want != self.active_mm:
             old_body, old_asset = self.variants[self.active_mm]

@@ -22,8 +22,8 @@ class PegInHole(InsertionTask):
 
     **Randomizations**:
       - board position on the table: x in [0.47, 0.53] m, y in [-0.04, 0.04] m; yaw in [-20, 20] deg;
-      - hole clearance (only when a draw asks, ``physics.clearance_mm``): 0.2-0.5 mm in 0.05 mm
-        levels (``tasks.clearance``);
+      - hole clearance: 0.2-0.5 mm in 0.05 mm levels, when a draw asks (``physics.clearance_mm``)
+        and the env is built with ``clearance_levels=True`` (``tasks.clearance``);
       - grasp: peg offset along the jaw +-3 mm, peg bottom 38-42 mm below the tcp, tilt about the
         closing axis +-3 deg;
       - start: tcp 80-110 mm above the board top, +-40 mm laterally from the hole, yaw +-10 deg.
@@ -41,6 +41,12 @@ class PegInHole(InsertionTask):
     surface_parts = (("target_body", "board_asset", "board_pose"),)
     nominal_episode_steps = 85      # the expert's median episode, physics only (seeds 0-5: 64-108)
 
+    supports_clearance = True
+
+    def __init__(self, clearance_levels: bool = False, **kw):
+        super().__init__(**kw)
+        self.clearance_levels = bool(clearance_levels)
+
     def load_scene(self, world, robot) -> None:
         import assets
         self.params = assets.PegParams(peg_length_mm=50.0)
@@ -57,7 +63,7 @@ class PegInHole(InsertionTask):
         self.boards = ClearanceVariants(
             world, (self.target_body, self.board_asset, self.clearance_mm),
             build=lambda c: assets.build_asset("hole_board", dataclasses.replace(self.params, clearance_mm=c)),
-            load=self._load_board, name="hole_board")
+            load=self._load_board, name="hole_board", enabled=self.clearance_levels)
 
     def _load_board(self, built, name: str):
         body = load_asset(self.world, built, name, Pose([0.5, 0, 0]), fixed=True)

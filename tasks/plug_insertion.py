@@ -22,8 +22,8 @@ class PlugInsertion(InsertionTask):
 
     **Randomizations**:
       - socket position: x in [0.47, 0.53] m, y in [-0.04, 0.04] m; yaw in [-20, 20] deg;
-      - pin clearance (only when a draw asks, ``physics.clearance_mm``): 0.2-0.5 mm in 0.05 mm
-        levels (``tasks.clearance``);
+      - pin clearance: 0.2-0.5 mm in 0.05 mm levels, when a draw asks (``physics.clearance_mm``)
+        and the env is built with ``clearance_levels=True`` (``tasks.clearance``);
       - grasp: plug offset along the jaw +-3 mm, pin face 22-26 mm below the tcp, tilt about the
         closing axis +-3 deg;
       - start: pin tips 40-70 mm above the socket face, +-40 mm laterally, tcp yaw +-10 deg.
@@ -39,6 +39,12 @@ class PlugInsertion(InsertionTask):
     perturbations = ("grasp", "target", "height")
     surface_parts = (("target_body", "socket_asset", "socket_pose"),)
     nominal_episode_steps = 100
+
+    supports_clearance = True
+
+    def __init__(self, clearance_levels: bool = False, **kw):
+        super().__init__(**kw)
+        self.clearance_levels = bool(clearance_levels)
 
     def load_scene(self, world, robot) -> None:
         import assets
@@ -59,7 +65,7 @@ class PlugInsertion(InsertionTask):
         self.sockets = ClearanceVariants(
             world, (self.target_body, self.socket_asset, self.clearance_mm),
             build=lambda c: assets.build_asset("plug_socket", dataclasses.replace(self.params, clearance_mm=c)),
-            load=self._load_socket, name="plug_socket")
+            load=self._load_socket, name="plug_socket", enabled=self.clearance_levels)
 
     def _load_socket(self, built, name: str):
         body = load_asset(self.world, built, name, Pose([0.5, 0, 0]), fixed=True)

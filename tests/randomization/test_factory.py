@@ -1,5 +1,6 @@
 """The data factory end to end: a small real dataset, crash safety under kill -9, worker count."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -18,12 +19,12 @@ from randomization.specs import RandomizationSpec
 
 TASK = "tacsim/PegInHole-v0"
 ARGS = ["generate", "--task", "PegInHole", "--episodes", "2", "--shard-size", "1", "--camera-size", "16",
-        "--tactile-scale", "0.25", "--dr", "tactile", "--seed", "5"]
+        "--tactile-scale", "0.25", "--dr", "tactile,physics", "--seed", "5"]
 
 
 def _config(out, workers=1):
     return GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=16,
-                          tactile_scale=0.25, workers=workers, spec=RandomizationSpec(dr=("tactile",)))
+                          tactile_scale=0.25, workers=workers, spec=RandomizationSpec(dr=("tactile", "physics")))
 
 
 def _content(root):
@@ -64,6 +65,9 @@ def test_small_dataset_validates_and_carries_its_draws(reference):
     for e in r.episodes:
         meta = r.episode_meta(e)
         assert meta["draw"]["values"]["tactile"]["marker_pitch_mm"] > 0
+        # Physics DR reaches the scene, clearance included (peg-in-hole swaps its board).
+        assert {"tactile", "physics.friction", "physics.clearance"} <= set(meta["applied"])
+        assert 0.2 <= meta["draw"]["values"]["physics"]["clearance_mm"] <= 0.5
         ep = r.episode(e)
         assert ep["observation.tactile.image"].shape[1:] == (60, 80, 3)
         assert ep["phase"].min() >= 0 and ep["phase"].max() <= 4
@@ -125,8 +129,7 @@ def test_ray_backend_gives_the_same_episodes(reference, tmp_path):
     pytest.importorskip("ray", reason="Ray is an optional extra; `make test` installs it")
     ref_out, _ = reference
     out = tmp_path / "ray"
-    cfg = GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=16,
-                         tactile_scale=0.25, workers=2, backend="ray", spec=RandomizationSpec(dr=("tactile",)))
+    cfg = dataclasses.replace(_config(out, workers=2), backend="ray")
     generate(cfg, progress=False)
     assert validate(out) == []
     _same(_content(out), _content(ref_out))

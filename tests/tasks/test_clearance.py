@@ -30,7 +30,7 @@ def _bore_radius_mm(env, centre_xy_mm, below_mouth_m: float) -> np.ndarray:
     ("tacsim/PlugInsertion-v0", 2.0, "hole_centers_mm", 0.019 + 0.010),  # mouth frame sits a pin length up
 ])
 def test_drawn_clearance_is_the_gap_in_pybullet(env_id, inner_radius_mm, hole, below_mouth_m):
-    env = TacsimEnv(env_id, PHYSICS)
+    env = TacsimEnv(env_id, PHYSICS, clearance_levels=True)
     try:
         nominal = env.task.clearance_mm
         for want, used in ((0.22, 0.2), (0.5, 0.5), (0.33, 0.35), (None, nominal)):
@@ -65,3 +65,13 @@ def test_clearance_levels_cover_the_spec_range_and_bad_values_are_refused():
     assert requested_clearance_mm({"randomization": {"physics": {"friction_scale": 1.0}}}) is None
     with pytest.raises(ValueError, match="clearance_mm must be a positive"):
         requested_clearance_mm({"randomization": {"physics": {"clearance_mm": -0.1}}})
+
+
+def test_clearance_needs_the_levels_and_they_are_opt_in():
+    env = TacsimEnv("tacsim/PegInHole-v0", PHYSICS)
+    try:
+        assert len(env.task.boards.variants) == 1  # no parked copies by default
+        with pytest.raises(ValueError, match="clearance_levels=True"):
+            env.reset(seed=0, options={"randomization": {"physics": {"clearance_mm": 0.3}}})
+    finally:
+        env.close()
