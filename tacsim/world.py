@@ -55,6 +55,17 @@ class Body:
 
 COLLISION_MARGIN_M = 1e-4
 
+# A new SAPIEN RenderSystem costs ~8-15 s of lavapipe work before its first picture (its renderer
+# set-up runs as shaders on the CPU), more than a whole short episode. A closed World therefore
+# hands its (emptied) render system back, and the next World in the process reuses it. Every live
+# World still has its own: one shared by two would let each world's cameras see the other's bodies.
+_FREE_RENDER_SYSTEMS: list = []
+
+
+def _take_render_system():
+    import sapien
+    return _FREE_RENDER_SYSTEMS.pop() if _FREE_RENDER_SYSTEMS else sapien.render.RenderSystem()
+
 
 class World:
     """PyBullet physics plus a SAPIEN render mirror.
@@ -80,7 +91,8 @@ class World:
     # -- scene ---------------------------------------------------------------------------------
     def _init_scene(self) -> None:
         import sapien
-        self.scene = sapien.Scene()
+        self._render_system = _take_render_system()
+        self.scene = sapien.Scene([sapien.physx.PhysxCpuSystem(), self._render_system])
         self.scene.set_ambient_light(list(self.config.ambient_light))
         self.key_light = self.scene.add_directional_light(list(self.NOMINAL_KEY_DIRECTION),
                                                           list(self.NOMINAL_KEY_COLOR), shadow=False)
@@ -124,6 +136,13 @@ class World:
         if self.pb is not None:
             self.pb.disconnect()
             self.pb = None
+        if self.scene is not None:
+            # Empty the render system (bodies, cameras, lights, anything a task added) and hand it
+            # back for the next World of this process.
+            for entity in list(self.scene.entities):
+                entity.remove_from_scene()
+            _FREE_RENDER_SYSTEMS.append(self._render_system)
+            self._render_system = None
         self.scene = None
 
     def __enter__(self) -> "World":

@@ -134,3 +134,32 @@ def test_primitive_sizes_are_checked():
             w.add_primitive("b", "box", (0.1, -0.1, 0.1))
         with pytest.raises(ValueError, match="unknown primitive"):
             w.add_primitive("c", "torus", 0.1)
+
+
+def test_a_closed_worlds_render_system_is_reused_empty_and_never_shared():
+    """Render systems are recycled (a new one costs seconds of lavapipe set-up): the next World must
+    not see anything of the closed one, and two live Worlds must not share one."""
+    cam = CameraConfig("c", width=32, height=32, near=0.01, far=2.0)
+    eye = look_at((0.5, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    def depth(world):
+        c = world.cameras.get("c") or world.add_camera(cam, pose=eye)
+        world.update_render()
+        c.take_picture()
+        return c.depth()
+
+    a = World()
+    a.add_primitive("ball", "sphere", 0.05)
+    assert depth(a).max() > 0  # the ball is seen
+    system = a._render_system
+    a.close()
+    b = World()
+    try:
+        assert b._render_system is system
+        assert not depth(b).any()  # nothing of the closed world is left
+        with World() as c:
+            assert c._render_system is not system
+            c.add_primitive("ball", "sphere", 0.05)
+            assert not depth(b).any() and depth(c).max() > 0
+    finally:
+        b.close()
