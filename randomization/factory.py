@@ -85,6 +85,7 @@ def plan_shards(cfg: GenerateConfig) -> list[ShardPlan]:
     return plans
 
 
+WORKER_MAX_SHARDS = 16  # shards a worker process runs before it is replaced
 ENV_CONTACT_N = 0.05  # N: held object on the environment, above PyBullet's resting-contact jitter
 
 
@@ -280,8 +281,9 @@ def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
             on_result(run_shard(*j))
     else:
         import multiprocessing as mp
-        # Spawned workers (no forked SAPIEN/PyBullet state), recycled after a few shards to bound memory.
-        with mp.get_context("spawn").Pool(cfg.workers, maxtasksperchild=4) as pool:
+        # Spawned workers (no forked SAPIEN/PyBullet state), recycled now and then to bound memory;
+        # not too often: a fresh process pays ~10 s of renderer set-up before its first picture.
+        with mp.get_context("spawn").Pool(cfg.workers, maxtasksperchild=WORKER_MAX_SHARDS) as pool:
             for r in pool.imap_unordered(_star, jobs):
                 on_result(r)
     bar.close()

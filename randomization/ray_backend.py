@@ -36,7 +36,7 @@ def run_with_ray(jobs: list, workers: int, on_result, fn=None) -> None:
                      runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(_import_roots())}})
         started = True
     try:
-        remote = ray.remote(num_cpus=1, max_retries=3, max_calls=4)(fn)
+        remote = ray.remote(num_cpus=1, max_retries=3, max_calls=16)(fn)
         pending = [remote.remote(*j) for j in jobs]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
