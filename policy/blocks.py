@@ -10,14 +10,28 @@ def group_norm(c: int, groups: int = 8) -> nn.GroupNorm:
     return nn.GroupNorm(min(groups, c), c)
 
 
+def feature_norm(kind: str):
+    """A factory c -> normalisation layer: "group" (GroupNorm(8)) or "none" (identity).
+
+    GroupNorm is invariant to the scale of each sample's features, so a network built of it maps a weak
+    and a strong input of the same pattern to (nearly) the same output: on background-subtracted
+    tactile frames (zero in free space) that discards how hard the gel is pressed.
+    """
+    if kind == "group":
+        return group_norm
+    if kind == "none":
+        return lambda c: nn.Identity()
+    raise ValueError(f"unknown feature norm {kind!r}; use group or none")
+
+
 class ResBlock(nn.Module):
     """Pre-activation residual block: (GroupNorm, act, conv 3x3) twice, plus identity (or 1x1 if widths differ)."""
 
-    def __init__(self, cin: int, cout: int | None = None, act: type[nn.Module] = nn.GELU):
+    def __init__(self, cin: int, cout: int | None = None, act: type[nn.Module] = nn.GELU, norm=group_norm):
         super().__init__()
         cout = cout or cin
-        self.body = nn.Sequential(group_norm(cin), act(), nn.Conv2d(cin, cout, 3, 1, 1),
-                                  group_norm(cout), act(), nn.Conv2d(cout, cout, 3, 1, 1))
+        self.body = nn.Sequential(norm(cin), act(), nn.Conv2d(cin, cout, 3, 1, 1),
+                                  norm(cout), act(), nn.Conv2d(cout, cout, 3, 1, 1))
         self.skip = nn.Identity() if cin == cout else nn.Conv2d(cin, cout, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

@@ -63,6 +63,9 @@ class TactileAEConfig:
     "Lite": no discriminator and no perceptual loss (L1 + MSE only). The downstream latent z is the
     pre-quantisation one, as UniT's policies use it. Spatial downsampling is 2 ** (len(channel_mult) - 1),
     so 128x160 with [1, 1, 2, 4] gives z of 3x16x20.
+    feature_norm: "group" (taming's GroupNorm) or "none". GroupNorm is invariant to each frame's scale,
+      so on background-subtracted frames a faint and a hard press of one shape share a latent and
+      free-space sensor noise is blown up to the size of a touch; "none" keeps the magnitude.
     """
 
     base_channels: int = 64
@@ -73,8 +76,11 @@ class TactileAEConfig:
     codebook_size: int = 1024
     vq_commitment: float = 0.25
     norm: TactileNormConfig = field(default_factory=TactileNormConfig)
+    feature_norm: str = "group"
 
     def __post_init__(self):
+        if self.feature_norm not in ("group", "none"):
+            raise ConfigError(f"feature_norm must be group or none, got {self.feature_norm!r}")
         if len(self.channel_mult) < 1:
             raise ConfigError("channel_mult needs at least one entry")
         f = self.downsample

@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from torch import nn
 from vector_quantize_pytorch import VectorQuantize
 
-from policy.blocks import ResBlock, group_norm
+from policy.blocks import ResBlock, feature_norm
 from policy.config import TactileAEConfig
 
 
@@ -22,15 +22,16 @@ class TactileEncoder(nn.Module):
     def __init__(self, cfg: TactileAEConfig):
         super().__init__()
         chans = [cfg.base_channels * m for m in cfg.channel_mult]
+        norm = feature_norm(cfg.feature_norm)
         layers: list[nn.Module] = [nn.Conv2d(3, chans[0], 3, 1, 1)]
         cin = chans[0]
         for i, c in enumerate(chans):
             for _ in range(cfg.res_blocks):
-                layers.append(ResBlock(cin, c, act=nn.SiLU))
+                layers.append(ResBlock(cin, c, act=nn.SiLU, norm=norm))
                 cin = c
             if i < len(chans) - 1:
                 layers.append(nn.Conv2d(cin, cin, 3, 2, 1))
-        layers += [ResBlock(cin, cin, act=nn.SiLU), group_norm(cin), nn.SiLU(),
+        layers += [ResBlock(cin, cin, act=nn.SiLU, norm=norm), norm(cin), nn.SiLU(),
                    nn.Conv2d(cin, cfg.latent_channels, 3, 1, 1), nn.Conv2d(cfg.latent_channels, cfg.latent_channels, 1)]
         self.net = nn.Sequential(*layers)
 
@@ -42,16 +43,18 @@ class TactileDecoder(nn.Module):
     def __init__(self, cfg: TactileAEConfig):
         super().__init__()
         chans = [cfg.base_channels * m for m in cfg.channel_mult][::-1]
+        norm = feature_norm(cfg.feature_norm)
         layers: list[nn.Module] = [nn.Conv2d(cfg.latent_channels, cfg.latent_channels, 1),
-                                   nn.Conv2d(cfg.latent_channels, chans[0], 3, 1, 1), ResBlock(chans[0], act=nn.SiLU)]
+                                   nn.Conv2d(cfg.latent_channels, chans[0], 3, 1, 1),
+                                   ResBlock(chans[0], act=nn.SiLU, norm=norm)]
         cin = chans[0]
         for i, c in enumerate(chans):
             for _ in range(cfg.res_blocks):
-                layers.append(ResBlock(cin, c, act=nn.SiLU))
+                layers.append(ResBlock(cin, c, act=nn.SiLU, norm=norm))
                 cin = c
             if i < len(chans) - 1:
                 layers += [nn.Upsample(scale_factor=2, mode="nearest"), nn.Conv2d(cin, cin, 3, 1, 1)]
-        layers += [group_norm(cin), nn.SiLU(), nn.Conv2d(cin, 3, 3, 1, 1)]
+        layers += [norm(cin), nn.SiLU(), nn.Conv2d(cin, 3, 3, 1, 1)]
         self.net = nn.Sequential(*layers)
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:

@@ -201,7 +201,7 @@ def _start(kind: str, out: Path, model_cfg, train_cfg: C.TrainConfig, run: dict,
                    np.random.default_rng(train_cfg.seed))
     if out.exists() and not fresh:
         ck = load_checkpoint(out, kind)
-        if ck["config"]["model"] != C.to_dict(model_cfg):
+        if C.from_dict(type(model_cfg), ck["config"]["model"]) != model_cfg:  # fields added later take defaults
             raise CheckpointError(f"{out} was trained with a different model config; pass fresh=True (--fresh) "
                                   "to start over or another --out")
         ws.restore(ck)

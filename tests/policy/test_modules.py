@@ -44,6 +44,35 @@ def test_tactile_ae_latent_is_3x16x20_at_128x160():
     _all_grads(m)
 
 
+@pytest.mark.parametrize("feature_norm", ["group", "none"])
+def test_tactile_ae_without_norm_has_shapes_and_grads(feature_norm):
+    m = TactileAutoencoder(C.replace(C.tactile_preset("smoke"), feature_norm=feature_norm))
+    x = torch.rand(2, 3, 32, 40) * 2 - 1
+    out = m(x)
+    assert out["z"].shape == (2, 3, 8, 10) and out["recon"].shape == x.shape
+    out["loss"].backward()
+    _all_grads(m)
+
+
+def test_group_norm_encoder_forgets_how_hard_the_gel_is_pressed():
+    """Why feature_norm exists: GroupNorm is per-sample scale invariant, so on background-subtracted frames
+    (zero in free space) a press 10x fainter moves z from z(0) by as much as the full press."""
+    torch.manual_seed(0)
+    x = torch.zeros(4, 3, 32, 40)
+    x[:, :, 8:20, 10:26] = torch.rand(4, 3, 12, 16) * 0.5
+    ratio = {}
+    for kind in ("group", "none"):
+        enc = TactileAutoencoder(C.replace(C.tactile_preset("smoke"), feature_norm=kind)).eval()
+        with torch.no_grad():
+            z0 = enc.encode(torch.zeros_like(x[:1])).flatten(1)
+            full = (enc.encode(x).flatten(1) - z0).norm(dim=1)
+            faint = (enc.encode(0.1 * x).flatten(1) - z0).norm(dim=1)
+        ratio[kind] = float((faint / full).mean())
+    assert ratio["group"] > 0.8 and 0.05 < ratio["none"] < 0.2, ratio
+    with pytest.raises(C.ConfigError, match="feature_norm"):
+        C.replace(C.tactile_preset("smoke"), feature_norm="batch")
+
+
 def test_tactile_ae_rejects_indivisible_size():
     with pytest.raises(C.ConfigError, match="divisible"):
         C.TactileAEConfig(norm=C.TactileNormConfig(height=100, width=160))
