@@ -4,6 +4,7 @@ error, and the sim-to-real gain of pre-training. Readable top to bottom; one JSO
     python bench/bench_policy.py speed                       # samples/s and latency (cpu + paper presets)
     python bench/bench_policy.py time-to-error LOG.jsonl MSE  # from a trainer's metrics.jsonl
     python bench/bench_policy.py sim2real --pretrained CKPT --real DIR --steps 150 --ft-episodes 0,1,5,6
+    python bench/bench_policy.py claims RUN...                # the claims table over seeds (inspect dirs or CKPT.metrics.json)
 """
 
 from __future__ import annotations
@@ -107,6 +108,30 @@ def sim2real(args) -> None:
     print(json.dumps(rec))
 
 
+CLAIM_KEYS = ("frames", "sigma", "codes_used", "perplexity")
+
+
+def claims(args) -> None:
+    """Mean and spread over seeds of sigma, codes used and perplexity in contact versus free space, one run per
+    seed: a `tacsim cmp inspect` folder (its summary.json: every frame) or a trainer's CKPT.metrics.json (its
+    final evaluation: the held-out episodes). Contact = the corpus's contact.environment."""
+    runs = [json.loads((Path(d) / "summary.json" if Path(d).is_dir() else Path(d)).read_text())["metrics"]
+            for d in args.dirs]
+    sources = {r["contact_source"] for r in runs}
+    table = {"name": "cmp_claims", "runs": list(args.dirs), "contact_source": "+".join(sorted(sources))}
+    for split in ("contact", "free"):
+        for k in CLAIM_KEYS:
+            v = np.array([r[f"{k}_{split}"] for r in runs], dtype=float)
+            table[f"{k}_{split}"] = {"per_run": v.round(4).tolist(), "mean": round(float(v.mean()), 4),
+                                     "std": round(float(v.std(ddof=1)) if len(v) > 1 else 0.0, 4)}
+    ratio = np.array([r["sigma_contact"] / r["sigma_free"] for r in runs])
+    table["sigma_contact_over_free"] = {"per_run": ratio.round(3).tolist(), "mean": round(float(ratio.mean()), 3)}
+    table["claim_sigma_higher_in_contact"] = [bool(x > 1) for x in ratio]
+    table["claim_fewer_codes_in_free_space"] = [bool(r["codes_used_free"] < r["codes_used_contact"]
+                                                     and r["perplexity_free"] < r["perplexity_contact"]) for r in runs]
+    print(json.dumps(table))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="what", required=True)
@@ -128,6 +153,9 @@ def main() -> None:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", default="out/policy/sim2real")
     r.set_defaults(func=sim2real)
+    c = sub.add_parser("claims")
+    c.add_argument("dirs", nargs="+", help="tacsim cmp inspect output folders or CKPT.metrics.json files, one per seed")
+    c.set_defaults(func=claims)
     args = p.parse_args()
     args.func(args)
 
