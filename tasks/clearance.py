@@ -16,7 +16,7 @@ task's ``clearance_mm`` and the episode's ``applied`` list says ``physics.cleara
 
 from __future__ import annotations
 
-from typing import Callable
+import dataclasses
 
 import numpy as np
 
@@ -45,24 +45,26 @@ class ClearanceVariants:
     Args:
         world: the World.
         nominal: (body, built asset, clearance mm) of the counterpart the task already loaded.
-        build: clearance mm -> BuiltAsset of the same counterpart at that clearance.
-        load: (built asset, name) -> body, loaded fixed (the task's own loader and dynamics).
-        name: body name prefix.
+        asset: its ``assets`` registry name; ``params`` its parameters (``clearance_mm`` is varied).
+        friction: lateral friction the task gives the counterpart.
         enabled: load the levels; without them only the nominal counterpart exists and a requested
             clearance is an error.
     """
 
-    def __init__(self, world, nominal: tuple, build: Callable, load: Callable, name: str, enabled: bool = True):
+    def __init__(self, world, nominal: tuple, asset: str, params, friction: float, enabled: bool = True):
+        import assets
+        from tasks.base import load_asset
         self.world = world
-        body, asset, nominal_mm = nominal
+        body, built_nominal, nominal_mm = nominal
         self.nominal_mm = float(nominal_mm)
         self.enabled = bool(enabled)
-        self.variants: dict[float, tuple] = {self.nominal_mm: (body, asset)}
+        self.variants: dict[float, tuple] = {self.nominal_mm: (body, built_nominal)}
         for i, c in enumerate(LEVELS_MM if self.enabled else ()):
             if abs(c - self.nominal_mm) < 1e-9:
                 continue
-            built = build(c)
-            b = load(built, f"{name}_clearance_{c:.2f}mm")
+            built = assets.build_asset(asset, dataclasses.replace(params, clearance_mm=c))
+            b = load_asset(world, built, f"{asset}_clearance_{c:.2f}mm", fixed=True)
+            world.pb.changeDynamics(b.uid, -1, lateralFriction=friction)
             self.variants[c] = (b, built)
             self._park(b, built, i)
         self.active_mm = self.nominal_mm

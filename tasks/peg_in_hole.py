@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -60,15 +59,8 @@ class PegInHole(InsertionTask):
         for b in (self.target_body, self.part_body):
             world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
         self.board_pose = Pose([0.5, 0, 0])
-        self.boards = ClearanceVariants(
-            world, (self.target_body, self.board_asset, self.clearance_mm),
-            build=lambda c: assets.build_asset("hole_board", dataclasses.replace(self.params, clearance_mm=c)),
-            load=self._load_board, name="hole_board", enabled=self.clearance_levels)
-
-    def _load_board(self, built, name: str):
-        body = load_asset(self.world, built, name, Pose([0.5, 0, 0]), fixed=True)
-        self.world.pb.changeDynamics(body.uid, -1, lateralFriction=0.5)
-        return body
+        self.boards = ClearanceVariants(world, (self.target_body, self.board_asset, self.clearance_mm), "hole_board",
+                                     self.params, friction=0.5, enabled=self.clearance_levels)
 
     def target_frame(self) -> Pose:
         return self.board_pose * self.hole_in_board

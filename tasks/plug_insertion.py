@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from scipy.spatial.transform import Rotation
@@ -62,15 +61,8 @@ class PlugInsertion(InsertionTask):
         for b in (self.target_body, self.part_body):
             world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
         self.socket_pose = Pose([0.5, 0, 0])
-        self.sockets = ClearanceVariants(
-            world, (self.target_body, self.socket_asset, self.clearance_mm),
-            build=lambda c: assets.build_asset("plug_socket", dataclasses.replace(self.params, clearance_mm=c)),
-            load=self._load_socket, name="plug_socket", enabled=self.clearance_levels)
-
-    def _load_socket(self, built, name: str):
-        body = load_asset(self.world, built, name, Pose([0.5, 0, 0]), fixed=True)
-        self.world.pb.changeDynamics(body.uid, -1, lateralFriction=0.5)
-        return body
+        self.sockets = ClearanceVariants(world, (self.target_body, self.socket_asset, self.clearance_mm), "plug_socket",
+                                     self.params, friction=0.5, enabled=self.clearance_levels)
 
     def target_frame(self) -> Pose:
         return self.socket_pose * self.mouth_in_socket
