@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tasks.base import DOWN, grasp_in_hand, load_asset, register_task, set_asset_pose

@@ -1,6 +1,5 @@
 """The two-engine world: determinism across processes, and SAPIEN's mirror matching PyBullet."""
 
-import hashlib
 import subprocess
 import sys
 import textwrap
