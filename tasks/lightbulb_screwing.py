@@ -26,21 +26,21 @@ from tasks.insertion import InsertionTask, SpiralInsertExpert
 from tacsim.transforms import Pose
 
 
-@register_task("tacsim/LightbulbScrewing-v0", max_episode_steps=400)
+@register_task("tacsim/LightbulbScrewing-v0", max_episode_steps=600)
 class LightbulbScrewing(InsertionTask):
-    # Grasp only (untested): the socket carries the screw mechanism's constraint.
-    perturbations = ("grasp",)
-    grasp_limits = (5.0, 2.0, 10.0)
-    """**Task description**: the robot holds an E27 A60 lightbulb by its glass (44 mm diameter
-    there) between the GelSight gel and the opposite finger, above a fixed lampholder. Put the
-    threaded shell into the socket mouth (0.4 mm radial clearance) until it rests on the thread,
-    then screw it in (clockwise seen from above, 3.63 mm pitch, about 1.5 turns, regrasping as the
-    wrist runs out of range) until the foot contact touches the socket floor.
+    """**Task description**: the robot holds an E27 P45 ("golf ball") lightbulb (45 mm glass, 80 mm
+    long, 24 g) by its glass at the widest part, between the GelSight gel and the opposite finger,
+    above a fixed lampholder. Put the threaded shell into the socket mouth (0.4 mm radial clearance)
+    until it rests on the thread, then screw it in (clockwise seen from above, 3.63 mm pitch, about
+    1.5 turns, regrasping as the wrist runs out of range) until the foot contact touches the socket
+    floor. (An A60 bulb's 60 mm glass does not fit the hand: the sensor leaves a 56 mm opening.)
+    Episodes last up to 600 control steps (30 s).
 
     **Randomizations**:
       - socket position: x in [0.47, 0.53] m, y in [-0.04, 0.04] m (its yaw does not matter);
-      - grasp: bulb offset along the jaw +-2 mm, foot tip 53-57 mm below the tcp, tilt about the
-        closing axis +-2 deg;
+      - grasp: bulb offset along the jaw +-2 mm, foot tip 56-60 mm below the tcp (the glass's
+        widest part, 57.5 mm above the foot tip, lies on the gel), tilt about the closing axis
+        +-2 deg;
       - start: foot tip 40-70 mm above the mouth, +-40 mm laterally.
 
     **Success conditions**:
@@ -50,14 +50,18 @@ class LightbulbScrewing(InsertionTask):
         continuity).
     """
 
+    # Grasp only: the socket carries the screw mechanism's constraint.
+    perturbations = ("grasp",)
+    grasp_limits = (5.0, 2.0, 10.0)
     instruction = "screw the lightbulb into the socket"
-    grip_force_n = 8.0          # a point contact on glass: a softer grip keeps the gel within its depth
+    grip_force_n = 15.0         # 0.75 mm into the 4 mm gel (20 kN/m)
     resist_base_nm = 0.02
     resist_seated_nm = 0.15
 
     def load_scene(self, world, robot) -> None:
         import assets
-        self.params = assets.LightbulbParams(engagement_depth_mm=14.6)
+        self.params = assets.LightbulbParams(bulb_diameter_mm=45.0, overall_length_mm=80.0, glass_mass_g=12.0,
+                                             engagement_depth_mm=14.6)
         self.socket_asset = assets.build_asset("bulb_socket", self.params)
         self.part_asset = assets.build_asset("lightbulb", self.params)
         f = self.socket_asset.facts
@@ -74,10 +78,18 @@ class LightbulbScrewing(InsertionTask):
         self.part_body = load_asset(world, self.part_asset, "lightbulb", Pose([0.3, 0.3, 0.2]))
         import assets as _a
         self.stop_link = _a.pybullet_link_index(self.target_body.uid, f["thread_stop_link"], world.pb._client)
-        for b in (self.target_body, self.part_body):
-            world.pb.changeDynamics(b.uid, -1, lateralFriction=0.4)
+        # Glass on silicone grips (Bullet multiplies friction values: 0.8 with the gel's 1.0, 0.32
+        # with the porcelain's 0.4).
+        world.pb.changeDynamics(self.target_body.uid, -1, lateralFriction=0.4)
+        world.pb.changeDynamics(self.part_body.uid, -1, lateralFriction=0.8)
+        # Bullet's friction is a velocity constraint: with the soft gel contact a held bulb creeps
+        # (5 mm over 100 steps of spiral search). A friction anchor holds a sticking contact point.
+        world.pb.changeDynamics(self.part_body.uid, -1, frictionAnchor=1)
         # A flat pad on a round glass is a point contact: torsional (spinning) friction is what keeps
-        # the bulb from pivoting about the closing axis (Bullet multiplies the two bodies' values).
+        # the bulb from pivoting about the closing axis. Bullet combines spin_a * friction_b +
+        # spin_b * friction_a (0.18 m here): far above a real gel patch's few millimetres, a stand-in
+        # for the contact area a point contact lacks. (Bullet installs the spinning row only where
+        # the rolling friction is non-zero.)
         world.pb.changeDynamics(self.part_body.uid, -1, spinningFriction=0.1, rollingFriction=0.001)
         for link in (robot.gel_link, *robot.fingers):
             world.pb.changeDynamics(robot.uid, link, spinningFriction=0.1)
@@ -92,7 +104,10 @@ class LightbulbScrewing(InsertionTask):
             linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2, linkParentIndices=[0, 1],
             linkJointTypes=[pb.JOINT_PRISMATIC, pb.JOINT_REVOLUTE], linkJointAxis=[[0, 0, 1], [0, 0, 1]])
         for j in (0, 1):
-            c.changeDynamics(self.screw, j, localInertiaDiagonal=inertia, linearDamping=0, angularDamping=0,
+            # Separate calls: in PyBullet 3.2.7 one changeDynamics call with both localInertiaDiagonal
+            # and activationState drops the inertia, and a revolute joint of zero inertia never turns.
+            c.changeDynamics(self.screw, j, localInertiaDiagonal=inertia)
+            c.changeDynamics(self.screw, j, linearDamping=0, angularDamping=0,
                              activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
         c.setJointMotorControl2(self.screw, 0, pb.VELOCITY_CONTROL, force=0.0)
         self._z0 = self._yaw0 = 0.0
@@ -110,12 +125,12 @@ class LightbulbScrewing(InsertionTask):
         set_asset_pose(self.world, self.target_body, self.socket_asset, self.socket_pose)
         c.resetBasePositionAndOrientation(self.screw, self.socket_pose.p.tolist(), [0, 0, 0, 1])
         mouth = self.target_frame().p
-        obj_in_tcp = self.sample_grasp(rng, (2.0, 0.0), 2.0, (0.053, 0.057))
+        obj_in_tcp = self.sample_grasp(rng, (2.0, 0.0), 2.0, (0.056, 0.060))
         # Start with the wrist near one end of joint 7's range so the first turn is long.
         start = Pose.from_rotation(mouth + [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), 0.0],
                                    Rotation.from_euler("z", 2.2) * DOWN)
         start = Pose(start.p + [0, 0, obj_in_tcp.p[2] + rng.uniform(0.04, 0.07)], start.q)
-        grasp_in_hand(self, self.part_body, self.part_asset, obj_in_tcp, start, 0.044)
+        grasp_in_hand(self, self.part_body, self.part_asset, obj_in_tcp, start, 0.045)
 
     # -- the thread ----------------------------------------------------------------------------
     def _bulb_in_socket(self) -> Pose:
@@ -210,10 +225,41 @@ class LightbulbScrewing(InsertionTask):
 
 @dataclass
 class ScrewExpert(SpiralInsertExpert):
-    """Spiral-search the shell into the mouth (as for pegs), then turn, release, turn back, regrasp."""
+    """Spiral-search the shell into the mouth (as for pegs), then screw it in as a person does with
+    two fingers: turn the wrist clockwise about the bulb's axis, following the bulb down the thread;
+    near the end of the wrist's range open the hand, turn back, close on the glass again (until the
+    fingers stop: the grip is felt), and repeat until the bulb seats."""
 
-    turn_rad_per_step: float = 0.12
-    q7_limit: float = 2.75
+    press_n: float = 1.5            # a light press: the shell drags on the rim with less friction lag
+    turn_lead_rad: float = 0.3      # how far the hand is told to be ahead of the bulb (speed ~ 2 rad/s)
+    unwind_rad_per_step: float = 0.2
+    turn_per_grasp_rad: float = 4.5
+    q7_limit: float = 2.75          # joint 7 turns in [-2.97, 2.97] rad
+    open_width_m: float = 0.054
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.hand_in_bulb = None    # tcp in the bulb's upright, yawed frame while holding it
+        self.turned = 0.0
+
+    def _bulb_flat(self) -> Pose:
+        """The bulb's origin with its yaw only (the screw turns it about the vertical)."""
+        b = self.task.part_pose()
+        x = b.rotation.apply([1.0, 0.0, 0.0])
+        return Pose.from_rotation(b.p, Rotation.from_euler("z", math.atan2(x[1], x[0])))
+
+    def _grasped(self) -> None:
+        robot = self.task.robot
+        rel = self._bulb_flat().inv() * robot.tcp_pose()
+        z = rel.rotation.apply([1.0, 0.0, 0.0])
+        # Keep the offset and the relative yaw; the hand stays pointing straight down.
+        self.hand_in_bulb = Pose.from_rotation(rel.p, Rotation.from_euler("z", math.atan2(z[1], z[0])) * DOWN)
+        self.turned = 0.0
+        self._yaw_seen = self._yaw(self._bulb_flat())
+
+    @staticmethod
+    def _yaw(flat: Pose) -> float:
+        return float(flat.rotation.as_euler("zyx")[0])
 
     def act(self, obs, info) -> np.ndarray:
         t, robot = self.task, self.task.robot
@@ -222,25 +268,39 @@ class ScrewExpert(SpiralInsertExpert):
         if not t.engaged:
             return super().act(obs, info)
         if self.stage not in ("turn", "release", "unwind", "regrasp"):
+            self._grasped()
             self._go("turn")
         self.steps_in_stage += 1
         q7 = robot.joint_q()[6]
-        open_cmd = robot._width_to_cmd(0.054)
-        tcp = robot.tcp_pose()
+        flat = self._bulb_flat()
+        open_cmd = robot._width_to_cmd(self.open_width_m)
         if self.stage == "turn":
-            if q7 > self.q7_limit or self.steps_in_stage > 40:
+            if q7 > self.q7_limit or self.turned > self.turn_per_grasp_rad or self.steps_in_stage > 120:
                 self._go("release")
-            rot = Rotation.from_euler("z", -self.turn_rad_per_step) * robot.target.rotation
-            return action_towards(robot, Pose(tcp.p, rot.as_quat()[[3, 0, 1, 2]]), -1.0)
+            # Clockwise seen from above (the thread's hand): ahead of where the bulb is, the hand
+            # following it down the thread.
+            yaw = self._yaw(flat)
+            self.turned += (self._yaw_seen - yaw + math.pi) % (2 * math.pi) - math.pi
+            self._yaw_seen = yaw
+            ahead = Pose.from_rotation(flat.p, Rotation.from_euler("z", -self.turn_lead_rad) * flat.rotation)
+            return action_towards(robot, ahead * self.hand_in_bulb, -1.0)
+        held = flat * self.hand_in_bulb
         if self.stage == "release":
-            if self.steps_in_stage > 5:
+            if robot.gripper_width() > self.open_width_m - 0.003 or self.steps_in_stage > 10:
                 self._go("unwind")
-            return action_towards(robot, Pose(tcp.p, robot.target.q), open_cmd)
+            return action_towards(robot, robot.target, open_cmd)
+        # Open (unwind) or closing (regrasp): centred on the axis at the holding height.
+        centred = Pose.from_rotation([flat.p[0], flat.p[1], held.p[2]], robot.target.rotation)
         if self.stage == "unwind":
-            if q7 < -self.q7_limit + 0.3 or self.steps_in_stage > 40:
+            if q7 < -self.q7_limit + 0.2 or self.steps_in_stage > 70:
                 self._go("regrasp")
-            rot = Rotation.from_euler("z", 2 * self.turn_rad_per_step) * robot.target.rotation
-            return action_towards(robot, Pose(tcp.p, rot.as_quat()[[3, 0, 1, 2]]), open_cmd)
-        if self.steps_in_stage > 6:
+                self._width_seen = robot.gripper_width()
+            turn = Rotation.from_euler("z", self.unwind_rad_per_step)
+            return action_towards(robot, Pose.from_rotation(centred.p, turn * centred.rotation), open_cmd)
+        # regrasp: close on the glass until the fingers stop moving.
+        w = robot.gripper_width()
+        if self.steps_in_stage > 3 and abs(w - self._width_seen) < 2e-4 and w < self.open_width_m - 0.004:
+            self._grasped()
             self._go("turn")
-        return action_towards(robot, Pose(tcp.p, robot.target.q), -1.0)
+        self._width_seen = w
+        return action_towards(robot, centred, -1.0)

@@ -105,9 +105,6 @@ def test_same_seed_same_trajectory(physics_env):
     assert not np.array_equal(s1[0], s3[0])       # seeds do change the episode
 
 
-EXPERIMENTAL = {"tacsim/LightbulbScrewing-v0": "bulb expert not reliable yet (grasp on the glass pivots)"}
-
-
 def _expert_episode(env, seed):
     from tasks.base import MAX_STEPS
     obs, info = env.reset(seed=seed)
@@ -126,8 +123,6 @@ def test_expert_succeeds_on_fixed_seeds(physics_env):
     chaotic (a 1e-15 change in a pose computation moves a grasped ring by 30 um after reset), so one
     seed alone would test the numerics' luck, not the expert; stops as soon as two succeed."""
     env = physics_env
-    if env.unwrapped.env_id in EXPERIMENTAL:
-        pytest.xfail(EXPERIMENTAL[env.unwrapped.env_id])
     wins, report = 0, []
     for seed in (EXPERT_SEED, EXPERT_SEED + 1, EXPERT_SEED + 2):
         info, phases = _expert_episode(env, seed)
