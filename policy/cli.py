@@ -16,6 +16,8 @@ def _train_args(p) -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
     p.add_argument("--eval-every", type=int, default=None)
+    p.add_argument("--feature-norm", choices=("group", "none"), default=None,
+                   help="tactile AE normalisation layers (default group; see TactileAEConfig.feature_norm)")
     p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint at --out and start over")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -85,8 +87,10 @@ def run_train_ae(args) -> int:
     from policy import config as C
     from policy.trainer import train_tactile_ae
 
-    m = train_tactile_ae(args.data, args.out, C.tactile_preset(args.preset), _train_cfg(args), fresh=args.fresh,
-                         progress=not args.quiet)
+    cfg = C.tactile_preset(args.preset)
+    if args.feature_norm:
+        cfg = C.replace(cfg, feature_norm=args.feature_norm)
+    m = train_tactile_ae(args.data, args.out, cfg, _train_cfg(args), fresh=args.fresh, progress=not args.quiet)
     _print(m)
     print(f"checkpoint: {args.out}  metrics: {args.out}.metrics.json")
     return 0
@@ -99,6 +103,8 @@ def run_train_cmp(args) -> int:
     cfg = C.cmp_preset(args.preset)
     if args.views:
         cfg = C.replace(cfg, views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
+    if args.feature_norm:
+        cfg = C.replace(cfg, tactile=C.replace(cfg.tactile, feature_norm=args.feature_norm))
     m = train_cmp(args.data, args.out, cfg, _train_cfg(args), tactile_ae=args.tactile_ae, init=args.init,
                   fresh=args.fresh, progress=not args.quiet, episodes=_episodes(args.episodes))
     _print(m)
