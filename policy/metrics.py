@@ -19,7 +19,7 @@ def run_cmp(model: CrossModalPredictor, frames: CMPFrames, idx: np.ndarray, batc
     and the frames' labels (phase, contact = environment contact, sensor_contact, task, episode, frame)."""
     was = model.training
     model.eval()
-    out = {k: [] for k in ("sigma", "logvar", "nll", "rec_mse", "code", "h", "q", "pred_mse")}
+    out = {k: [] for k in ("sigma", "logvar", "nll", "rec_mse", "blank_mse", "code", "h", "q", "pred_mse")}
     recon = []
     for i in range(0, len(idx), batch_size):
         j = idx[i:i + batch_size]
@@ -30,6 +30,7 @@ def run_cmp(model: CrossModalPredictor, frames: CMPFrames, idx: np.ndarray, batc
         out["nll"].append(gaussian_nll(o["z"], o["mu"], o["logvar"], var_weight))
         out["pred_mse"].append((o["z"] - o["mu"]).pow(2).flatten(1).mean(1))
         out["rec_mse"].append((o["recon"] - b["tactile"]).pow(2).flatten(1).mean(1))
+        out["blank_mse"].append(b["tactile"].pow(2).flatten(1).mean(1))  # a blank (no-touch) frame's error
         out["code"].append(o["code"])
         out["h"].append(o["h"])
         out["q"].append(o["q"])
@@ -50,11 +51,13 @@ def summarize(per_frame: dict, model: CrossModalPredictor) -> dict:
     """The metrics file's figures: reconstruction error, NLL, code usage/perplexity, dead codes, sigma by phase
     and in contact versus free space, and how many codes contact and free-space frames use.
 
-    Contact versus free space is per_frame["contact"] (policy.data.environment_contact); `contact_source`
+    rec_mse_blank is the error of predicting a blank frame (normalised tactile 0 everywhere): the baseline
+    a reconstruction error is to be read against. Contact versus free space is per_frame["contact"] (policy.data.environment_contact); `contact_source`
     in the result says which label that was ("contact.environment", or "phase" for old corpora).
     """
     k = model.cfg.codebook_size
-    s = {"rec_mse": float(per_frame["rec_mse"].mean()), "nll": float(per_frame["nll"].mean()),
+    s = {"rec_mse": float(per_frame["rec_mse"].mean()), "rec_mse_blank": float(per_frame["blank_mse"].mean()),
+         "nll": float(per_frame["nll"].mean()),
          "pred_mse": float(per_frame["pred_mse"].mean()), "sigma_mean": float(per_frame["sigma"].mean()),
          "frames": int(len(per_frame["code"]))}
     u = code_usage(per_frame["code"], k)

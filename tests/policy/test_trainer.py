@@ -24,7 +24,7 @@ def test_train_cmp_writes_metrics_and_round_trips(corpus, smoke_cmp_cfg, smoke_t
     for key in ("rec_mse", "nll", "codes_used", "perplexity", "dead_codes", "sigma_by_phase", "sigma_contact",
                 "sigma_free", "codes_used_contact", "codes_used_free"):
         assert key in m, key
-    assert m["contact_source"] == "contact.environment"
+    assert m["contact_source"] == "contact.environment" and m["rec_mse_blank"] > 0
     lines = [json.loads(x) for x in (tmp_path / "cmp.pt.metrics.jsonl").read_text().splitlines()]
     assert {x["event"] for x in lines} == {"train", "eval", "final"}
     assert "samples_per_s" in lines[0]
