@@ -30,8 +30,6 @@ ALL_FIVE = ("tacsim/PegInHole-v0", "tacsim/PlugInsertion-v0", "tacsim/LightbulbS
             "tacsim/PegTransfer-v0", "tacsim/PlateWiping-v0")
 # check_env with cameras and touch on costs ~10-20 s per id on 2 CPU cores: one id runs it with
 # everything rendered, the others with rendering off (their rendered path is the same env code).
-# Known gap: the peg-transfer ring touches the gel in PyBullet without visibly indenting it (its
-# collision hull circumscribes the visual), so its tactile image stays the reference frame.
 RENDERED_CHECK_ID = "tacsim/PegInHole-v0"
 
 
@@ -62,6 +60,24 @@ def test_check_env_and_observation_keys(env_id):
             assert info["tactile_in_contact"]
         for key in ("phase", "aligned", "success", "tactile_normal_force_n", "tactile_shear_mm", "ft_force_n"):
             assert key in info
+    finally:
+        env.close()
+
+
+@pytest.mark.render
+def test_held_ring_indents_the_gel_at_reset():
+    """Peg transfer holds a thin ring by its rim: the rim must press into the rendered gel, so that
+    the tactile image differs from the untouched gel (it once stayed the reference frame)."""
+    from tacsim.gelsight.optics_numpy import reference_frame
+    env = gymnasium.make("tacsim/PegTransfer-v0", config=EnvConfig(tactile_scale=0.25, cameras=False))
+    try:
+        obs, info = env.reset(seed=0)
+        assert info["tactile_in_contact"]
+        const = env.unwrapped.robot.sensor.const
+        # Against every untouched frame of the noise bank (noise alone differs by < 10 levels).
+        diff = min(int(np.abs(obs[TACTILE_IMAGE].astype(int) - reference_frame(const, i).image).max())
+                   for i in range(len(const.noise_bank)))
+        assert diff > 20
     finally:
         env.close()
 
