@@ -10,10 +10,11 @@
 episode index 0..N-1) and resets with its ``env_seed`` and ``options={"randomization": values}``,
 as ``randomization.factory.run_episode`` does.
 
-Expert rates run physics only (RGB cameras and touch off: the experts use privileged state and the
-wrist force, not images). Speed is measured with all cameras and touch at the default sizes
-(128 x 128 RGB, 240 x 320 tactile) and with rendering off, over the expert's own trajectory.
-Prints a Markdown table and, last, one JSON line.
+Expert rates run with touch on (the GelSight sensor, whose soft gel contact is part of the grasp
+physics) and the RGB cameras off (the experts use privileged state and the wrist force, not
+images); ``--no-touch`` runs the perturbed rates physics only. Speed is measured with all cameras
+and touch at the default sizes (128 x 128 RGB, 240 x 320 tactile) and with rendering off, over the
+expert's own trajectory. Prints a Markdown table and, last, one JSON line.
 """
 
 from __future__ import annotations
@@ -35,13 +36,13 @@ def expert_rates(task: str, episodes: int, seed: int) -> dict:
     return s
 
 
-def perturbed_rates(task: str, episodes: int, seed: int, perturb: str) -> dict:
+def perturbed_rates(task: str, episodes: int, seed: int, perturb: str, touch: bool = True) -> dict:
     from randomization.sampling import draw_episode
     from randomization.specs import PRESETS
     from tasks.base import MAX_STEPS
     from tasks.env import EnvConfig, TacsimEnv
-    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=False))
-    t, ok, steps, applied = time.perf_counter(), 0, [], 0
+    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=touch))
+    t, ok, steps, applied, failed = time.perf_counter(), 0, [], 0, []
     for ep in range(episodes):
         draw = draw_episode(PRESETS[f"paper-{perturb}"], seed, env.env_id, ep)
         obs, info = env.reset(seed=draw.env_seed, options={"randomization": draw.values})
@@ -52,13 +53,16 @@ def perturbed_rates(task: str, episodes: int, seed: int, perturb: str) -> dict:
             if term or trunc:
                 break
         ok += bool(info["success"])
+        if not info["success"]:
+            failed.append(ep)
         steps.append(n + 1)
         print(f"  {task} {perturb} episode {ep}: {'ok' if info['success'] else 'FAIL'} {n + 1} steps "
               f"{json.dumps(draw.values[perturb])}", flush=True)
     env.close()
     wall = time.perf_counter() - t
     return {"success_rate": ok / episodes, "episodes": episodes, "applied": applied, "mean_steps": float(np.mean(steps)),
-            "steps_per_second": sum(steps) / wall, "wall_s": wall}
+            "steps_per_second": sum(steps) / wall, "wall_s": wall, "touch": touch,
+            "failed_episodes": failed}
 
 
 def control_rate(task: str, steps: int, render: bool, seed: int = 0) -> float:
@@ -93,19 +97,23 @@ def main() -> None:
     ap.add_argument("--only", choices=("rates", "speed"), default=None)
     ap.add_argument("--perturb", choices=("grasp", "target", "height"), default=None,
                     help="expert rates under one of the paper's perturbations (see the module docstring)")
+    ap.add_argument("--touch", action=argparse.BooleanOptionalAction, default=True,
+                    help="perturbed rates with the GelSight sensor on (default) or physics only")
     args = ap.parse_args()
     ids = [tasks.resolve_task(t) for t in (args.tasks or sorted(tasks.TASKS))]
     out = {}
     for env_id in ids:
         row = {}
         if args.only in (None, "rates") and args.perturb:
-            s = perturbed_rates(env_id, args.episodes, args.seed, args.perturb)
+            s = perturbed_rates(env_id, args.episodes, args.seed, args.perturb, touch=args.touch)
             row.update(success_rate=s["success_rate"], episodes=s["episodes"], perturbed=s["applied"],
-                       mean_steps=s["mean_steps"], physics_steps_per_s=s["steps_per_second"])
+                       mean_steps=s["mean_steps"], physics_steps_per_s=s["steps_per_second"], touch=s["touch"],
+                       wall_s=s["wall_s"], failed_episodes=s["failed_episodes"])
         elif args.only in (None, "rates"):
             s = expert_rates(env_id, args.episodes, args.seed)
             row.update(success_rate=s["success_rate"], alignment_rate=s.get("alignment_rate"), episodes=s["episodes"],
-                       mean_steps=s["mean_steps"], physics_steps_per_s=s["steps_per_second"])
+                       mean_steps=s["mean_steps"], physics_steps_per_s=s["steps_per_second"], wall_s=s["wall_s"],
+                       failed_seeds=[e["seed"] for e in s["episodes_detail"] if not e["success"]])
         if args.only in (None, "speed"):
             row["steps_per_s_render"] = control_rate(env_id, args.steps, render=True)
             row["steps_per_s_no_render"] = control_rate(env_id, args.steps, render=False)
