@@ -7,7 +7,9 @@ Two measures the renders of every env step depend on, each A/B in this run (subp
   full-detail meshes (``VISUAL_FACES_PER_LINK`` set huge);
 - the gel's depth picture drawing every body versus only the links in contact
   (``GelSightSensor.capture_indentation(contacts)``, what the sensor does).
-Times include ``update_render``, ``take_picture`` and reading the picture back.
+Times include ``update_render``, ``take_picture`` and reading the picture back. The
+``env_start`` rows time building an env and its first reset (first pictures included): the first
+env of a process creates a SAPIEN render system, the later ones reuse the closed env's.
 """
 
 from __future__ import annotations
@@ -30,9 +32,14 @@ def child(faces: int, sizes: list[int]) -> None:
     import tasks  # noqa: F401
     from tasks.env import EnvConfig, TacsimEnv
     label = "decimated" if faces < 10 ** 6 else "full-detail"
-    for size in sizes:
+    import time
+    for i, size in enumerate(sizes):
+        t0 = time.perf_counter()
         env = TacsimEnv("tacsim/PegInHole-v0", EnvConfig(camera_height=size, camera_width=size, camera_views=("wrist",)))
-        env.reset(seed=0)
+        env.reset(seed=0)  # renders the first pictures
+        start = time.perf_counter() - t0
+        print(json.dumps({"name": f"render/env_start/{'new_render_system' if i == 0 else 'reused_render_system'}/{label}",
+                          "seconds": round(start, 2)}), flush=True)
         w, cam = env.world, env.world.cameras["wrist"]
 
         def rgb():
