@@ -15,11 +15,6 @@ from tacsim.transforms import Pose
 
 @register_task("tacsim/PegTransfer-v0", max_episode_steps=250)
 class PegTransfer(InsertionTask):
-    # The ring starts around its source post on the same board as the target: a board jump or a
-    # height change would move the post through the held ring, and the ring's 1 mm clearance on the
-    # post leaves little room for a grasp change (a 10 deg tilt would put the post through it).
-    perturbations = ("grasp",)
-    grasp_limits = (3.0, 1.0, 2.0)
     """**Task description**: a peg-transfer board carries two groups of six posts (5 mm diameter,
     30 mm tall). The robot holds a ring-shaped peg (16 mm outer diameter, 6 mm tall, 2 g, bore with
     1 mm radial clearance) by its rim between the GelSight gel and the opposite finger; the ring sits
@@ -41,6 +36,12 @@ class PegTransfer(InsertionTask):
       - success (I): seated: aligned, the ring's underside within 2 mm of the board top, and the
         gripper no longer touching the ring.
     """
+
+    # The ring starts around its source post on the same board as the target: a board jump or a
+    # height change would move the post through the held ring, and the ring's 1 mm clearance on the
+    # post leaves little room for a grasp change (a 10 deg tilt would put the post through it).
+    perturbations = ("grasp",)
+    grasp_limits = (3.0, 1.0, 2.0)
 
     instruction = "move the ring to the other post"
     precontact_distance_m = 0.03

@@ -39,6 +39,14 @@ def test_all_five_ids_registered():
 
 
 @pytest.mark.parametrize("env_id", IDS)
+def test_task_docstring_has_the_three_headings(env_id):
+    # A string after the first class attribute is no docstring: __doc__ would be None.
+    doc = TASKS[env_id].__doc__ or ""
+    for heading in ("**Task description**", "**Randomizations**", "**Success conditions**"):
+        assert heading in doc, f"{env_id}: {heading} missing from the class docstring"
+
+
+@pytest.mark.parametrize("env_id", IDS)
 def test_check_env_and_observation_keys(env_id):
     from gymnasium.utils.env_checker import check_env
     rendered = env_id == RENDERED_CHECK_ID
