@@ -231,9 +231,10 @@ class ScrewExpert(SpiralInsertExpert):
     fingers stop: the grip is felt), and repeat until the bulb seats."""
 
     press_n: float = 1.5            # a light press: the shell drags on the rim with less friction lag
-    turn_lead_rad: float = 0.3      # how far the hand is told to be ahead of the bulb (speed ~ 2 rad/s)
-    unwind_rad_per_step: float = 0.2
-    turn_per_grasp_rad: float = 4.5
+    spiral_step_mm: float = 0.3
+    turn_lead_rad: float = 0.4      # the hand told to be ahead of the bulb by the most the controller takes
+    unwind_rad_per_step: float = 0.4
+    turn_per_grasp_rad: float = 5.0
     q7_limit: float = 2.75          # joint 7 turns in [-2.97, 2.97] rad
     open_width_m: float = 0.054
 
