@@ -109,11 +109,9 @@ class LightbulbScrewing(InsertionTask):
             c.changeDynamics(self.screw, j, localInertiaDiagonal=inertia)
             c.changeDynamics(self.screw, j, linearDamping=0, angularDamping=0,
                              activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING)
-        c.setJointMotorControl2(self.screw, 0, pb.VELOCITY_CONTROL, force=0.0)
         self._z0 = self._yaw0 = 0.0
         self._fix = None
-        self.engaged = False
-        self.progress = 0.0
+        self._disengage()
 
     def target_frame(self) -> Pose:
         return self.socket_pose * self.mouth_in_socket
@@ -171,6 +169,12 @@ class LightbulbScrewing(InsertionTask):
         c.setCollisionFilterPair(self.part_body.uid, self.target_body.uid, -1, self.stop_link, 1)
         c.resetJointState(self.screw, 0, 0.0, 0.0)
         c.resetJointState(self.screw, 1, 0.0, 0.0)
+        # The same helper state in every episode, engaged before or not: Bullet's solver iterates
+        # over all constraints to one residual, so a stale motor or limit here changes the arm's
+        # trajectory (seed 1012 failed after seed 1011 and succeeded on its own).
+        c.changeDynamics(self.screw, 1, jointLowerLimit=-100.0, jointUpperLimit=100.0)
+        c.setJointMotorControl2(self.screw, 0, pb.VELOCITY_CONTROL, targetVelocity=0.0, force=300.0)
+        c.setJointMotorControl2(self.screw, 1, pb.VELOCITY_CONTROL, targetVelocity=0.0, force=self.resist_base_nm)
         self.engaged = False
         self.progress = 0.0
 

@@ -142,6 +142,35 @@ def _expert_episode(env, seed):
     return info, phases
 
 
+def _expert_states(env, seed, steps):
+    obs, info = env.reset(seed=seed)
+    expert = env.unwrapped.expert()
+    states = []
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(expert.act(obs, info))
+        states.append(obs[STATE].copy())
+    return np.array(states)
+
+
+def test_lightbulb_episode_does_not_depend_on_an_engaged_one_before():
+    """The screw helper carries motors and limits from an engaged episode; they must be reset, or
+    Bullet's solver (one residual over all constraints) moves the next episode's arm differently."""
+    env = gymnasium.make("tacsim/LightbulbScrewing-v0", config=PHYSICS)
+    try:
+        first = _expert_states(env, 1012, 20)
+        env.reset(seed=1011)
+        task = env.unwrapped.task
+        task.apply_constructed_state(dict(z=task.engaged_z, engage=True))
+        assert task.engaged
+        expert = env.unwrapped.expert()
+        obs, *_, info = env.step(np.array([0, 0, 0, 0, 0, 0, -1], np.float32))
+        for _ in range(20):                      # turning: the helper's motors now hold other values
+            obs, *_, info = env.step(expert.act(obs, info))
+        assert np.array_equal(first, _expert_states(env, 1012, 20))
+    finally:
+        env.close()
+
+
 def test_expert_succeeds_on_fixed_seeds(physics_env):
     """The expert succeeds on at least 2 of the fixed seeds 1, 2, 3. Contact-rich episodes are
     chaotic (a 1e-15 change in a pose computation moves a grasped ring by 30 um after reset), so one
