@@ -264,7 +264,13 @@ class World:
         shapes_by_link: dict[int, list] = {}
         for vs in self.pb.getVisualShapeData(body.uid):
             link, geom, dims, fname, lpos, lorn, rgba = vs[1], vs[2], vs[3], vs[4], vs[5], vs[6], vs[7]
-            mat = sapien.render.RenderMaterial(base_color=list(rgba), roughness=0.6, metallic=0.0)
+            rgba = list(rgba)
+            if 0.0 < rgba[3] < 1.0:
+                # Translucent surfaces are blended in an order that can differ between processes
+                # (seen as up to 5 DN in the side view through the gel, breaking workers=1 ==
+                # workers=2): render them opaque, so an episode gives the same pictures anywhere.
+                rgba[3] = 1.0
+            mat = sapien.render.RenderMaterial(base_color=rgba, roughness=0.6, metallic=0.0)
             local = sapien.Pose(lpos, [lorn[3], lorn[0], lorn[1], lorn[2]])
             shape = _render_shape(geom, dims, fname, mat)
             if shape is None:
