@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from randomization.dataset import layout
+from randomization.dataset.video import MIN_LOSSY_SIDE_PX
 from randomization.dataset.writer import EpisodeRecord, clean_partial, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.sampling import draw_episode
 from randomization.specs import RandomizationSpec
@@ -55,6 +56,9 @@ class GenerateConfig:
             raise ValueError(f"--backend must be local or ray, got {self.backend!r}")
         if self.workers < 1 or self.shard_size < 1:
             raise ValueError("--workers and shard size must be >= 1")
+        if self.camera_size < MIN_LOSSY_SIDE_PX:
+            raise ValueError(f"--camera-size must be at least {MIN_LOSSY_SIDE_PX} px, got {self.camera_size}: "
+                             "smaller H.264 camera videos are not reproducible (libx264 reads uninitialised memory)")
         for v in self.cmp_views:
             if v not in ("base", "side", "wrist"):
                 raise ValueError(f"unknown camera view {v!r}; use base, side, wrist")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import platform
 from fractions import Fraction
 from pathlib import Path
 
@@ -9,10 +10,28 @@ import av
 import numpy as np
 
 
+# libx264 (as bundled with PyAV) reads uninitialised memory in its lookahead when a lossy frame is
+# this small (valgrind: 16x16 reads it, 24, 28, 32, 64 and 128 do not; lossless mode never), so the
+# same frames encode differently in processes whose heaps differ: up to 24 DN after decoding. Below
+# this side the output is not reproducible, so lossy streams refuse it.
+MIN_LOSSY_SIDE_PX = 32
+
+# libx264's AVX-512 code paths give run-to-run different bytes for the same frames on AVX-512 CPUs
+# (measured on a Xeon VM: 10 variants in 12 encodes of one 224x224 clip, decoded frames up to 24 DN
+# apart), so --workers 2 did not reproduce --workers 1. With the x86-64 baseline (SSE2) every encode
+# is byte-identical, on every x86-64 machine, for ~10 % more encode time (4.1 vs 3.7 ms a 224 px frame).
+X264_PARAMS = {"x264-params": "asm=MMX2,SSE,SSE2"} if platform.machine().lower() in ("x86_64", "amd64") else {}
+
+
 class VideoWriter:
-    """Append frames (H, W, 3 uint8) to one MP4. Single-threaded x264 so output is deterministic."""
+    """Append frames (H, W, 3 uint8) to one MP4. Single-threaded x264 on baseline SIMD, so the same
+    frames give the same bytes in any process."""
 
     def __init__(self, path: Path, fps: float, height: int, width: int, lossless: bool):
+        if not lossless and min(height, width) < MIN_LOSSY_SIDE_PX:
+            raise ValueError(f"{Path(path).name}: a {width}x{height} lossy video is not reproducible (libx264 "
+                             f"reads uninitialised memory below {MIN_LOSSY_SIDE_PX} px); use frames of at least "
+                             f"{MIN_LOSSY_SIDE_PX}x{MIN_LOSSY_SIDE_PX} (--camera-size {MIN_LOSSY_SIDE_PX} or more)")
         self.path = Path(path)
         self.container = av.open(str(self.path), "w", format="mp4")
         codec = "libx264rgb" if lossless else "libx264"
@@ -20,7 +39,7 @@ class VideoWriter:
         self.stream.width, self.stream.height = width, height
         self.stream.pix_fmt = "rgb24" if lossless else "yuv420p"
         self.stream.options = {"crf": "0" if lossless else "20", "preset": "veryfast", "threads": "1",
-                               "g": "15"}
+                               "g": "15", **X264_PARAMS}
         self.stream.thread_count = 1
         self.frames = 0
 

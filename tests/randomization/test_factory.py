@@ -18,13 +18,13 @@ from randomization.factory import GenerateConfig, generate
 from randomization.specs import RandomizationSpec
 
 TASK = "tacsim/PegInHole-v0"
-ARGS = ["generate", "--task", "PegInHole", "--episodes", "2", "--shard-size", "1", "--camera-size", "16",
-        "--tactile-scale", "0.25", "--dr", "tactile", "--seed", "5"]
+ARGS = ["generate", "--task", "PegInHole", "--episodes", "2", "--shard-size", "1", "--camera-size", "32",
+        "--tactile-scale", "0.25", "--dr", "tactile,physics", "--seed", "5"]
 
 
 def _config(out, workers=1):
-    return GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=16,
-                          tactile_scale=0.25, workers=workers, spec=RandomizationSpec(dr=("tactile",)))
+    return GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=32,
+                          tactile_scale=0.25, workers=workers, spec=RandomizationSpec(dr=("tactile", "physics")))
 
 
 def _content(root):
@@ -38,24 +38,13 @@ def _content(root):
     return out
 
 
-# Known open bug (issue 5): an episode's RGB camera frames differ between processes in some runs
-# (seen after this session's render changes: up to 24 DN, in the base or side view; cause not found,
-# not yet bisected). State, actions, phases and the lossless touch stream are identical and are
-# compared exactly; RGB frames only within RGB_CROSS_PROCESS_DN until the bug is fixed.
-RGB_CROSS_PROCESS_DN = 32
-
-
 def _same(a, b):
+    """Decoded content is identical, stream by stream (camera frames too, pixel for pixel)."""
     assert a.keys() == b.keys()
     for e in a:
         assert a[e]["meta"] == b[e]["meta"]
         for k in a[e]:
-            if k == "meta":
-                continue
-            if k.startswith("observation.images."):
-                assert a[e][k].shape == b[e][k].shape, (e, k)
-                assert np.abs(a[e][k].astype(np.int16) - b[e][k].astype(np.int16)).max() <= RGB_CROSS_PROCESS_DN, (e, k)
-            else:
+            if k != "meta":
                 assert np.array_equal(a[e][k], b[e][k]), (e, k)
 
 
@@ -77,7 +66,7 @@ def test_small_dataset_validates_and_carries_its_draws(reference):
     for e in r.episodes:
         meta = r.episode_meta(e)
         assert meta["draw"]["values"]["tactile"]["marker_pitch_mm"] > 0
-        assert "tactile" in meta["applied"]
+        assert "tactile" in meta["applied"] and "physics.clearance" in meta["applied"]
         ep = r.episode(e)
         assert ep["observation.tactile.image"].shape[1:] == (60, 80, 3)
         assert ep["phase"].min() >= 0 and ep["phase"].max() <= 4
@@ -87,7 +76,6 @@ def test_small_dataset_validates_and_carries_its_draws(reference):
     assert all(len(f["sha256"]) == 64 for f in manifest["files"])
 
 
-@pytest.mark.xfail(strict=False, reason="open bug (issue 5): RGB frames can differ between processes since the render changes; not bisected")
 def test_kill_9_then_resume_gives_the_uninterrupted_dataset(reference, tmp_path):
     ref_out, _ = reference
     out = tmp_path / "ds"
@@ -110,7 +98,6 @@ def test_kill_9_then_resume_gives_the_uninterrupted_dataset(reference, tmp_path)
     _same(_content(out), _content(ref_out))
 
 
-@pytest.mark.xfail(strict=False, reason="open bug (issue 5): RGB frames can differ between processes since the render changes; not bisected")
 def test_two_workers_give_the_same_episodes_as_one(reference, tmp_path):
     ref_out, _ = reference
     out = tmp_path / "w2"
@@ -121,8 +108,7 @@ def test_two_workers_give_the_same_episodes_as_one(reference, tmp_path):
 
 def test_a_different_command_cannot_reuse_the_folder(reference):
     out, _ = reference
-    cfg = GenerateConfig(tasks=(TASK,), episodes=3, out=str(out), seed=5, shard_size=1, camera_size=16,
-                         tactile_scale=0.25, spec=RandomizationSpec(dr=("tactile",)))
+    cfg = dataclasses.replace(_config(out), episodes=3)
     with pytest.raises(ValueError, match="different generate command.*episodes"):
         generate(cfg, progress=False)
 
@@ -135,9 +121,11 @@ def test_bad_generate_arguments_are_refused(capsys):
     assert "unknown perturbation 'wind'" in capsys.readouterr().err
     assert main(["generate", "--task", "Juggling", "--episodes", "1", "--out", "/tmp/x"]) == 2
     assert "unknown task" in capsys.readouterr().err
+    # Tiny H.264 frames are not reproducible (libx264 reads uninitialised memory below 32 px).
+    assert main(["generate", "--task", "PegInHole", "--episodes", "1", "--camera-size", "16", "--out", "/tmp/x"]) == 2
+    assert "--camera-size must be at least 32" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(strict=False, reason="open bug (issue 5): RGB frames can differ between processes since the render changes; not bisected")
 def test_ray_backend_gives_the_same_episodes(reference, tmp_path):
     pytest.importorskip("ray", reason="Ray is an optional extra; `make test` installs it")
     ref_out, _ = reference
