@@ -284,12 +284,8 @@ def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
         for j in jobs:
             on_result(run_shard(*j))
     else:
-        import multiprocessing as mp
-        # Spawned workers (no forked SAPIEN/PyBullet state), recycled now and then to bound memory;
-        # not too often: a fresh process pays ~10 s of renderer set-up before its first picture.
-        with mp.get_context("spawn").Pool(cfg.workers, maxtasksperchild=WORKER_MAX_SHARDS) as pool:
-            for r in pool.imap_unordered(_star, jobs):
-                on_result(r)
+        from randomization.local_backend import run_with_processes
+        run_with_processes(jobs, cfg.workers, on_result, max_tasks_per_child=WORKER_MAX_SHARDS)
     bar.close()
     info = finalize(root, {"tacsim_generate": cfg_dict})
     manifests = list_manifests(root)
@@ -298,7 +294,4 @@ def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
             "seconds": round(time.perf_counter() - t0, 2), "out": str(root), "mode": cfg.mode,
             "new_episodes": stats["episodes"], "new_frames": stats["frames"]}
 
-
-def _star(job):
-    return run_shard(*job)
 
