@@ -31,7 +31,8 @@ class VideoWriter:
         if not lossless and min(height, width) < MIN_LOSSY_SIDE_PX:
             raise ValueError(f"{Path(path).name}: a {width}x{height} lossy video is not reproducible (libx264 "
                              f"reads uninitialised memory below {MIN_LOSSY_SIDE_PX} px); use frames of at least "
-                             f"{MIN_LOSSY_SIDE_PX}x{MIN_LOSSY_SIDE_PX} (--camera-size {MIN_LOSSY_SIDE_PX} or more)")
+                             f"{MIN_LOSSY_SIDE_PX}x{MIN_LOSSY_SIDE_PX} (generate: --camera-size {MIN_LOSSY_SIDE_PX} or more; "
+                             "imported recordings: resize the camera frames)")
         self.path = Path(path)
         self.container = av.open(str(self.path), "w", format="mp4")
         codec = "libx264rgb" if lossless else "libx264"

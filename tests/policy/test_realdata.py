@@ -11,7 +11,7 @@ from policy.data import CMPFrames
 from policy.realdata import RealDataError, import_plain_folder
 
 
-def _episode(root, name, n=6, gel=(24, 32), cam=(16, 16), state_dim=7, tactile_n=None):
+def _episode(root, name, n=6, gel=(24, 32), cam=(32, 32), state_dim=7, tactile_n=None):
     ep = root / name
     for folder, hw, count in (("wrist", cam, n), ("gelsight", gel, tactile_n or n)):
         (ep / folder).mkdir(parents=True)
