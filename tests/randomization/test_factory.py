@@ -66,7 +66,9 @@ def test_small_dataset_validates_and_carries_its_draws(reference):
     for e in r.episodes:
         meta = r.episode_meta(e)
         assert meta["draw"]["values"]["tactile"]["marker_pitch_mm"] > 0
-        assert "tactile" in meta["applied"] and "physics.clearance" in meta["applied"]
+        # Physics DR reaches the scene, clearance included (peg-in-hole swaps its board).
+        assert {"tactile", "physics.friction", "physics.clearance"} <= set(meta["applied"])
+        assert 0.2 <= meta["draw"]["values"]["physics"]["clearance_mm"] <= 0.5
         ep = r.episode(e)
         assert ep["observation.tactile.image"].shape[1:] == (60, 80, 3)
         assert ep["phase"].min() >= 0 and ep["phase"].max() <= 4
