@@ -17,7 +17,7 @@ def _train_args(p) -> None:
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
     p.add_argument("--eval-every", type=int, default=None)
     p.add_argument("--feature-norm", choices=("group", "none"), default=None,
-                   help="tactile AE normalisation layers (default group; see TactileAEConfig.feature_norm)")
+                   help="tactile AE normalisation layers (default none; see TactileAEConfig.feature_norm)")
     p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint at --out and start over")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -66,9 +66,9 @@ class TactileAEConfig:
     feature_norm: "group" (taming's GroupNorm) or "none". GroupNorm is invariant to each frame's scale,
       so on background-subtracted frames a faint and a hard press of one shape share a latent and
       free-space sensor noise is blown up to the size of a touch; "none" keeps the magnitude.
-      The default stays "group": over 3 seeds of the cpu preset (BENCHMARKS.md "Policy") "none" gives both
-      claims on all frames but not on held-out frames in every seed (free-space codes fail in 1 of 3), and
-      neither setting reconstructs unseen episodes better than a blank frame.
+      The default is "none": on the 59-episode corpus at 2000 cpu-preset steps (BENCHMARKS.md "Policy")
+      it gives both claims on held-out frames in 3 of 3 seeds, "group" in none; neither setting yet
+      reconstructs unseen episodes better than a blank frame.
     """
 
     base_channels: int = 64
@@ -79,7 +79,7 @@ class TactileAEConfig:
     codebook_size: int = 1024
     vq_commitment: float = 0.25
     norm: TactileNormConfig = field(default_factory=TactileNormConfig)
-    feature_norm: str = "group"
+    feature_norm: str = "none"
 
     def __post_init__(self):
         if self.feature_norm not in ("group", "none"):

@@ -6,10 +6,15 @@ fixed seed, and every frame is evaluated. Contact versus free space is the facto
 `contact.environment` (the held peg on the world).
 
 What holds at this size, and is asserted: the corpus labels contact by the world, not by the sensor,
-and the touch the claims rest on is there (the normalised tactile signal is several times larger in
-contact than in free space). What does not hold at this size (nor reliably at 4 episodes and 800
-steps; see BENCHMARKS.md "Policy" for the larger corpus) is the claims themselves: they are asserted
-with a margin and marked xfail(strict=True), so the day they start to hold the suite says so.
+the touch the claims rest on is there (the normalised tactile signal is several times larger in
+contact than in free space), and free space collapses onto fewer codes than contact. "Fewer codes" is
+measured as perplexity (the effective number of codes, exp of the code entropy) with a margin; the raw
+count of codes touched is only asserted not to be larger in free space, since one stray frame adds a
+code (contact / free 8 / 4 at seed 0, 3 / 3 at seeds 1 and 2). With
+feature_norm none (the default) and 500 steps, perplexity contact / free is 3.78 / 1.63, 2.12 / 1.26
+and 2.43 / 1.26 for seeds 0, 1, 2. Sigma is not higher in contact at this size (0.87-0.91x in those
+three seeds): it stays a strict xfail, so the day it starts to hold the suite says so. The larger
+corpus, where both claims hold on held-out frames, is in BENCHMARKS.md "Policy".
 """
 
 import numpy as np
@@ -21,8 +26,9 @@ from policy.data import CMPFrames
 from policy.metrics import run_cmp, summarize
 from policy.trainer import load_cmp, train_cmp
 
-STEPS = 150
+STEPS = 500
 SIGMA_MARGIN = 1.05  # sigma in contact must beat free space by 5 %, not by float noise
+PERPLEXITY_MARGIN = 1.3  # contact must use 1.3x the effective codes of free space (1.7-2.3x measured)
 
 
 @pytest.fixture(scope="module")
@@ -62,16 +68,15 @@ def test_factory_corpus_splits_by_the_world_and_shows_touch(factory_run):
     assert all(np.isfinite(s[k]) for k in ("rec_mse", "nll", "sigma_contact", "sigma_free"))
 
 
-@pytest.mark.xfail(strict=True, reason="not reproduced at this size: after 150 smoke steps sigma is the same in "
-                   "contact and free space (see the module docstring and BENCHMARKS.md Policy)")
+@pytest.mark.xfail(strict=True, reason="not reproduced at this size: after 500 smoke steps on 2 episodes sigma is "
+                   "lower in contact than in free space (see the module docstring and BENCHMARKS.md Policy)")
 def test_sigma_is_higher_in_contact_than_in_free_space(factory_run):
     s = factory_run[2]
     assert s["sigma_contact"] > SIGMA_MARGIN * s["sigma_free"], (s["sigma_contact"], s["sigma_free"])
 
 
-@pytest.mark.xfail(strict=True, reason="not reproduced at this size: free-space frames use as many codes as "
-                   "contact frames (see the module docstring and BENCHMARKS.md Policy)")
-def test_free_space_uses_fewer_codes_than_contact(factory_run):
+def test_free_space_collapses_onto_fewer_codes_than_contact(factory_run):
     s = factory_run[2]
-    assert s["codes_used_free"] < s["codes_used_contact"], (s["codes_used_free"], s["codes_used_contact"])
-    assert s["perplexity_free"] < s["perplexity_contact"], (s["perplexity_free"], s["perplexity_contact"])
+    assert s["perplexity_free"] * PERPLEXITY_MARGIN < s["perplexity_contact"], (s["perplexity_free"],
+                                                                               s["perplexity_contact"])
+    assert s["codes_used_free"] <= s["codes_used_contact"], (s["codes_used_free"], s["codes_used_contact"])

@@ -8,10 +8,10 @@ from tacsim.cli.main import main
 def test_train_and_inspect_verbs(corpus, tmp_path, capsys):
     ae, cmp, ins = tmp_path / "ae.pt", tmp_path / "cmp.pt", tmp_path / "inspect"
     common = ["--preset", "smoke", "--steps", "4", "--quiet"]
-    assert main(["train", "tactile-ae", "--data", str(corpus), "--out", str(ae), "--feature-norm", "none", *common]) == 0
+    assert main(["train", "tactile-ae", "--data", str(corpus), "--out", str(ae), "--feature-norm", "group", *common]) == 0
     assert main(["train", "cmp", "--data", str(corpus), "--tactile-ae", str(ae), "--out", str(cmp), *common]) == 0
     written = json.loads((tmp_path / "cmp.pt.metrics.json").read_text())
-    assert written["metrics"]["step"] == 4 and written["config"]["model"]["tactile"]["feature_norm"] == "none"
+    assert written["metrics"]["step"] == 4 and written["config"]["model"]["tactile"]["feature_norm"] == "group"
     assert main(["cmp", "inspect", str(cmp), "--data", str(corpus), "--out", str(ins), "--tsne-points", "60"]) == 0
     for name in ("frames.csv", "primitives.npz", "summary.json", "tsne.png", "sigma.png", "recon.png"):
         assert (ins / name).stat().st_size > 0, name
