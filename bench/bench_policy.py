@@ -5,6 +5,7 @@ error, and the sim-to-real gain of pre-training. Readable top to bottom; one JSO
     python bench/bench_policy.py time-to-error LOG.jsonl MSE  # from a trainer's metrics.jsonl
     python bench/bench_policy.py sim2real --pretrained CKPT --real DIR --steps 150 --ft-episodes 0,1,5,6
     python bench/bench_policy.py claims RUN...                # the claims table over seeds (inspect dirs or CKPT.metrics.json)
+    python bench/bench_policy.py bounds CKPT --data DIR       # where the held-out reconstruction is lost
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def sim2real(args) -> None:
         model = load_cmp(ck)
         frames = CMPFrames(args.real, model.cfg, episodes=test_eps)
         s = summarize(run_cmp(model, frames, np.arange(len(frames))), model)
-        results[name] = {k: s[k] for k in ("rec_mse", "nll", "pred_mse", "sigma_contact", "sigma_free",
+        results[name] = {k: s[k] for k in ("rec_mse", "rec_mse_blank", "nll", "pred_mse", "sigma_contact", "sigma_free",
                                            "codes_used_contact", "codes_used_free") if k in s}
         results[name]["train_seconds"] = round(time.perf_counter() - t0, 1)
     gain = 1 - results["pretrained"]["rec_mse"] / results["scratch"]["rec_mse"]
@@ -132,6 +133,70 @@ def claims(args) -> None:
     print(json.dumps(table))
 
 
+def bounds(args) -> None:
+    """Where the CMP's reconstruction of unseen episodes is lost. On the trainer's own train / held-out
+    split (its seed, val_fraction 0.2), the share of the blank frame's error explained by:
+      ae          the tactile AE alone (z -> decoder): what the latent can carry at all;
+      cmp         the CMP as trained (mu from vision, one primitive);
+      cmp_mean_mu the CMP with mu replaced by its mean over the training frames (vision ignored);
+      cmp_true_mu the CMP with mu = z (perfect vision): what the primitive + FiLM path can carry;
+      nn_oracle   the nearest training frame of the same task, for every k-th contact frame: what any
+                  decoder of prototypes could reach (a data bound, independent of the model).
+    Also the prediction MSE of vision's mu against the mean mu's (vision generalises where it is lower)."""
+    from policy.data import CMPFrames, split_episodes
+    from policy.trainer import load_checkpoint, load_cmp
+
+    torch.set_num_threads(1)
+    ck = load_checkpoint(args.ckpt, "cmp")
+    model = load_cmp(args.ckpt).eval()
+    frames = CMPFrames(args.data, model.cfg)
+    tr, va = split_episodes(frames.episode, 0.2, ck["config"]["train"]["seed"])
+    if len(va) != ck["config"]["run"].get("val_frames", len(va)):
+        raise SystemExit(f"{args.data} does not split into the checkpoint's held-out frames "
+                         f"({len(va)} vs {ck['config']['run']['val_frames']}): pass the corpus it was trained on")
+
+    def batches(idx):
+        for i in range(0, len(idx), 64):
+            yield frames.batch(idx[i:i + 64])
+
+    with torch.no_grad():
+        mu_mean = torch.cat([model.predictor(b["images"], b["prev_action"])[0] for b in batches(tr)]).mean(0)
+        rec = {"name": "cmp_reconstruction_bounds", "ckpt": args.ckpt, "data": args.data}
+        for split, idx in (("train", tr[::args.train_stride]), ("held_out", va)):
+            err = {k: [] for k in ("blank", "ae", "cmp", "cmp_mean_mu", "cmp_true_mu", "pred_vision", "pred_mean")}
+            for b in batches(idx):
+                x = b["tactile"]
+                mu, _ = model.predictor(b["images"], b["prev_action"])
+                z = model.encode_tactile(x)
+
+                def mse(y, t):
+                    return (y - t).pow(2).flatten(1).mean(1)
+                err["blank"].append(x.pow(2).flatten(1).mean(1))
+                err["ae"].append(mse(model.ae.decode(z), x))
+                for key, m in (("cmp", mu), ("cmp_mean_mu", mu_mean.expand_as(mu)), ("cmp_true_mu", z)):
+                    err[key].append(mse(model.reconstruct(m, z)["recon"], x))
+                err["pred_vision"].append(mse(mu, z))
+                err["pred_mean"].append(mse(mu_mean.expand_as(z), z))
+            e = {k: float(torch.cat(v).mean()) for k, v in err.items()}
+            out = {"frames": len(idx), "blank_mse": round(e["blank"], 5),
+                   **{f"explained_{k}": round(1 - e[k] / e["blank"], 3)
+                      for k in ("ae", "cmp", "cmp_mean_mu", "cmp_true_mu")},
+                   "pred_mse_vision": round(e["pred_vision"], 5), "pred_mse_mean_mu": round(e["pred_mean"], 5)}
+            if split == "held_out":
+                x_tr = frames.batch(tr)["tactile"].flatten(1)
+                task_tr = np.asarray(frames.task)[tr]
+                best, blank = [], []
+                for i in va[frames.contact[va] == 1][::args.nn_stride]:
+                    x = frames.batch([i])["tactile"].flatten(1)
+                    cand = x_tr[task_tr == frames.task[i]]
+                    best.append(float((cand - x).pow(2).mean(1).min()))
+                    blank.append(float(x.pow(2).mean()))
+                out["contact_frames_nn"] = len(best)
+                out["explained_nn_oracle_contact"] = round(1 - float(np.mean(best)) / float(np.mean(blank)), 3)
+            rec[split] = out
+    print(json.dumps(rec))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="what", required=True)
@@ -156,6 +221,12 @@ def main() -> None:
     c = sub.add_parser("claims")
     c.add_argument("dirs", nargs="+", help="tacsim cmp inspect output folders or CKPT.metrics.json files, one per seed")
     c.set_defaults(func=claims)
+    b = sub.add_parser("bounds")
+    b.add_argument("ckpt")
+    b.add_argument("--data", required=True, help="the corpus the checkpoint was trained on")
+    b.add_argument("--train-stride", type=int, default=6, help="evaluate every k-th training frame")
+    b.add_argument("--nn-stride", type=int, default=7, help="nearest-neighbour bound on every k-th held-out contact frame")
+    b.set_defaults(func=bounds)
     args = p.parse_args()
     args.func(args)
 

@@ -110,13 +110,18 @@ class CrossModalPredictor(nn.Module):
         """
         mu, logvar = self.predictor(images, prev_action)
         z = self.encode_tactile(tactile)
+        return {"mu": mu, "logvar": logvar, "sigma": torch.exp(0.5 * logvar), "z": z, **self.reconstruct(mu, z)}
+
+    def reconstruct(self, mu: torch.Tensor, z: torch.Tensor) -> dict:
+        """The path from a prediction mu and a tactile latent z to the reconstruction: residual, primitive,
+        FiLM, decoder. Separate from `forward` so that diagnostics can feed another mu (the training mean,
+        or z itself for perfect vision) and see what the bottleneck can carry (bench_policy.py bounds)."""
         r = z - mu
         h = self.event(mu, r)
         q, code, vq_loss = self.quantizer(h)
         z_hat = self.film_out(self.film(self.film_in(mu), q))
-        recon = self.ae.decode(z_hat)
-        return {"mu": mu, "logvar": logvar, "sigma": torch.exp(0.5 * logvar), "z": z, "residual": r, "h": h,
-                "q": q, "code": code, "vq_loss": vq_loss, "z_hat": z_hat, "recon": recon}
+        return {"residual": r, "h": h, "q": q, "code": code, "vq_loss": vq_loss, "z_hat": z_hat,
+                "recon": self.ae.decode(z_hat)}
 
     def loss(self, out: dict, tactile: torch.Tensor, lambda_pred: float = 1.0, var_weight: float = 1.0,
              ae_weight: float = 1.0) -> dict:
