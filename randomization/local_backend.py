@@ -1,17 +1,25 @@
-"""Run shards in spawned local worker processes, restarted when a worker dies.
+"""Run shards in spawned local worker processes, recycled after a few shards and replaced when one dies.
 
-`multiprocessing.Pool` waits forever for a task whose worker was killed (the kernel's OOM killer, a
-segfault in a native library), so a long `generate --workers W` run could hang with no error.
-`ProcessPoolExecutor` notices the death (BrokenProcessPool); the jobs that had not returned are then
-resubmitted to a fresh pool, up to ``max_restarts`` times, after which the run stops with an error
-naming the unfinished jobs. Finished shards are on disk either way, so the same command resumes.
+Why not a plain pool:
+- `multiprocessing.Pool` waits forever for a task whose worker was killed (the kernel's OOM killer, a
+  segfault in a native library), so a long `generate --workers W` run could hang with no error.
+- `ProcessPoolExecutor(max_tasks_per_child=K)` deadlocks on CPython 3.11-3.13 as soon as a worker retires
+  at its limit while jobs are still queued (CPython gh-115634: no replacement is spawned, and the
+  executor waits on no workers forever). A 240-episode run hung that way.
+
+So every worker slot is its own one-process `ProcessPoolExecutor` with at most one job in flight: the
+slot's executor is shut down and a fresh one started after ``max_tasks_per_child`` jobs (to bound what
+the simulators leak), or when its process died (BrokenProcessPool). A died job goes back to the queue, up
+to ``max_restarts`` deaths in all, after which the run stops with an error naming what is unfinished.
+Finished shards are on disk either way, so the same command resumes.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 
@@ -19,40 +27,65 @@ class WorkerDied(RuntimeError):
     """A worker process died more often than the restart budget allows."""
 
 
+class _Slot:
+    """One worker process (a one-process executor) and how many jobs it has run."""
+
+    def __init__(self):
+        self.executor = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+        self.jobs_run = 0
+
+    def close(self, wait_: bool = True) -> None:
+        self.executor.shutdown(wait=wait_, cancel_futures=True)
+
+
 def run_with_processes(jobs: list, workers: int, on_result, fn=None, max_restarts: int = 3,
                        max_tasks_per_child: int = 16) -> None:
-    """Run fn(*job) for every job in ``workers`` spawned processes (fn defaults to factory.run_shard).
+    """Run fn(*job) for every job in ``workers`` spawned processes (fn defaults to factory.run_shard) and
+    call on_result(result) in the calling process as each finishes (in completion order).
 
     Workers are spawned, not forked (no copied SAPIEN/PyBullet state), and replaced after
-    ``max_tasks_per_child`` jobs to bound the memory the simulators leak; not more often, since a
-    fresh process pays the renderer's set-up again."""
+    ``max_tasks_per_child`` jobs; not more often, since a fresh process pays the renderer's set-up again."""
     if fn is None:
         from randomization.factory import run_shard as fn
-    pending = list(range(len(jobs)))
-    restarts = 0
-    while pending:
-        ex = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), max_tasks_per_child=max_tasks_per_child)
-        broken = False
-        try:
-            futures = {ex.submit(fn, *jobs[i]): i for i in pending}
-            for f in as_completed(futures):
+    if workers < 1 or max_tasks_per_child < 1:
+        raise ValueError(f"workers and max_tasks_per_child must be at least 1, got {workers}, {max_tasks_per_child}")
+    queue = deque(range(len(jobs)))
+    slots = [_Slot() for _ in range(min(workers, len(jobs)))]
+    in_flight = {}  # future -> (slot, job index)
+    deaths = 0
+    try:
+        while queue or in_flight:
+            busy = {s for s, _ in in_flight.values()}
+            for slot in slots:
+                if queue and slot not in busy:
+                    i = queue.popleft()
+                    in_flight[slot.executor.submit(fn, *jobs[i])] = (slot, i)
+            done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+            for f in done:
+                slot, i = in_flight.pop(f)
+                slot.jobs_run += 1
                 try:
                     result = f.result()
                 except BrokenProcessPool:
-                    broken = True
-                    continue
-                pending.remove(futures[f])
-                on_result(result)
-        except BaseException:
-            ex.shutdown(wait=False, cancel_futures=True)
-            raise
-        ex.shutdown(wait=True)
-        if broken:
-            restarts += 1
-            if restarts > max_restarts:
-                raise WorkerDied(f"a worker process died {restarts} times (killed, out of memory, or a crash in "
-                                 f"a native library); {len(pending)} job(s) did not finish. Finished shards are "
-                                 "kept: run the same command again to resume, or with fewer --workers if memory "
-                                 "is short")
-            print(f"warning: a worker process died; restarting the pool for {len(pending)} unfinished job(s) "
-                  f"(restart {restarts} of {max_restarts})", file=sys.stderr)
+                    deaths += 1
+                    queue.appendleft(i)
+                    if deaths > max_restarts:
+                        raise WorkerDied(
+                            f"a worker process died {deaths} times (killed, out of memory, or a crash in a native "
+                            f"library); {len(queue) + len(in_flight)} job(s) did not finish. Finished shards are "
+                            "kept: run the same command again to resume, or with fewer --workers if memory is "
+                            "short") from None
+                    print(f"warning: a worker process died; its job goes to a fresh process (death {deaths} of "
+                          f"at most {max_restarts})", file=sys.stderr)
+                    slot.jobs_run = max_tasks_per_child  # replace it below
+                else:
+                    on_result(result)
+                if slot.jobs_run >= max_tasks_per_child:
+                    slot.close()
+                    slots[slots.index(slot)] = _Slot()
+    except BaseException:
+        for slot in slots:
+            slot.close(wait_=False)
+        raise
+    for slot in slots:
+        slot.close()
