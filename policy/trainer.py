@@ -240,14 +240,17 @@ def train_tactile_ae(data: str | Path, out: str | Path, model_cfg: C.TactileAECo
     @torch.no_grad()
     def eval_fn():
         model.eval()
-        mse, codes = [], []
+        mse, blank, codes = [], [], []
         for k in range(0, len(ev), 64):
             x = tactile(ev[k:k + 64])
             o = model(x)
             mse.append((o["recon"] - x).pow(2).flatten(1).mean(1))
+            blank.append(x.pow(2).flatten(1).mean(1))
             if o["indices"] is not None:
                 codes.append(o["indices"].reshape(-1))
-        res = {"rec_mse": float(torch.cat(mse).mean()), "frames": int(len(ev))}
+        # rec_mse_blank: the error of a blank (no-touch) frame, the baseline rec_mse is read against (as the CMP's).
+        res = {"rec_mse": float(torch.cat(mse).mean()), "rec_mse_blank": float(torch.cat(blank).mean()),
+               "frames": int(len(ev))}
         if codes:
             u = code_usage(torch.cat(codes), model_cfg.codebook_size)
             res.update(codes_used=u["used"], perplexity=u["perplexity"])

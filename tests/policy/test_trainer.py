@@ -67,7 +67,7 @@ def test_resume_refuses_another_model_config(corpus, smoke_cmp_cfg, smoke_train,
 def test_tactile_ae_then_frozen_in_cmp_then_fine_tune(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
     ae = tmp_path / "ae.pt"
     m = train_tactile_ae(corpus, ae, smoke_cmp_cfg.tactile, smoke_train, progress=False)
-    assert m["rec_mse"] > 0 and "codes_used" in m
+    assert m["rec_mse"] > 0 and m["rec_mse_blank"] > 0 and "codes_used" in m
     ae_model = load_tactile_ae(ae)
     cmp = tmp_path / "cmp.pt"
     train_cmp(corpus, cmp, smoke_cmp_cfg, smoke_train, tactile_ae=ae, progress=False)
