@@ -36,6 +36,8 @@ def register(sub) -> None:
     cmp.add_argument("--episodes", default=None, help="train only on these episode indices (comma list or A-B)")
     cmp.add_argument("--lambda-pred", type=float, default=None, help="weight of the prediction NLL")
     cmp.add_argument("--var-weight", type=float, default=None, help="weight of the log-variance term in the NLL")
+    cmp.add_argument("--image-shift", type=int, default=None,
+                     help="random-shift augmentation of the camera images, pixels each way (default 0: off)")
     cmp.set_defaults(func=run_train_cmp)
 
     c = sub.add_parser("cmp", help="inspect a trained CMP; import real recordings")
@@ -72,7 +74,8 @@ def _train_cfg(args):
     t = C.train_preset(args.preset)
     over = {"steps": args.steps, "batch_size": args.batch_size, "lr": args.lr, "seed": args.seed,
             "num_threads": args.threads, "eval_every": args.eval_every,
-            "lambda_pred": getattr(args, "lambda_pred", None), "var_weight": getattr(args, "var_weight", None)}
+            "lambda_pred": getattr(args, "lambda_pred", None), "var_weight": getattr(args, "var_weight", None),
+            "image_shift_px": getattr(args, "image_shift", None)}
     t = C.replace(t, **{k: v for k, v in over.items() if v is not None})
     if args.steps is not None and args.eval_every is None:
         t = C.replace(t, eval_every=max(1, t.steps // 4), save_every=max(1, min(t.save_every, t.steps)))

@@ -156,6 +156,8 @@ class TrainConfig:
       0.5 * (mse * exp(-s) + var_weight * s); its optimum is exp(s) = mse / var_weight.
     ae_weight: weight of the tactile AE's own reconstruction loss when the CMP trains the AE jointly
       (no --tactile-ae checkpoint given).
+    image_shift_px: random-shift augmentation of the camera images during CMP training (policy.augment),
+      in pixels each way; 0 = off.
     """
 
     steps: int = 2000
@@ -173,12 +175,15 @@ class TrainConfig:
     log_every: int = 50
     eval_frames: int = 2048
     num_threads: int = 1  # torch intra-op threads; 0 = torch default (oversubscribes a shared 2-core box badly)
+    image_shift_px: int = 0
 
     def __post_init__(self):
         if self.steps < 0 or self.batch_size < 1:
             raise ConfigError("steps must be >= 0 and batch_size >= 1")
         if self.lr <= 0:
             raise ConfigError(f"lr must be positive, got {self.lr}")
+        if self.image_shift_px < 0:
+            raise ConfigError(f"image_shift_px must be >= 0, got {self.image_shift_px}")
 
 
 _NESTED = {("TactileAEConfig", "norm"): TactileNormConfig, ("CMPConfig", "tactile"): TactileAEConfig}

@@ -25,6 +25,7 @@ import torch
 
 from policy import config as C
 from policy.cmp import CrossModalPredictor
+from policy.augment import random_shift
 from policy.data import CMPFrames, split_episodes
 from policy.metrics import run_cmp, summarize
 from policy.primitives import code_usage
@@ -305,7 +306,8 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
 
     def step_fn(i):
         b = frames.batch(tr[i])
-        o = model(b["images"], b["prev_action"], b["tactile"])
+        images = random_shift(b["images"], train_cfg.image_shift_px)
+        o = model(images, b["prev_action"], b["tactile"])
         return model.loss(o, b["tactile"], train_cfg.lambda_pred, train_cfg.var_weight, train_cfg.ae_weight)
 
     def eval_fn():

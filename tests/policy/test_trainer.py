@@ -86,3 +86,16 @@ def test_missing_stream_is_a_clear_error(corpus, smoke_cmp_cfg, smoke_train, tmp
     cfg = C.replace(smoke_cmp_cfg, views=("wrist", "side"))
     with pytest.raises(StreamMismatchError, match="missing camera stream 'observation.images.side'"):
         train_cmp(corpus, tmp_path / "y.pt", cfg, smoke_train, progress=False)
+
+
+def test_image_shift_is_reproducible_resumable_and_changes_training(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    shift = C.replace(smoke_train, image_shift_px=2)
+    a, b, c, plain = (tmp_path / f"{n}.pt" for n in ("a", "b", "c", "plain"))
+    train_cmp(corpus, a, smoke_cmp_cfg, shift, progress=False)
+    train_cmp(corpus, b, smoke_cmp_cfg, shift, progress=False)
+    assert _same(_weights(a), _weights(b))
+    train_cmp(corpus, c, smoke_cmp_cfg, C.replace(shift, steps=3), progress=False)
+    train_cmp(corpus, c, smoke_cmp_cfg, shift, progress=False)  # the shifts' RNG state comes back with the resume
+    assert _same(_weights(a), _weights(c))
+    train_cmp(corpus, plain, smoke_cmp_cfg, smoke_train, progress=False)
+    assert not _same(_weights(a), _weights(plain))
