@@ -61,11 +61,24 @@ def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:
     return ck
 
 
+def _load_weights(model: torch.nn.Module, state: dict, path: str | Path) -> None:
+    """load_state_dict with an error that says what probably happened instead of torch's key lists."""
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()[0]
+        raise CheckpointError(
+            f"{path}: its weights do not fit the model its saved config describes ({first[:160]}). It was probably "
+            "written by an older tacsim whose config lacked a field that now has another default (tactile "
+            "feature_norm was 'group' before 2026-12-15, now 'none'): add the field with its old value to the "
+            "checkpoint's config['model'], or retrain") from None
+
+
 def load_tactile_ae(path: str | Path) -> TactileAutoencoder:
     """A trained tactile autoencoder (eval mode) from a `tacsim train tactile-ae` checkpoint."""
     ck = load_checkpoint(path, "tactile-ae")
     model = TactileAutoencoder(C.from_dict(C.TactileAEConfig, ck["config"]["model"]))
-    model.load_state_dict(ck["model"])
+    _load_weights(model, ck["model"], path)
     return model.eval()
 
 
@@ -74,7 +87,7 @@ def load_cmp(path: str | Path) -> CrossModalPredictor:
     ck = load_checkpoint(path, "cmp")
     model = CrossModalPredictor(C.from_dict(C.CMPConfig, ck["config"]["model"]),
                                 freeze_ae=ck["config"]["run"].get("freeze_ae", False))
-    model.load_state_dict(ck["model"])
+    _load_weights(model, ck["model"], path)
     return model.eval()
 
 
@@ -109,8 +122,8 @@ class Workspace:
             os.fsync(f.fileno())
         os.replace(tmp, path)
 
-    def restore(self, ck: dict) -> None:
-        self.model.load_state_dict(ck["model"])
+    def restore(self, ck: dict, path: str | Path) -> None:
+        _load_weights(self.model, ck["model"], path)
         self.optimizer.load_state_dict(ck["optimizer"])
         self.step = int(ck["step"])
         torch.set_rng_state(ck["rng"]["torch"])
@@ -205,7 +218,7 @@ def _start(kind: str, out: Path, model_cfg, train_cfg: C.TrainConfig, run: dict,
         if C.from_dict(type(model_cfg), ck["config"]["model"]) != model_cfg:  # fields added later take defaults
             raise CheckpointError(f"{out} was trained with a different model config; pass fresh=True (--fresh) "
                                   "to start over or another --out")
-        ws.restore(ck)
+        ws.restore(ck, out)
     return ws
 
 
@@ -296,7 +309,7 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
     va = va if len(va) else tr
     model = CrossModalPredictor(model_cfg, ae=ae, freeze_ae=freeze_ae)
     if init_state is not None:
-        model.load_state_dict(init_state)
+        _load_weights(model, init_state, init)
     run = {"data": str(data), "tactile_ae": None if tactile_ae is None else str(tactile_ae),
            "init": None if init is None else str(init), "freeze_ae": freeze_ae,
            "train_frames": int(len(tr)), "val_frames": int(len(va)), "episodes": episodes,

@@ -99,3 +99,20 @@ def test_image_shift_is_reproducible_resumable_and_changes_training(corpus, smok
     assert _same(_weights(a), _weights(c))
     train_cmp(corpus, plain, smoke_cmp_cfg, smoke_train, progress=False)
     assert not _same(_weights(a), _weights(plain))
+
+
+def test_a_checkpoint_from_before_a_default_changed_gets_a_clear_error(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
+    """A config written before `feature_norm` existed loads with today's default ("none"), which has no
+    GroupNorm weights: the loaders name the likely cause instead of raising torch's key lists."""
+    group = C.replace(smoke_cmp_cfg, tactile=C.replace(smoke_cmp_cfg.tactile, feature_norm="group"))
+    out = tmp_path / "old.pt"
+    train_cmp(corpus, out, group, C.replace(smoke_train, steps=2), progress=False)
+    ck = torch.load(out, weights_only=False)
+    del ck["config"]["model"]["tactile"]["feature_norm"]
+    torch.save(ck, out)
+    with pytest.raises(CheckpointError, match="older tacsim.*feature_norm"):
+        load_cmp(out)
+    with pytest.raises(CheckpointError, match="older tacsim"):
+        train_cmp(corpus, out, smoke_cmp_cfg, smoke_train, progress=False)  # resume
+    with pytest.raises(CheckpointError, match="older tacsim"):
+        train_cmp(corpus, tmp_path / "ft.pt", smoke_cmp_cfg, smoke_train, init=out, progress=False)
