@@ -159,6 +159,9 @@ def bounds(args) -> None:
         for i in range(0, len(idx), 64):
             yield frames.batch(idx[i:i + 64])
 
+    def mse(y, t):  # per frame
+        return (y - t).pow(2).flatten(1).mean(1)
+
     with torch.no_grad():
         mu_mean = torch.cat([model.predictor(b["images"], b["prev_action"])[0] for b in batches(tr)]).mean(0)
         rec = {"name": "cmp_reconstruction_bounds", "ckpt": args.ckpt, "data": args.data}
@@ -168,10 +171,7 @@ def bounds(args) -> None:
                 x = b["tactile"]
                 mu, _ = model.predictor(b["images"], b["prev_action"])
                 z = model.encode_tactile(x)
-
-                def mse(y, t):
-                    return (y - t).pow(2).flatten(1).mean(1)
-                err["blank"].append(x.pow(2).flatten(1).mean(1))
+                err["blank"].append(mse(torch.zeros_like(x), x))
                 err["ae"].append(mse(model.ae.decode(z), x))
                 for key, m in (("cmp", mu), ("cmp_mean_mu", mu_mean.expand_as(mu)), ("cmp_true_mu", z)):
                     err[key].append(mse(model.reconstruct(m, z)["recon"], x))

@@ -24,8 +24,8 @@ import numpy as np
 import torch
 
 from policy import config as C
-from policy.cmp import CrossModalPredictor
 from policy.augment import random_shift
+from policy.cmp import CrossModalPredictor
 from policy.data import CMPFrames, split_episodes
 from policy.metrics import run_cmp, summarize
 from policy.primitives import code_usage

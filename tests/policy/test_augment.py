@@ -6,6 +6,13 @@ import torch
 from policy.augment import random_shift
 
 
+def _offset(src, dst, pad):
+    """The offsets (dy, dx) in -pad..pad that map the interior of dst exactly onto src."""
+    h, w = src.shape[-2:]
+    return [(dy, dx) for dy in range(-pad, pad + 1) for dx in range(-pad, pad + 1)
+            if torch.equal(dst[:, pad:h - pad, pad:w - pad], src[:, pad + dy:h - pad + dy, pad + dx:w - pad + dx])]
+
+
 def test_each_image_is_a_translated_copy_within_the_pad():
     g = torch.Generator().manual_seed(0)
     img = torch.rand(3, 2, 3, 20, 24)
@@ -13,17 +20,8 @@ def test_each_image_is_a_translated_copy_within_the_pad():
     assert out.shape == img.shape and out.dtype == img.dtype
     for b in range(3):
         for v in range(2):
-            src, dst = img[b, v], out[b, v]
-            # Some offset in -3..3 maps the interior of the output onto the input exactly.
-            hits = [(dy, dx) for dy in range(-3, 4) for dx in range(-3, 4)
-                    if torch.equal(dst[:, 3:-3, 3:-3], src[:, 3 + dy:20 - 3 + dy, 3 + dx:24 - 3 + dx])]
+            hits = _offset(img[b, v], out[b, v], 3)
             assert len(hits) == 1, (b, v, hits)
-
-
-def _offset(src, dst, pad):
-    h, w = src.shape[-2:]
-    return [(dy, dx) for dy in range(-pad, pad + 1) for dx in range(-pad, pad + 1)
-            if torch.equal(dst[:, pad:h - pad, pad:w - pad], src[:, pad + dy:h - pad + dy, pad + dx:w - pad + dx])]
 
 
 def test_offsets_differ_between_images_and_repeat_with_the_seed():

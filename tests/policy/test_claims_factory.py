@@ -10,11 +10,11 @@ the touch the claims rest on is there (the normalised tactile signal is several 
 contact than in free space), and free space collapses onto fewer codes than contact. "Fewer codes" is
 measured as perplexity (the effective number of codes, exp of the code entropy) with a margin; the raw
 count of codes touched is only asserted not to be larger in free space, since one stray frame adds a
-code (contact / free 8 / 4 at seed 0, 3 / 3 at seeds 1 and 2). With
-feature_norm none (the default) and 500 steps, perplexity contact / free is 3.78 / 1.63, 2.12 / 1.26
-and 2.43 / 1.26 for seeds 0, 1, 2. Sigma is not higher in contact at this size (0.87-0.91x in those
-three seeds): it stays a strict xfail, so the day it starts to hold the suite says so. The larger
-corpus, where both claims hold on held-out frames, is in BENCHMARKS.md "Policy".
+code (contact / free 8 / 4 at seed 0, 3 / 3 at seeds 1 and 2). With feature_norm none (the default)
+and 500 steps, perplexity contact / free is 3.78 / 1.63, 2.12 / 1.26 and 2.43 / 1.26 for seeds 0, 1, 2.
+Sigma is not higher in contact at this size (0.87-0.91x in those three seeds): it stays a strict
+xfail, so the day it starts to hold the suite says so. The larger corpus, where both claims hold on
+held-out frames, is in BENCHMARKS.md "Policy".
 """
 
 import numpy as np
