@@ -21,6 +21,9 @@ def register(sub) -> None:
     g.add_argument("--shard-size", type=int, default=4, help="episodes per shard (the unit of crash safety)")
     g.add_argument("--camera-size", type=int, default=96, help="RGB camera size (square, pixels)")
     g.add_argument("--tactile-scale", type=float, default=1.0, help="GelSight image size relative to 240x320")
+    g.add_argument("--tactile-compression", choices=("fast", "small"), default="fast",
+                   help="lossless touch video: fast (x264 ultrafast, ~4x quicker to encode) or small (~13 %% "
+                        "fewer bytes)")
     g.add_argument("--max-steps", type=int, default=None)
     g.add_argument("--out", required=True)
     g.set_defaults(func=run_generate)
@@ -62,7 +65,8 @@ def run_generate(args) -> int:
     cfg = GenerateConfig(tasks=resolve_tasks(args.task), episodes=args.episodes, out=args.out, seed=args.seed,
                          spec=spec, mode=args.mode, workers=args.workers, backend=args.backend,
                          shard_size=args.shard_size, camera_size=args.camera_size,
-                         tactile_scale=args.tactile_scale, max_steps=args.max_steps,
+                         tactile_scale=args.tactile_scale, tactile_compression=args.tactile_compression,
+                         max_steps=args.max_steps,
                          cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
     summary = generate(cfg)
     print(json.dumps(summary))

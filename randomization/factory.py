@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from randomization.dataset import layout
-from randomization.dataset.video import MIN_LOSSY_SIDE_PX
+from randomization.dataset.video import LOSSLESS_PRESETS, MIN_LOSSY_SIDE_PX
 from randomization.dataset.writer import EpisodeRecord, clean_partial, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.sampling import draw_episode
 from randomization.specs import RandomizationSpec
@@ -41,6 +41,7 @@ class GenerateConfig:
     shard_size: int = 4
     camera_size: int = 96
     tactile_scale: float = 1.0
+    tactile_compression: str = "fast"
     cmp_views: tuple[str, ...] = ("wrist",)
     max_steps: int | None = None
 
@@ -59,6 +60,9 @@ class GenerateConfig:
         if self.camera_size < MIN_LOSSY_SIDE_PX:
             raise ValueError(f"--camera-size must be at least {MIN_LOSSY_SIDE_PX} px, got {self.camera_size}: "
                              "smaller H.264 camera videos are not reproducible (libx264 reads uninitialised memory)")
+        if self.tactile_compression not in LOSSLESS_PRESETS:
+            raise ValueError(f"--tactile-compression must be one of {', '.join(LOSSLESS_PRESETS)}, "
+                             f"got {self.tactile_compression!r}")
         for v in self.cmp_views:
             if v not in ("base", "side", "wrist"):
                 raise ValueError(f"unknown camera view {v!r}; use base, side, wrist")
@@ -227,7 +231,7 @@ def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
         "task": plan.task, "planned_episodes": list(plan.episodes), "failed": failed,
         "seeds": {"global_seed": cfg.seed, "episode_seeds": [s["draw"]["env_seed"] for s in summaries]},
         "versions": _package_versions(), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
-    })
+    }, tactile_compression=cfg.tactile_compression)
     return {"shard": plan.shard, "episodes": len(records), "failed": len(failed),
             "frames": sum(r.length for r in records), "seconds": time.perf_counter() - t0}
 
@@ -247,7 +251,7 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
     for m in list_manifests(Path(cfg.out)):
         stored = m.get("config")
         if stored and stored != want:
-            diff = sorted(k for k in stored if stored.get(k) != want.get(k))
+            diff = sorted(k for k in stored.keys() | want.keys() if stored.get(k) != want.get(k))
             raise ValueError(f"{cfg.out} holds shards of a different generate command (differs in {', '.join(diff)}); "
                              "use another --out, or the same arguments to resume")
 

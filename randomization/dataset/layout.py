@@ -9,8 +9,9 @@
     videos/<key>/chunk-CCC/file-FFF.mp4          the shard's episodes back to back
 
 A shard is the unit of work and of crash safety; shard s is file s % 1000 of chunk s // 1000.
-Camera videos are H.264 (yuv420p); the tactile video is lossless RGB H.264 (libx264rgb, crf 0):
-LeRobot's default AV1 at crf 30 smears the sub-pixel marker motion that carries shear.
+Camera videos are H.264 (yuv420p); the tactile video is lossless RGB H.264 (libx264rgb, crf 0, the
+preset by ``GenerateConfig.tactile_compression``): LeRobot's default AV1 at crf 30 smears the
+sub-pixel marker motion that carries shear.
 """
 
 from __future__ import annotations

@@ -22,12 +22,22 @@ MIN_LOSSY_SIDE_PX = 32
 # is byte-identical, on every x86-64 machine, for ~10 % more encode time (4.1 vs 3.7 ms a 224 px frame).
 X264_PARAMS = {"x264-params": "asm=MMX2,SSE,SSE2"} if platform.machine().lower() in ("x86_64", "amd64") else {}
 
+# The lossless (touch) stream's x264 preset, by what the user trades. The GelSight sensor noise does not
+# compress, so entropy coding is most of the cost: "small" (veryfast, CABAC) takes ~10 ms a 240 x 320
+# frame on one x86 core, "fast" (ultrafast, CAVLC) ~2.5 ms for ~15 % more bytes (99 vs 114 KB a frame).
+# Both are bit-exact lossless; readers need not know which one wrote a file.
+LOSSLESS_PRESETS = {"fast": "ultrafast", "small": "veryfast"}
+
 
 class VideoWriter:
     """Append frames (H, W, 3 uint8) to one MP4. Single-threaded x264 on baseline SIMD, so the same
     frames give the same bytes in any process."""
 
-    def __init__(self, path: Path, fps: float, height: int, width: int, lossless: bool):
+    def __init__(self, path: Path, fps: float, height: int, width: int, lossless: bool,
+                 lossless_compression: str = "fast"):
+        if lossless_compression not in LOSSLESS_PRESETS:
+            raise ValueError(f"lossless compression must be one of {', '.join(LOSSLESS_PRESETS)}, "
+                             f"got {lossless_compression!r}")
         if not lossless and min(height, width) < MIN_LOSSY_SIDE_PX:
             raise ValueError(f"{Path(path).name}: a {width}x{height} lossy video is not reproducible (libx264 "
                              f"reads uninitialised memory below {MIN_LOSSY_SIDE_PX} px); use frames of at least "
@@ -39,7 +49,8 @@ class VideoWriter:
         self.stream = self.container.add_stream(codec, rate=Fraction(fps).limit_denominator(1000))
         self.stream.width, self.stream.height = width, height
         self.stream.pix_fmt = "rgb24" if lossless else "yuv420p"
-        self.stream.options = {"crf": "0" if lossless else "20", "preset": "veryfast", "threads": "1",
+        preset = LOSSLESS_PRESETS[lossless_compression] if lossless else "veryfast"
+        self.stream.options = {"crf": "0" if lossless else "20", "preset": preset, "threads": "1",
                                "g": "15", **X264_PARAMS}
         self.stream.thread_count = 1
         self.frames = 0

@@ -69,8 +69,10 @@ def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -
 
 
 def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features: list[layout.Feature],
-                fps: float, manifest_extra: dict) -> dict:
-    """Write one shard of finished episodes (possibly none, if all failed) and its manifest."""
+                fps: float, manifest_extra: dict, tactile_compression: str = "fast") -> dict:
+    """Write one shard of finished episodes (possibly none, if all failed) and its manifest.
+
+    ``tactile_compression``: the lossless streams' x264 preset, "fast" or "small" (``video.LOSSLESS_PRESETS``)."""
     root = Path(root)
     rels: list[str] = []
     feats = {f.key: f for f in features}
@@ -105,7 +107,8 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
             path = root / rel
             path.parent.mkdir(parents=True, exist_ok=True)
             h, w = f.shape[:2]
-            vw = VideoWriter(_tmp(path), fps, h, w, lossless=f.key in layout.LOSSLESS_VIDEO_KEYS)
+            vw = VideoWriter(_tmp(path), fps, h, w, lossless=f.key in layout.LOSSLESS_VIDEO_KEYS,
+                             lossless_compression=tactile_compression)
             spans[f.key] = []
             for e in episodes:
                 start = vw.frames

@@ -108,10 +108,11 @@ def test_two_workers_give_the_same_episodes_as_one(reference, tmp_path):
     _same(_content(out), _content(ref_out))
 
 
-def test_a_different_command_cannot_reuse_the_folder(reference):
+@pytest.mark.parametrize("change", [{"episodes": 3}, {"tactile_compression": "small"}])
+def test_a_different_command_cannot_reuse_the_folder(reference, change):
     out, _ = reference
-    cfg = dataclasses.replace(_config(out), episodes=3)
-    with pytest.raises(ValueError, match="different generate command.*episodes"):
+    cfg = dataclasses.replace(_config(out), **change)
+    with pytest.raises(ValueError, match=f"different generate command.*differs in {next(iter(change))}"):
         generate(cfg, progress=False)
 
 
@@ -126,6 +127,8 @@ def test_bad_generate_arguments_are_refused(capsys):
     # Tiny H.264 frames are not reproducible (libx264 reads uninitialised memory below 32 px).
     assert main(["generate", "--task", "PegInHole", "--episodes", "1", "--camera-size", "16", "--out", "/tmp/x"]) == 2
     assert "--camera-size must be at least 32" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="--tactile-compression must be one of fast, small"):
+        GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out="/tmp/x", tactile_compression="zip")
 
 
 def test_ray_backend_gives_the_same_episodes(reference, tmp_path):

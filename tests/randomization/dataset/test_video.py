@@ -5,7 +5,7 @@ import hashlib
 import numpy as np
 import pytest
 
-from randomization.dataset.video import MIN_LOSSY_SIDE_PX, VideoWriter, read_video
+from randomization.dataset.video import LOSSLESS_PRESETS, MIN_LOSSY_SIDE_PX, VideoWriter, read_video
 
 
 def _frames(n, h, w):
@@ -14,9 +14,9 @@ def _frames(n, h, w):
             for t in range(n)]
 
 
-def _encode(path, frames, lossless):
+def _encode(path, frames, lossless, compression="fast"):
     h, w = frames[0].shape[:2]
-    vw = VideoWriter(path, 10, h, w, lossless=lossless)
+    vw = VideoWriter(path, 10, h, w, lossless=lossless, lossless_compression=compression)
     for f in frames:
         vw.add(f)
     vw.close()
@@ -43,3 +43,19 @@ def test_lossy_encoding_gives_the_same_bytes_every_time(tmp_path, side):
         junk = [rng.integers(0, 256, int(s), dtype=np.uint8) for s in rng.integers(10_000, 2_000_000, 10)]
         del junk  # a dirtied heap must not matter either
         assert _encode(tmp_path / f"r{i}.mp4", frames, lossless=False) == first
+
+
+def test_both_lossless_compressions_are_exact_and_small_is_smaller(tmp_path):
+    # Touch-like frames: smooth shading plus sensor noise, which is what makes the stream expensive.
+    rng = np.random.default_rng(1)
+    frames = [np.clip(f.astype(np.int16) + rng.integers(-6, 7, f.shape), 0, 255).astype(np.uint8)
+              for f in _frames(12, 120, 160)]
+    sizes = {}
+    for c in LOSSLESS_PRESETS:
+        path = tmp_path / f"{c}.mp4"
+        _encode(path, frames, lossless=True, compression=c)
+        assert np.array_equal(read_video(path), np.stack(frames)), c
+        sizes[c] = path.stat().st_size
+    assert sizes["small"] < sizes["fast"]
+    with pytest.raises(ValueError, match="lossless compression must be one of fast, small, got 'tiny'"):
+        VideoWriter(tmp_path / "x.mp4", 10, 32, 32, lossless=True, lossless_compression="tiny")
