@@ -45,6 +45,9 @@ FINGER_MAX_Q_M = 0.04         # panda_finger_joint limit (each finger)
 FINGER_PAD_Z_M = 0.040        # gel centre along the left finger (finger frame z; the finger is 54 mm long)
 FINGER_ORIGIN_Z_M = 0.0584    # finger joints' origin in the hand frame
 HOME_Q = (0.0, -0.3, 0.0, -2.2, 0.0, 1.9, math.pi / 4)
+_ORIGIN = [0.0, 0.0, 0.0]
+_EYE_ARM = np.eye(ARM_JOINTS)
+_EPS_6 = 1e-6 * np.eye(6)
 
 
 @dataclass(frozen=True)
@@ -339,24 +342,27 @@ class PandaGelSight:
 
     def substep(self) -> None:
         """Apply the impedance torques for one physics step (call before each stepSimulation)."""
+        # Runs 24 times a control step: conversions are done once per PyBullet result and the
+        # constant matrices are module-level (this was ~80 us a substep, most of it NumPy call overhead).
         c, cfg = self.world.pb, self.config
         states = c.getJointStates(self.uid, self.movable)
         q = [s[0] for s in states]
         qd = [s[1] for s in states]
         s = c.getLinkState(self.uid, self.tcp_link, computeLinkVelocity=1, computeForwardKinematics=1)
-        pos, v, w = np.asarray(s[4]), np.asarray(s[6]), np.asarray(s[7])
+        pos, v, w = np.array(s[4]), np.array(s[6]), np.array(s[7])
         zeros = [0.0] * len(q)
-        jl, ja = c.calculateJacobian(self.uid, self.tcp_link, [0.0, 0.0, 0.0], q, qd, zeros)
-        jac = np.vstack([np.asarray(jl)[:, :ARM_JOINTS], np.asarray(ja)[:, :ARM_JOINTS]])
+        jl, ja = c.calculateJacobian(self.uid, self.tcp_link, _ORIGIN, q, qd, zeros)
+        jac = np.array(jl + ja)[:, :ARM_JOINTS]
         e_p = self._target_p - pos
         e_r = _rotvec_between(self._target_xyzw, s[5])
-        f = np.concatenate([cfg.pos_stiffness_n_per_m * e_p - cfg.pos_damping_n_s_per_m * v,
-                            cfg.rot_stiffness_nm_per_rad * e_r - cfg.rot_damping_nm_s_per_rad * w])
-        bias = np.asarray(c.calculateInverseDynamics(self.uid, q, qd, zeros))[:ARM_JOINTS]
-        qa, qda = np.asarray(q[:ARM_JOINTS]), np.asarray(qd[:ARM_JOINTS])
+        f = np.empty(6)
+        f[:3] = cfg.pos_stiffness_n_per_m * e_p - cfg.pos_damping_n_s_per_m * v
+        f[3:] = cfg.rot_stiffness_nm_per_rad * e_r - cfg.rot_damping_nm_s_per_rad * w
+        bias = np.array(c.calculateInverseDynamics(self.uid, q, qd, zeros)[:ARM_JOINTS])
+        qa, qda = np.array(q[:ARM_JOINTS]), np.array(qd[:ARM_JOINTS])
         tau_null = cfg.nullspace_stiffness * (self.rest_q - qa) - cfg.nullspace_damping * qda
         # Null-space projector I - J^T (J J^T + eps I)^-1 J (damped: safe near singularities).
-        proj = np.eye(ARM_JOINTS) - jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), jac)
+        proj = _EYE_ARM - jac.T @ np.linalg.solve(jac @ jac.T + _EPS_6, jac)
         tau = jac.T @ f + bias + proj @ tau_null - cfg.joint_damping_nm_s_per_rad * qda
         c.setJointMotorControlArray(self.uid, self.arm, pb.TORQUE_CONTROL, forces=tau.tolist())
 

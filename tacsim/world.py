@@ -237,10 +237,20 @@ class World:
             return
         import sapien
         for body in self.bodies.values():
-            for link, entity in body.render_entities.items():
-                # PyBullet's visual frames are relative to the URDF link frame (not the inertial one).
-                pose = self.link_pose(body, link)
-                entity.set_pose(sapien.Pose(pose.p, pose.q))
+            ents = body.render_entities
+            if not ents:
+                continue
+            # PyBullet's visual frames are relative to the URDF link frame (not the inertial one).
+            if -1 in ents:
+                pose = self.link_pose(body, -1)
+                ents[-1].set_pose(sapien.Pose(pose.p, pose.q))
+            links = [k for k in ents if k != -1]
+            if links:
+                # One batched query per body: per-link getLinkState calls and Pose objects were ~1 ms
+                # a control step for the arm's 14 links (a cmp frame's budget is ~10 ms).
+                for link, st in zip(links, self.pb.getLinkStates(body.uid, links, computeForwardKinematics=1)):
+                    (x, y, z), (qx, qy, qz, qw) = st[4], st[5]
+                    ents[link].set_pose(sapien.Pose([x, y, z], [qw, qx, qy, qz]))
         for cam in self._cameras.values():
             if cam.mount is not None:
                 body, link, local = cam.mount

@@ -170,8 +170,7 @@ class TacsimEnv(gymnasium.Env):
     def _images(self) -> dict[str, np.ndarray]:
         cfg = self.config
         out = {}
-        if self.cameras:
-            self.world.sync_render()
+        if self.cameras:  # the poses were mirrored by _observe, the only caller
             self.world.update_render()
         for key in IMAGE_KEYS:
             view = key.rsplit(".", 1)[-1]
