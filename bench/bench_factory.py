@@ -9,11 +9,19 @@ Each configuration generates a fresh dataset into a temporary folder with the de
 The last row, `factory/physics-floor`, replays the same episodes' expert with cameras and touch off
 in this process (no writing): the frames/s that physics and the controller alone allow, an upper
 bound for every mode on this machine.
+
+    .venv/bin/python bench/bench_factory.py --breakdown --episodes 6 [--mode cmp]
+
+prints where a warm worker's frame goes instead (ms per recorded frame: physics, pictures, optics,
+video encodes, the rest), from cProfile over one shard run in this process after a warm-up shard
+(the renderer's set-up is paid there). cProfile inflates Python-heavy stages by ~10-30 %, so read
+it for shares; the frames/s line without the profiler is printed beside it.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -36,7 +44,12 @@ def main() -> None:
     ap.add_argument("--task", default="PegInHole")
     ap.add_argument("--modes", default="full,cmp")
     ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--breakdown", action="store_true", help="per-stage ms/frame of one warm worker")
     args = ap.parse_args()
+    if args.breakdown:
+        for mode in args.modes.split(","):
+            print(json.dumps(breakdown(args.task, args.episodes, mode)), flush=True)
+        return
     from randomization.cli import resolve_tasks
     from randomization.factory import GenerateConfig, generate
     from randomization.specs import RandomizationSpec
@@ -63,6 +76,58 @@ def main() -> None:
             print(json.dumps(rec), flush=True)
             shutil.rmtree(out.parent, ignore_errors=True)
     print(json.dumps(physics_floor(task[0], args.episodes)), flush=True)
+
+
+# (stage, how a cProfile entry is recognised: file suffix or None for built-ins, function name)
+STAGES = (
+    ("physics (controller + PyBullet)", "tasks/base.py", "run_control_step"),
+    ("pictures (SAPIEN render + read-back)", None, "take_picture"),
+    ("pictures (SAPIEN render + read-back)", None, "get_picture"),
+    ("optics (depth -> GelSight image + markers)", "optics_numpy.py", "render_frame"),
+    ("video encode", "dataset/video.py", "add"),
+    ("pose mirror (sync_render)", "tacsim/world.py", "sync_render"),
+    ("expert", None, "act"),
+)
+
+
+def breakdown(task_name: str, episodes: int, mode: str) -> dict:
+    """Milliseconds per recorded frame by stage, one warm shard in this process (seed 0, factory DR)."""
+    import cProfile
+    import pstats
+    from randomization.cli import resolve_tasks
+    from randomization.factory import GenerateConfig, ShardPlan, run_shard
+    from randomization.specs import RandomizationSpec
+    task = resolve_tasks(task_name)[0]
+    out = Path(tempfile.mkdtemp(prefix="bench_factory_")) / "ds"
+    cfg = GenerateConfig(tasks=(task,), episodes=2 + 2 * episodes, out=str(out), seed=0, mode=mode,
+                         spec=RandomizationSpec(dr=("visual", "physics", "tactile")))
+    warm = ShardPlan(0, task, 0, (0,), 0)
+    run_shard(cfg.to_dict(), dataclasses.asdict(warm))
+    plain = ShardPlan(1, task, 0, tuple(range(2, 2 + episodes)), 2)
+    t0 = time.perf_counter()
+    r_plain = run_shard(cfg.to_dict(), dataclasses.asdict(plain))
+    fps_plain = r_plain["frames"] / (time.perf_counter() - t0)
+    timed = ShardPlan(2, task, 0, tuple(range(2 + episodes, 2 + 2 * episodes)), 2 + episodes)
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    prof.enable()
+    r = run_shard(cfg.to_dict(), dataclasses.asdict(timed))
+    prof.disable()
+    wall = time.perf_counter() - t0
+    frames = max(r["frames"], 1)
+    stats = pstats.Stats(prof).stats
+    ms: dict[str, float] = {}
+    for stage, suffix, func in STAGES:
+        cum = sum(v[3] for (f, _, name), v in stats.items()
+                  if (name == func if suffix else name.endswith(f".{func}>") or name == func)
+                  and (suffix is None or f.endswith(suffix)))
+        ms[stage] = ms.get(stage, 0.0) + 1e3 * cum / frames
+    ms["rest (observations, recording, writing, resets)"] = 1e3 * wall / frames - sum(ms.values())
+    shutil.rmtree(out.parent, ignore_errors=True)
+    return {"name": f"factory/breakdown/{mode}", "frames": r["frames"], "failed": r["failed"],
+            "ms_per_frame": {k: round(v, 2) for k, v in ms.items()}, "profiled_frames_per_s": round(frames / wall, 2),
+            "frames_per_s_without_profiler": round(fps_plain, 2), "task": task,
+            "machine": f"{platform.machine()} {os.cpu_count()} cpu"}
 
 
 def physics_floor(task: str, episodes: int) -> dict:

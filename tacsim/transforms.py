@@ -15,8 +15,11 @@ from scipy.spatial.transform import Rotation
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of (w, x, y, z) quaternions."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
+    # Python floats: arithmetic on NumPy scalars costs ~10x more per operation, and a pose product
+    # is composed for every link, camera and expert query of every step. Same operation order, so
+    # the results are bit-identical to the array version this replaced.
+    aw, ax, ay, az = a.tolist() if isinstance(a, np.ndarray) else a
+    bw, bx, by, bz = b.tolist() if isinstance(b, np.ndarray) else b
     return np.array([aw * bw - ax * bx - ay * by - az * bz,
                      aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx,
@@ -30,8 +33,19 @@ def _cross(u, v: np.ndarray) -> np.ndarray:
     return np.stack([uy * z - uz * y, uz * x - ux * z, ux * y - uy * x], axis=-1)
 
 
+def _rotate_one(q, v) -> list:
+    """quat_rotate for one vector, in Python floats (same operations, same order)."""
+    w, ux, uy, uz = q
+    x, y, z = v
+    tx, ty, tz = 2.0 * (uy * z - uz * y), 2.0 * (uz * x - ux * z), 2.0 * (ux * y - uy * x)
+    return [x + w * tx + (uy * tz - uz * ty), y + w * ty + (uz * tx - ux * tz), z + w * tz + (ux * ty - uy * tx)]
+
+
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors (..., 3) by a unit (w, x, y, z) quaternion."""
+    v = np.asarray(v, np.float64)
+    if v.ndim == 1:
+        return np.array(_rotate_one(np.asarray(q, np.float64).tolist(), v.tolist()))
     u = q[1:]
     t = 2.0 * _cross(u, v)
     return v + q[0] * t + _cross(u, t)

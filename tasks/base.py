@@ -218,10 +218,11 @@ def set_asset_pose(world, body, built, pose: Pose) -> None:
 
 def asset_pose(world, body, built) -> Pose:
     """World pose of a body's asset frame."""
-    import assets
+    # base * (root link in asset)^-1, as assets.base_to_asset computes it, in quaternion arithmetic:
+    # the experts ask for this several times a step, and scipy's matrix round trip cost ~0.5 ms each.
     p, q = world.pb.getBasePositionAndOrientation(body.uid)
-    pos, orn = assets.base_to_asset(built, p, q)
-    return Pose.from_xyzw(pos, orn)
+    lp, lq = built.link_in_asset()
+    return Pose.from_xyzw(p, q) * Pose.from_xyzw(lp, lq).inv()
 
 
 def grasp_in_hand(task: Task, body, built, obj_in_tcp: Pose, tcp_pose: Pose, width_m: float,
