@@ -114,3 +114,22 @@ def test_fingers_are_coupled(rig):
 def test_config_validation():
     with pytest.raises(ValueError, match="pos_stiffness"):
         ControllerConfig(pos_stiffness_n_per_m=float("nan"))
+
+
+def test_the_render_mirror_follows_every_arm_link(fingertip, tmp_path):
+    """SAPIEN's copy of each link (read in one batch per body) sits where PyBullet has that link."""
+    world = World(WorldConfig(render=True))
+    try:
+        robot = PandaGelSight(world, fingertip, tmp_path)
+        robot.reset(tcp_pose=Pose.from_rotation([0.45, 0.1, 0.25], DOWN))
+        _steps(world, robot, 3, action=[0.5, -0.5, 0.2, 0.3, 0.0, -0.4, -1.0])
+        world.sync_render()
+        ents = robot.body.render_entities
+        assert len(ents) >= 10
+        for link, ent in ents.items():
+            want = world.link_pose(robot.body, link)
+            got = ent.get_pose()
+            assert np.allclose(np.asarray(got.p), want.p, atol=1e-6), link
+            assert abs(abs(float(np.dot(np.asarray(got.q), want.q))) - 1.0) < 1e-6, link
+    finally:
+        world.close()
