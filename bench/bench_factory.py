@@ -78,16 +78,31 @@ def main() -> None:
     print(json.dumps(physics_floor(task[0], args.episodes)), flush=True)
 
 
-# (stage, how a cProfile entry is recognised: file suffix or None for built-ins, function name)
+# (stage, file the function is defined in, function name; "~" is cProfile's file for built-ins, which
+# matches SAPIEN's and PyAV's C methods and not tacsim's Python wrappers of the same name, whose time
+# would otherwise count twice).
 STAGES = (
     ("physics (controller + PyBullet)", "tasks/base.py", "run_control_step"),
-    ("pictures (SAPIEN render + read-back)", None, "take_picture"),
-    ("pictures (SAPIEN render + read-back)", None, "get_picture"),
+    ("pictures (SAPIEN render + read-back)", "~", "take_picture"),
+    ("pictures (SAPIEN render + read-back)", "~", "get_picture"),
     ("optics (depth -> GelSight image + markers)", "optics_numpy.py", "render_frame"),
     ("video encode", "dataset/video.py", "add"),
     ("pose mirror (sync_render)", "tacsim/world.py", "sync_render"),
-    ("expert", None, "act"),
 )
+
+
+def _matches(key, file: str, func: str) -> bool:
+    f, _, name = key
+    if file == "~":
+        return f == "~" and (name.endswith(f".{func}>") or name.startswith(f"<method '{func}'"))
+    return f.endswith(file) and name == func
+
+
+def _expert_seconds(stats) -> float:
+    """Time in the experts' act() as called by the episode loop (a subclass's act calling its base's
+    counts once)."""
+    return sum(ct for key, (*_, callers) in stats.items() if key[2] == "act"
+               for caller, (_, _, _, ct) in callers.items() if caller[2] == "run_episode")
 
 
 def breakdown(task_name: str, episodes: int, mode: str) -> dict:
@@ -117,11 +132,10 @@ def breakdown(task_name: str, episodes: int, mode: str) -> dict:
     frames = max(r["frames"], 1)
     stats = pstats.Stats(prof).stats
     ms: dict[str, float] = {}
-    for stage, suffix, func in STAGES:
-        cum = sum(v[3] for (f, _, name), v in stats.items()
-                  if (name == func if suffix else name.endswith(f".{func}>") or name == func)
-                  and (suffix is None or f.endswith(suffix)))
+    for stage, file, func in STAGES:
+        cum = sum(v[3] for key, v in stats.items() if _matches(key, file, func))
         ms[stage] = ms.get(stage, 0.0) + 1e3 * cum / frames
+    ms["expert"] = 1e3 * _expert_seconds(stats) / frames
     ms["rest (observations, recording, writing, resets)"] = 1e3 * wall / frames - sum(ms.values())
     shutil.rmtree(out.parent, ignore_errors=True)
     return {"name": f"factory/breakdown/{mode}", "frames": r["frames"], "failed": r["failed"],
