@@ -342,8 +342,8 @@ class PandaGelSight:
 
     def substep(self) -> None:
         """Apply the impedance torques for one physics step (call before each stepSimulation)."""
-        # Runs 24 times a control step: conversions are done once per PyBullet result and the
-        # constant matrices are module-level (this was ~80 us a substep, most of it NumPy call overhead).
+        # Runs 24 times a control step (~70 us each, about 30 us of it in PyBullet's calls): each
+        # PyBullet result is converted once and the constant matrices are module-level.
         c, cfg = self.world.pb, self.config
         states = c.getJointStates(self.uid, self.movable)
         q = [s[0] for s in states]

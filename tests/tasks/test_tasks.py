@@ -198,6 +198,25 @@ def test_alignment_and_success_flip_on_constructed_states(physics_env):
         assert (ev["aligned"], ev["success"]) == (case["aligned"], case["success"]), case["name"]
 
 
+def test_asset_pose_agrees_with_the_assets_package(physics_env):
+    """tasks.asset_pose composes quaternions for speed; it must stay the inverse of assets.asset_to_base,
+    as assets.base_to_asset (scipy matrices) computes it."""
+    import assets
+    from tasks.base import asset_pose
+    physics_env.reset(seed=EXPERT_SEED)
+    task = physics_env.unwrapped.task
+    pairs = [(body, getattr(task, name[:-len("_body")] + "_asset", None)) for name, body in vars(task).items()
+             if name.endswith("_body")]
+    pairs = [(b, built) for b, built in pairs if built is not None]
+    assert pairs
+    for body, built in pairs:
+        got = asset_pose(task.world, body, built)
+        p, q = task.world.pb.getBasePositionAndOrientation(body.uid)
+        want_p, want_q = assets.base_to_asset(built, p, q)
+        assert np.allclose(got.p, want_p, atol=1e-12)
+        assert abs(abs(float(np.dot(got.q_xyzw, want_q))) - 1.0) < 1e-12
+
+
 def test_random_actions_stay_finite(physics_env):
     env = physics_env
     obs, _ = env.reset(seed=3)
