@@ -159,7 +159,7 @@ def _phase_time(t: dict) -> np.ndarray:
 def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, seeds: int) -> list[str]:
     from experiments.report import episode_records, provenance, provenance_markdown
 
-    stages = [planner.evaluation(paper.FIGURE_METHOD, s, paper.GATE_TASK, "nominal") for s in range(seeds)]
+    stages = [planner.evaluation(paper.FIGURE_METHOD, s, paper.GATE_TASK, "nominal") for s in P.seed_list(seeds)]
     prov = provenance(store, marker, P.plan("fig-gate", planner.cfg, seeds), planner, seeds)
     records = [r for st in stages for r in (episode_records(store, st) or [])]
     traces = [t for t in gate_traces(records) if len(t["gate"])]
@@ -216,7 +216,7 @@ def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, 
         plt.close(fig)
         md += ["![gate over an episode and its mean](fig-gate.png)", "",
                f"{len(traces)} episodes ({sum(t['success'] for t in traces)} successful) of `{paper.FIGURE_METHOD}` "
-               f"on {paper.GATE_TASK}, nominal suite, {seeds} seed(s); the gate is logged once per action chunk.", "",
+               f"on {paper.GATE_TASK}, nominal suite, {len(P.seed_list(seeds))} seed(s); the gate is logged once per action chunk.", "",
                "| phase | mean g_t | 95 % interval (episodes) | episodes reaching it |", "|---|---|---|---|"]
         md += [f"| {paper.GATE_PHASE_LABELS[p]} | {v['mean']:.3f} | [{v['lo']:.3f}, {v['hi']:.3f}] | {v['episodes']} |"
                for p, v in by_phase.items()]

@@ -130,23 +130,23 @@ class Planner:
                                (("cmp", self.cmp()), ("data", self.cmp_corpus())), units=f.tsne_points))
 
     # -- the experiments -------------------------------------------------------------------------
-    def table(self, name: str, seeds: int) -> None:
+    def table(self, name: str, seeds) -> None:
         t = paper.TABLES[name]
-        for s in range(seeds):
+        for s in seed_list(seeds):
             for m in t.methods:
                 for task, suite in dict.fromkeys((c.task, c.suite) for c in t.cells):
                     if task in self.cfg.tasks:
                         self.evaluation(m, s, task, suite)
 
-    def fig_primitives(self, seeds: int) -> None:
+    def fig_primitives(self, seeds) -> None:
         self.primitives()
 
-    def fig_gate(self, seeds: int) -> None:
+    def fig_gate(self, seeds) -> None:
         if paper.GATE_TASK in self.cfg.tasks:
-            for s in range(seeds):
+            for s in seed_list(seeds):
                 self.evaluation(paper.FIGURE_METHOD, s, paper.GATE_TASK, "nominal")
 
-    def add(self, name: str, seeds: int) -> None:
+    def add(self, name: str, seeds) -> None:
         if name == "all":
             for n in EXPERIMENTS:
                 self.add(n, seeds)
@@ -160,8 +160,17 @@ class Planner:
             raise ValueError(f"unknown experiment {name!r}; use one of {', '.join(NAMES)}")
 
 
-def plan(names, cfg: ExperimentConfig, seeds: int | dict) -> list[Stage]:
-    """The stages of experiments `names` (each with its seed count, or one for all), in run order."""
+def seed_list(seeds) -> tuple[int, ...]:
+    """Training seeds as a sorted tuple: a count n means seeds 0..n-1 (a folder's older form and
+    `--seeds n`); an iterable is the seeds themselves (e.g. 1, 2 from `--first-seed 1 --seeds 2`)."""
+    if isinstance(seeds, int):
+        return tuple(range(seeds))
+    return tuple(sorted({int(s) for s in seeds}))
+
+
+def plan(names, cfg: ExperimentConfig, seeds) -> list[Stage]:
+    """The stages of experiments `names` in run order; `seeds` (a count or the seeds, see seed_list)
+    for all of them, or a dict of it by experiment."""
     pl = Planner(cfg)
     for n in ([names] if isinstance(names, str) else names):
         pl.add(n, seeds[n] if isinstance(seeds, dict) else seeds)

@@ -51,7 +51,7 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
     for m in table.methods:
         cells = {c.name: [] for c in table.cells}
         used, failures = [], {}
-        for s in range(seeds):
+        for s in P.seed_list(seeds):
             for c in table.cells:
                 if c.task not in planner.cfg.tasks:
                     continue
@@ -279,7 +279,7 @@ def provenance(store: StageStore, marker: dict, stages: list[Stage], planner: P.
         corpora[st.kind] = {"label": st.label, "done": r is not None, **((r or {}).get("result", {}))}
     machines = {json.dumps(r["machine"], sort_keys=True) for r in recs.values() if r}
     done_s = [r["seconds"] + r.get("seconds_earlier_attempts", 0.0) for r in recs.values() if r]
-    return {"preset": marker["preset"], "seeds": seeds, "tasks": list(cfg.tasks),
+    return {"preset": marker["preset"], "seeds": list(P.seed_list(seeds)), "tasks": list(cfg.tasks),
             "episodes_per_cell": {t: cfg.eval.episodes_for(t) for t in cfg.tasks},
             "demos_per_task": cfg.demos.episodes_per_task, "corpora": corpora,
             "stages": [{"kind": st.kind, "label": st.label, "key": st.key, "done": recs[st.key] is not None,
@@ -295,8 +295,8 @@ def provenance(store: StageStore, marker: dict, stages: list[Stage], planner: P.
 def provenance_markdown(prov: dict) -> list[str]:
     ep = ", ".join(f"{t.split('/')[-1]} {n}" for t, n in prov["episodes_per_cell"].items())
     lines = ["## How this was produced", "",
-             f"- preset `{prov['preset']}`, {prov['seeds']} training seed(s) per method; evaluation episodes per cell "
-             f"and seed: {ep}", f"- demonstrations: {prov['demos_per_task']} per task (the factory's --episodes)"]
+             f"- preset `{prov['preset']}`, {len(prov['seeds'])} training seed(s) per method "
+             f"({', '.join(map(str, prov['seeds']))}); evaluation episodes per cell and seed: {ep}", f"- demonstrations: {prov['demos_per_task']} per task (the factory's --episodes)"]
     for kind, c in prov["corpora"].items():
         if not c.get("done"):
             lines.append(f"- corpus `{c['label']}` ({kind}): not done yet")

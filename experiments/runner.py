@@ -12,6 +12,8 @@ from __future__ import annotations
 import fcntl
 import json
 import math
+import os
+import shutil
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -50,6 +52,9 @@ def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
                   "commands": [], "created": time.time()}
         write_json_atomic(root / MARKER, marker)
         return marker
+    if marker.get("results_only"):
+        raise ExperimentFolderError(f"{root} holds exported results (no corpora or checkpoints to run from); run "
+                                    "into another --out, then `tacsim experiment export` that folder here")
     if marker["preset"] != cfg.preset:
         raise ExperimentFolderError(f"{root} holds a {marker['preset']!r} experiment; use another --out for "
                                     f"preset {cfg.preset!r}")
@@ -96,18 +101,22 @@ def folder_state(out: str | Path) -> tuple[Path, dict, ExperimentConfig]:
 
 
 def requested(marker: dict) -> dict:
-    """{experiment: seeds} asked for in this folder (`all` expanded), the largest seed count asked."""
+    """{experiment: seeds} asked for in this folder (`all` expanded): the union of the seeds of every
+    run into it (a marker's older form stores a count n, seeds 0..n-1)."""
     out: dict = {}
     for name, seeds in marker["experiments"].items():
         for n in P.expand(name):
-            out[n] = max(out.get(n, 0), seeds)
+            out[n] = P.seed_list(set(out.get(n, ())) | set(P.seed_list(seeds)))
     return out
 
 
 def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progress: bool = True,
-        functions: dict | None = None, log=print, command: str | None = None) -> dict:
-    """Run (or resume) experiment `name`; then rebuild the write-ups. Returns {"stages", "ran", "seconds"}.
+        functions: dict | None = None, log=print, command: str | None = None, first_seed: int = 0) -> dict:
+    """Run (or resume) experiment `name` for training seeds first_seed .. first_seed + seeds - 1; then
+    rebuild the write-ups. Returns {"stages", "ran", "seconds", "written"}.
 
+    A later seed can run in another folder (another session, another machine) with `first_seed`, and
+    `export` then gathers the folders' results into one for the write-up.
     functions: stage functions by kind (default experiments.steps.STAGE_FUNCTIONS; tests pass doubles).
     """
     from experiments import steps
@@ -118,6 +127,9 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
     seeds = cfg.seeds if seeds is None else seeds
     if seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {seeds}")
+    if first_seed < 0:
+        raise ValueError(f"--first-seed must be >= 0, got {first_seed}")
+    seed_set = tuple(range(first_seed, first_seed + seeds))
     fns = functions or steps.STAGE_FUNCTIONS
     steps.PROGRESS["on"] = progress
     marker = open_folder(out, cfg)
@@ -125,14 +137,16 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
     store = StageStore(root)
     with _lock(root):
         marker = _read_marker(root)
-        marker["experiments"][name] = max(seeds, marker["experiments"].get(name, 0))
-        command = command or f"experiments.runner.run({name!r}, {preset!r}, {str(out)!r}, seeds={seeds})"
-        marker["commands"].append({"argv": command, "name": name,
-                                   "preset": preset, "seeds": seeds, "started": time.time()})
+        marker["experiments"][name] = list(P.seed_list(set(P.seed_list(marker["experiments"].get(name, 0)))
+                                                       | set(seed_set)))
+        command = command or (f"experiments.runner.run({name!r}, {preset!r}, {str(out)!r}, seeds={seeds}, "
+                              f"first_seed={first_seed})")
+        marker["commands"].append({"argv": command, "name": name, "preset": preset, "seeds": list(seed_set),
+                                   "started": time.time()})
         write_json_atomic(root / MARKER, marker)
-        stages = P.plan(name, cfg, seeds)
+        stages = P.plan(name, cfg, seed_set)
         todo = [s for s in stages if not store.is_done(s)]
-        log(f"experiment {name} (preset {preset}, {seeds} seed{'s' * (seeds > 1)}): {len(stages)} stages, "
+        log(f"experiment {name} (preset {preset}, seed{'s' * (seeds > 1)} {_seeds_text(seed_set)}): {len(stages)} stages, "
             f"{len(stages) - len(todo)} done, {len(todo)} to run in {root}")
         t0 = time.perf_counter()
         from experiments.report import write_reports
@@ -169,6 +183,10 @@ def estimate(store: StageStore, cfg: ExperimentConfig, st, records: list[dict] |
     if isinstance(prior, dict):
         prior = prior.get(st.group, prior.get("default"))
     return None if prior is None else float(prior) * st.units
+
+
+def _seeds_text(seeds) -> str:
+    return ", ".join(map(str, seeds)) or "none"
 
 
 def _fmt_s(s: float | None) -> str:
@@ -216,7 +234,7 @@ def status(out: str | Path) -> dict:
 
 def format_status(s: dict) -> str:
     lines = [f"{s['dir']}: preset {s['preset']}, experiments "
-             + ", ".join(f"{k} ({v} seed{'s' * (v > 1)})" for k, v in s["experiments"].items())]
+             + ", ".join(f"{k} (seed{'s' * (len(v) > 1)} {_seeds_text(v)})" for k, v in s["experiments"].items())]
     for r in s["stages"]:
         what = {"done": f"done in {_fmt_s(r['seconds'])}", "running": f"running for {_fmt_s(r['seconds'])}",
                 "left": f"left, ~{_fmt_s(r['seconds'])}" + (" (resumes a partial run)" if r["partial"] else "")}[r["state"]]
@@ -233,3 +251,69 @@ def report(out: str | Path) -> list[str]:
 
     root, _, _ = folder_state(out)
     return write_reports(root)
+
+
+# -- gathering runs ----------------------------------------------------------------------------------
+# What of a finished stage an exported folder keeps: its record, and the products the write-ups read
+# (an evaluation's records and summaries, the t-SNE points); never corpora, checkpoints or videos.
+EXPORTED_FILES = {"eval": ("eval/episodes.jsonl", "eval/summary.json", "eval/summary.md"),
+                  "primitives": ("primitives.npz",)}
+
+
+def export(src: str | Path, into: str | Path) -> dict:
+    """Copy the results of run folder `src` into the results folder `into` (created if new): every
+    finished stage's stage.json and the small files the write-ups read, then rebuild the write-ups
+    there. Several runs of one preset (e.g. one seed per session, `--first-seed`) gather into one
+    folder this way; a stage two runs share (the demos, the CMP) is kept from the first exported.
+    Returns {"copied", "kept", "seeds", "written"}."""
+    from experiments.report import write_reports
+
+    root, marker, cfg = folder_state(src)
+    if marker.get("results_only"):
+        raise ExperimentFolderError(f"{root} is itself an exported results folder; export the run folder it came from")
+    dest = Path(into)
+    dmarker = _read_marker(dest) if dest.is_dir() else None
+    if dmarker is None:
+        if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
+            raise ExperimentFolderError(f"{dest} is not empty and is not an experiment results folder; use a new --into")
+        dest.mkdir(parents=True, exist_ok=True)
+        dmarker = {"format": FORMAT, "preset": marker["preset"], "config": marker["config"], "experiments": {},
+                   "commands": [], "created": time.time(), "results_only": True, "sources": []}
+        write_json_atomic(dest / MARKER, dmarker)
+    elif not dmarker.get("results_only"):
+        raise ExperimentFolderError(f"{dest} is a run folder, not a results folder; export into a new --into")
+    elif dmarker["preset"] != marker["preset"] or _identity(dmarker["config"]) != _identity(marker["config"]):
+        raise ExperimentFolderError(f"{root} was run with another preset or config than the results in {dest}; "
+                                    "export it into another --into")
+    copied = kept = 0
+    with _lock(dest):
+        for rec_path in sorted((root / "stages").glob("*/*/stage.json")):
+            folder = rec_path.parent
+            if folder.name.startswith("."):
+                continue
+            target = dest / "stages" / folder.parent.name / folder.name
+            if (target / "stage.json").is_file():
+                kept += 1
+                continue
+            kind = folder.parent.name
+            work = target.with_name(f".{target.name}.partial")
+            if work.exists():
+                shutil.rmtree(work)
+            for rel in EXPORTED_FILES.get(kind, ()):
+                if (folder / rel).is_file():
+                    (work / rel).parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copy2(folder / rel, work / rel)
+            work.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(rec_path, work / "stage.json")
+            os.rename(work, target)  # the commit point, as StageStore.execute's
+            copied += 1
+        dmarker = _read_marker(dest)
+        for name, seeds in marker["experiments"].items():
+            dmarker["experiments"][name] = list(P.seed_list(set(P.seed_list(dmarker["experiments"].get(name, 0)))
+                                                            | set(P.seed_list(seeds))))
+        dmarker["commands"] += [c for c in marker.get("commands", []) if c not in dmarker["commands"]]
+        dmarker["sources"].append({"dir": str(root.resolve()), "exported": time.time(), "copied": copied,
+                                   "kept": kept})
+        write_json_atomic(dest / MARKER, dmarker)
+        written = write_reports(dest)
+    return {"copied": copied, "kept": kept, "seeds": requested(dmarker), "written": written}

@@ -217,7 +217,7 @@ def test_cli_verbs(tmp_path, monkeypatch, capsys):
     assert marker["commands"][-1]["argv"] == f"tacsim experiment run table2 --preset smoke --out {out}"
     assert main(["experiment", "status", str(out), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
-    assert s["totals"]["left"] == 0 and s["experiments"] == {"table2": 1}
+    assert s["totals"]["left"] == 0 and s["experiments"] == {"table2": [0]}
     (out / "table2.md").unlink()
     assert main(["experiment", "report", str(out)]) == 0 and (out / "table2.md").is_file()
     assert main(["experiment", "status", str(tmp_path / "none")]) == 2
@@ -266,3 +266,68 @@ def test_status_shows_a_running_stage(tmp_path):
     assert row["state"] == "running" and 29 < row["seconds"] < 120
     assert s["totals"]["running"] == 1
     assert "running for" in runner.format_status(s)
+
+
+def test_a_later_seed_runs_in_its_own_folder_and_export_gathers_them(tmp_path):
+    """One seed per session: seed 0 in one folder, seed 1 (`--first-seed 1`) in another; `export`
+    gathers both into a results folder of small files whose write-ups pool the two seeds."""
+    cfg = load_preset("smoke")
+    a, b, res = tmp_path / "s0", tmp_path / "s1", tmp_path / "results"
+    _run("table3", a)
+    fakes.calls.clear()
+    runner.run("table3", "smoke", b, seeds=1, first_seed=1, progress=False, functions=fakes.FUNCTIONS,
+               log=lambda *_: None)
+    # Seed 1 only: its policies and evaluations, and the shared stages again (a fresh folder has none).
+    seed1 = P.plan("table3", cfg, (1,))
+    assert fakes.calls["policy"] == len(paper.TABLE3.methods)
+    assert {st.inputs["seed"] for st in seed1 if st.kind == "policy"} == {1}
+    assert runner.requested(json.loads((b / "experiment.json").read_text())) == {"table3": (1,)}
+
+    first = runner.export(a, res)
+    second = runner.export(b, res)
+    shared = len(set(st.key for st in P.plan("table3", cfg, (0,))) & set(st.key for st in seed1))
+    assert second["kept"] == shared > 0, "the demos and pre-training two runs share are kept once"
+    assert first["copied"] + second["copied"] == len(P.plan("table3", cfg, (0, 1)))
+    assert second["seeds"] == {"table3": (0, 1)}
+    # Only small files travel: records and evaluation outputs, no corpora or checkpoints.
+    files = [p for p in res.rglob("*") if p.is_file()]
+    assert not [p for p in files if p.suffix in (".pt", ".parquet", ".mp4")]
+    assert {p.name for p in files if "stages" in p.parts} <= {"stage.json", "episodes.jsonl", "summary.json",
+                                                              "summary.md", "primitives.npz"}
+    md = (res / "table3.md").read_text()
+    assert "2 training seed(s) per method (0, 1)" in md
+    # The pooled cells count both seeds' episodes: twice one folder's.
+    one = json.loads((a / "table3.json").read_text())["rows"]["restacvla"]
+    both = json.loads((res / "table3.json").read_text())["rows"]["restacvla"]
+    col = next(iter(one))
+    assert both[col]["n"] == 2 * one[col]["n"] and both[col]["seeds"] == 2
+    # Exporting again copies nothing new and changes no number.
+    again = runner.export(b, res)
+    assert again["copied"] == 0 and json.loads((res / "table3.json").read_text())["rows"]["restacvla"] == both
+    assert runner.status(res)["totals"]["left"] == 0
+
+
+def test_export_and_run_refuse_the_wrong_folders(tmp_path):
+    a, res = tmp_path / "s0", tmp_path / "results"
+    _run("fig-gate", a)
+    runner.export(a, res)
+    with pytest.raises(runner.ExperimentFolderError, match="exported results"):
+        _run("fig-gate", res)
+    with pytest.raises(runner.ExperimentFolderError, match="itself an exported results folder"):
+        runner.export(res, tmp_path / "other")
+    with pytest.raises(runner.ExperimentFolderError, match="is a run folder"):
+        runner.export(a, a)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(runner.ExperimentFolderError, match="not empty"):
+        runner.export(a, foreign)
+    assert (foreign / "notes.txt").read_text() == "mine"
+    with pytest.raises(ValueError, match="--first-seed must be >= 0"):
+        runner.run("fig-gate", "smoke", tmp_path / "neg", first_seed=-1, progress=False, functions=fakes.FUNCTIONS,
+                   log=lambda *_: None)
+
+
+def test_a_folder_marker_of_the_older_form_reads_as_seeds_0_to_n():
+    assert runner.requested({"experiments": {"all": 2, "table3": [0, 2]}})["table3"] == (0, 1, 2)
+    assert runner.requested({"experiments": {"all": 2}})["fig-gate"] == (0, 1)
