@@ -37,7 +37,7 @@ def register(sub) -> None:
     g.add_argument("--out", required=True)
     g.set_defaults(func=run_generate)
 
-    d = sub.add_parser("dataset", help="validate, inspect, merge or view a dataset")
+    d = sub.add_parser("dataset", help="validate, inspect, merge, upgrade or view a dataset")
     dsub = d.add_subparsers(dest="dataset_command", metavar="VERB", required=True)
     v = dsub.add_parser("validate", help="check structure, counts, timestamps and hashes")
     v.add_argument("dir")
@@ -50,6 +50,10 @@ def register(sub) -> None:
     m.add_argument("out")
     m.add_argument("dirs", nargs="+")
     m.set_defaults(func=run_merge)
+    u = dsub.add_parser("upgrade", help="rewrite an older tacsim dataset's metadata in the current format (LeRobot-"
+                                        "loadable), in place; frame data is not touched")
+    u.add_argument("dir")
+    u.set_defaults(func=run_upgrade)
     w = dsub.add_parser("view", help="one episode's streams side by side, as MP4 or a PNG contact sheet")
     w.add_argument("dir")
     w.add_argument("--episode", type=int, required=True)
@@ -103,6 +107,18 @@ def run_info(args) -> int:
 def run_merge(args) -> int:
     from randomization.dataset.merge import merge
     print(json.dumps(merge(args.out, args.dirs)))
+    return 0
+
+
+def run_upgrade(args) -> int:
+    from randomization.dataset.upgrade import upgrade
+    out = upgrade(args.dir)
+    if out["upgraded"]:
+        print(f"{args.dir}: upgraded from tacsim dataset format {out['from_format']} to {out['to_format']} "
+              "(metadata rewritten; frame data untouched)")
+    else:
+        print(f"{args.dir}: already in tacsim dataset format {out['to_format']}; nothing to do")
+    print(json.dumps(out))
     return 0
 
 

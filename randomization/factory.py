@@ -153,7 +153,9 @@ def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
              layout.Feature("contact.environment", "int64", (1,)),
              layout.Feature("observation.tactile.normal_force", "float32", (1,))]
     if cfg.mode == "full":
-        feats += [layout.Feature("observation.tactile.markers", "float32", (n_markers, 2)),
+        # Flat, x and y interleaved (LeRobot reads a 2-D shape as nested lists): layout.Feature.
+        feats += [layout.Feature("observation.tactile.markers", "float32", (2 * n_markers,),
+                                 layout.xy_names("marker", n_markers)),
                   layout.Feature("next.success", "int64", (1,))]
     feats += [layout.Feature(f"observation.images.{v}", "video", (h, w, 3)) for v in views]
     feats.append(layout.Feature("observation.tactile.image", "video", (th, tw, 3)))
@@ -288,7 +290,7 @@ def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
         env.close()
     failed = [s for s in summaries if not s["success"]]
     write_shard(root, plan.shard, records, feats, env.config.control_hz, {
-        "task": plan.task, "planned_episodes": list(plan.episodes), "failed": failed,
+        "task": plan.task, "task_index": plan.task_index, "planned_episodes": list(plan.episodes), "failed": failed,
         "seeds": {"global_seed": cfg.seed, "episode_seeds": [s["draw"]["env_seed"] for s in summaries]},
         "versions": _package_versions(), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
     }, tactile_compression=cfg.tactile_compression)

@@ -1,8 +1,10 @@
 """The LeRobot v3 layout as tacsim writes it, and the feature declarations (shape_meta).
 
     meta/info.json                               codebase_version "v3.0", fps, features, totals, templates
-    meta/stats.json                              per-feature min/max/mean/std (numeric features)
-    meta/tasks.parquet                           task_index -> instruction text
+    meta/stats.json                              per feature, in its shape: min/max/mean/std/count (videos:
+                                                 per channel, 3 x 1 x 1, in [0, 1])
+    meta/tasks.parquet                           the instruction texts as the pandas index `task`, with
+                                                 their `task_index` (what LeRobot reads)
     meta/episodes/chunk-CCC/file-FFF.parquet     one row per episode of shard FFF
     meta/manifests/shard-SSSSSS.json             tacsim: files (size, sha256), seeds, versions, config
     data/chunk-CCC/file-FFF.parquet              one row per frame
@@ -12,6 +14,12 @@ A shard is the unit of work and of crash safety; shard s is file s % 1000 of chu
 Camera videos are H.264 (yuv420p); the tactile video is lossless RGB H.264 (libx264rgb, crf 0, the
 preset by ``GenerateConfig.tactile_compression``): LeRobot's default AV1 at crf 30 smears the
 sub-pixel marker motion that carries shear.
+
+What LeRobot (v3.0, ``LeRobotDataset``) needs beyond the layout, and tacsim's dataset format 2 writes:
+every video feature names its axes ("height", "width", "channels"); numeric features are 1-D (a 2-D
+shape means nested lists in LeRobot's parquet, so tacsim declares e.g. the markers flat, x and y
+interleaved); ``fps`` is an integer. Format 1 (before 2026-12) lacked these; ``tacsim dataset upgrade``
+rewrites its metadata.
 """
 
 from __future__ import annotations
@@ -26,6 +34,12 @@ VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.m
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 MANIFEST_PATH = "meta/manifests/shard-{shard:06d}.json"
 LOSSLESS_VIDEO_KEYS = ("observation.tactile.image",)
+# tacsim's own dataset format marker (meta/info.json "tacsim_format"; absent means 1). 2: LeRobot-loadable
+# metadata (video axis names, flat 2-D features, per-channel video stats, tasks.parquet's index, int fps).
+TACSIM_FORMAT = 2
+VIDEO_NAMES = ("height", "width", "channels")
+DATA_FILES_SIZE_IN_MB = 100   # LeRobot's info.json fields; tacsim's files are one per shard, whatever their size
+VIDEO_FILES_SIZE_IN_MB = 200
 
 
 def shard_location(shard: int) -> tuple[int, int]:
@@ -51,27 +65,79 @@ def manifest_path(shard: int) -> str:
     return MANIFEST_PATH.format(shard=shard)
 
 
+def info_fps(fps: float) -> int | float:
+    """fps as info.json declares it: an int (LeRobot's type) when the rate is a whole number."""
+    return int(fps) if float(fps).is_integer() else float(fps)
+
+
+def xy_names(prefix: str, n: int) -> tuple[str, ...]:
+    """Names of n points flattened x, y interleaved: prefix_0.x, prefix_0.y, prefix_1.x, ..."""
+    return tuple(f"{prefix}_{i}.{c}" for i in range(n) for c in "xy")
+
+
 @dataclass(frozen=True)
 class Feature:
-    """One stream: dtype 'video' (H, W, 3 uint8 frames) or a numeric dtype with a fixed shape."""
+    """One stream: dtype 'video' (H, W, 3 uint8 frames) or a numeric dtype with a 1-D shape.
+
+    A numeric stream with more than one axis (the markers' (N, 2)) is declared flat, its axes in
+    `names` (``xy_names``): LeRobot maps a 2-D shape to nested lists, which its loader cannot cast
+    from the flat rows tacsim stores. Its frames may keep their axes; they are flattened on write.
+    Raises ValueError for a 2-D numeric shape or for names that do not match the shape."""
 
     key: str
     dtype: str
     shape: tuple[int, ...]
     names: tuple[str, ...] | None = None
 
+    def __post_init__(self):
+        if self.is_video:
+            if len(self.shape) != 3 or self.shape[2] != 3:
+                raise ValueError(f"video feature {self.key!r} has shape {self.shape}; videos are (height, width, 3)")
+        elif len(self.shape) != 1:
+            raise ValueError(f"feature {self.key!r} has shape {self.shape}: declare numeric features flat, e.g. "
+                             f"({int(_prod(self.shape))},) with names such as layout.xy_names(...) "
+                             "(LeRobot stores a 2-D shape as nested lists)")
+        if self.names is not None and not self.is_video and len(self.names) != self.shape[0]:
+            raise ValueError(f"feature {self.key!r}: {len(self.names)} names for shape {self.shape}")
+
     @property
     def is_video(self) -> bool:
         return self.dtype == "video"
 
-    def to_info(self) -> dict:
-        d = {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names) if self.names else None}
+    def to_info(self, fps: float | None = None) -> dict:
+        """The feature as meta/info.json declares it (LeRobot v3.0's keys)."""
         if self.is_video:
             lossless = self.key in LOSSLESS_VIDEO_KEYS
-            d["info"] = {"video.codec": "h264", "video.pix_fmt": "rgb24" if lossless else "yuv420p",
-                         "video.lossless": lossless, "video.height": self.shape[0], "video.width": self.shape[1],
-                         "video.channels": 3}
-        return d
+            info = {"video.codec": "h264", "video.pix_fmt": "rgb24" if lossless else "yuv420p",
+                    "video.lossless": lossless, "video.height": self.shape[0], "video.width": self.shape[1],
+                    "video.channels": 3, "video.is_depth_map": False, "has_audio": False}
+            if fps is not None:
+                info["video.fps"] = info_fps(fps)
+            return {"dtype": "video", "shape": list(self.shape), "names": list(VIDEO_NAMES), "info": info}
+        return {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names) if self.names else None}
+
+
+def _prod(shape) -> int:
+    n = 1
+    for s in shape:
+        n *= int(s)
+    return n
+
+
+def upgrade_feature(key: str, feat: dict, fps: float) -> dict:
+    """A format-1 feature declaration in format 2: video axis names and fps; a 2-D numeric shape
+    declared flat (its rows are stored flat already, so no frame changes)."""
+    feat = dict(feat)
+    if feat["dtype"] == "video":
+        feat["names"] = list(VIDEO_NAMES)
+        feat["info"] = {**feat.get("info", {}), "video.is_depth_map": False, "has_audio": False,
+                        "video.fps": info_fps(fps)}
+    elif len(feat["shape"]) > 1:
+        shape = feat["shape"]
+        feat["shape"] = [_prod(shape)]
+        feat["names"] = (list(xy_names(key.rsplit(".", 1)[-1].rstrip("s") or "p", shape[0]))
+                         if len(shape) == 2 and shape[1] == 2 else [f"{key}.{i}" for i in range(_prod(shape))])
+    return feat
 
 
 # Columns every frame row has, besides the features.

@@ -16,7 +16,12 @@ from randomization.dataset.writer import list_manifests
 
 
 class DatasetReader:
-    """Random access to frames. Videos are decoded a shard file at a time (a small LRU cache)."""
+    """Random access to frames. Videos are decoded a shard file at a time (a small LRU cache).
+
+    Reads both tacsim dataset formats the same way: a format-1 dataset (`format` 1, before the LeRobot
+    contract; ``tacsim dataset upgrade`` rewrites its metadata) declares the markers (N, 2) but stores them
+    flat, and is read with them flat, as format 2 declares them. Everything else reads identically: the
+    task texts are tasks.parquet's `task` column in both (format 2 marks it as the pandas index)."""
 
     def __init__(self, root: str | Path, cache_files: int = 4):
         self.root = Path(root)
@@ -24,8 +29,10 @@ class DatasetReader:
         if not info_path.is_file():
             raise FileNotFoundError(f"{self.root} is not a dataset (no meta/info.json)")
         self.info = json.loads(info_path.read_text())
+        self.format = int(self.info.get("tacsim_format", 1))
         self.fps = self.info["fps"]
-        self.features = {k: v for k, v in self.info["features"].items() if k not in layout.INDEX_COLUMNS}
+        self.features = {k: (layout.upgrade_feature(k, v, self.fps) if self.format < layout.TACSIM_FORMAT else v)
+                         for k, v in self.info["features"].items() if k not in layout.INDEX_COLUMNS}
         self.video_keys = [k for k, v in self.features.items() if v["dtype"] == "video"]
         self.numeric_keys = [k for k, v in self.features.items() if v["dtype"] != "video"]
         manifests = [m for m in list_manifests(self.root) if m["frames"]]

@@ -9,13 +9,17 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from randomization.dataset import layout
+from randomization.dataset.lerobot import contract_problems
 from randomization.dataset.manifest import verify_files
 from randomization.dataset.video import count_frames
 from randomization.dataset.writer import list_manifests
 
 
 def validate(root: str | Path, check_hash: bool = True) -> list[str]:
-    """Every problem found, as 'path: what is wrong'. Empty when the dataset is intact."""
+    """Every problem found, as 'path: what is wrong'. Empty when the dataset is intact.
+
+    A dataset in an older tacsim format is reported as such, with the `tacsim dataset upgrade` command;
+    an intact current one is also checked against the LeRobot contract (randomization.dataset.lerobot)."""
     root = Path(root)
     problems: list[str] = []
     info_path = root / "meta" / "info.json"
@@ -27,6 +31,11 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
         return [f"meta/info.json: not valid JSON ({exc})"]
     if info.get("codebase_version") != layout.CODEBASE_VERSION:
         problems.append(f"meta/info.json: codebase_version {info.get('codebase_version')!r} != {layout.CODEBASE_VERSION!r}")
+    old_format = int(info.get("tacsim_format", 1)) < layout.TACSIM_FORMAT
+    if old_format:
+        problems.append(f"meta/info.json: tacsim dataset format {info.get('tacsim_format', 1)}, from before the LeRobot "
+                        f"contract (format {layout.TACSIM_FORMAT}: LeRobotDataset cannot load it); run "
+                        f"`tacsim dataset upgrade {root}` (rewrites the metadata only)")
     before = len(problems)
     manifests = list_manifests(root, problems)
     # With a manifest unreadable, info.json cannot be checked against the shards: the manifest is named.
@@ -103,6 +112,8 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
     if not problems and episodes_total == 0:
         problems.append("meta/info.json: the dataset holds no episodes (every expert episode failed); nothing can "
                         "train or be viewed: regenerate with --max-draws or --keep-failures, or more --episodes")
+    if not old_format and not problems:
+        problems += contract_problems(root)
     for sub in ("data", "videos", "meta/episodes"):
         for p in sorted((root / sub).rglob("*")) if (root / sub).is_dir() else []:
             if p.is_file() and str(p.relative_to(root)) not in listed:

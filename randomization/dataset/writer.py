@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 
 from randomization.dataset import layout
 from randomization.dataset.manifest import atomic_replace, file_entry, load_manifest, verify_files, write_json_atomic
-from randomization.dataset.video import VideoWriter
+from randomization.dataset.video import VideoWriter, read_video
 
 
 @dataclass
@@ -57,11 +57,31 @@ def _numeric_column(arr: np.ndarray, feat: layout.Feature) -> pa.Array:
     return pa.FixedSizeListArray.from_arrays(pa.array(flat.reshape(-1)), width)
 
 
+def video_stats(videos) -> dict:
+    """Per-channel sums over every pixel of uint8 (T, H, W, 3) frame arrays, in [0, 1] units (LeRobot's image
+    stats); `count` is the number of frames, `pixels` the number of pixels summed per channel."""
+    s, ss = np.zeros(3, np.int64), np.zeros(3, np.int64)
+    lo, hi = np.full(3, 255, np.int64), np.zeros(3, np.int64)
+    frames = pixels = 0
+    for v in videos:
+        frames += len(v)
+        for start in range(0, len(v), 16):  # a few frames at a time: a shard's touch video is ~1 GB as int64
+            a = np.asarray(v[start:start + 16]).reshape(-1, 3).astype(np.int64)
+            s += a.sum(0)
+            ss += (a * a).sum(0)
+            lo, hi = np.minimum(lo, a.min(0)), np.maximum(hi, a.max(0))
+            pixels += len(a)
+    return {"count": int(frames), "pixels": int(pixels), "sum": (s / 255).tolist(), "sumsq": (ss / 255 ** 2).tolist(),
+            "min": (lo / 255).tolist(), "max": (hi / 255).tolist()}
+
+
 def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -> dict:
-    """Mergeable statistics per numeric feature: count, sum, sum of squares, min, max (per element)."""
+    """Mergeable statistics per feature: count, sum, sum of squares, min, max, per element for numeric
+    features, per channel (over every pixel, in [0, 1]) for videos, with `pixels` the number summed."""
     out = {}
     for f in features:
         if f.is_video:
+            out[f.key] = video_stats(e.frames[f.key] for e in episodes)
             continue
         a = np.concatenate([e.frames[f.key].reshape(e.length, -1).astype(np.float64) for e in episodes])
         out[f.key] = {"count": int(len(a)), "sum": a.sum(0).tolist(), "sumsq": (a * a).sum(0).tolist(),
@@ -145,12 +165,12 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
         _write_parquet(pa.table(ep_cols), root / rel)
         rels.append(rel)
     manifest = {
-        "shard": shard, "fps": fps, "frames": total,
+        "shard": shard, "fps": fps, "frames": total, "format": layout.TACSIM_FORMAT,
         "episodes": [{"episode_index": e.episode_index, "length": e.length, "task_index": e.task_index,
                       "instruction": e.instruction, "success": bool(e.meta.get("success", True)),
                       **({"draw_index": e.draw_index} if e.draw_index is not None else {})}
                      for e in episodes],
-        "features": {k: f.to_info() for k, f in feats.items()},
+        "features": {k: f.to_info(fps) for k, f in feats.items()},
         "stats": shard_stats(episodes, features) if episodes else {},
         "files": [file_entry(root, r) for r in rels],
         "index_offset": 0,
@@ -212,56 +232,115 @@ def _reindex_shard(root: Path, m: dict, offset: int, first_episode: int) -> dict
     return m
 
 
-def finalize(root: Path, info_extra: dict | None = None) -> dict:
-    """Global metadata from the shard manifests: frame index, meta/info.json, stats.json, tasks.parquet."""
+def upgrade_manifest(root: Path, m: dict) -> dict | None:
+    """A format-1 shard manifest in format 2, or None if it is current: feature declarations as
+    ``layout.upgrade_feature``, and per-channel stats of each video, decoded from the shard's file (format 1
+    kept none). Only metadata changes: the frame rows already hold what the flat declarations say."""
+    if m.get("format", 1) >= layout.TACSIM_FORMAT:
+        return None
+    features = {k: layout.upgrade_feature(k, f, m["fps"]) for k, f in m["features"].items()}
+    stats = dict(m.get("stats", {}))
+    if m["frames"]:
+        for k, f in features.items():
+            if f["dtype"] == "video" and k not in stats:
+                stats[k] = video_stats([read_video(Path(root) / layout.video_path(k, m["shard"]))])
+    return dict(m, features=features, stats=stats, format=layout.TACSIM_FORMAT)
+
+
+def merge_stats(parts: list[dict], feature: dict) -> dict:
+    """stats.json's entry for one feature from its shards' mergeable sums, in the feature's shape: (D,) for a
+    numeric feature, (3, 1, 1) per channel in [0, 1] for a video (LeRobot's image stats); count [frames]."""
+    n = sum(p["count"] for p in parts)
+    denom = sum(p["pixels"] for p in parts) if feature["dtype"] == "video" else n
+    s = np.sum([p["sum"] for p in parts], axis=0)
+    ss = np.sum([p["sumsq"] for p in parts], axis=0)
+    mean = s / denom
+    out = {"mean": mean, "std": np.sqrt(np.maximum(ss / denom - mean ** 2, 0)),
+           "min": np.min([p["min"] for p in parts], axis=0), "max": np.max([p["max"] for p in parts], axis=0)}
+    shape = (3, 1, 1) if feature["dtype"] == "video" else tuple(feature["shape"])
+    out = {k: np.asarray(v, np.float64).reshape(shape).tolist() for k, v in out.items()}
+    out["count"] = [int(n)]
+    return out
+
+
+def tasks_table(tasks: list[str]) -> pa.Table:
+    """meta/tasks.parquet as LeRobot writes it with pandas: a `task_index` column and the task strings as the
+    DataFrame's index, named `task` (stored as a column plus the pandas metadata that makes it the index;
+    LeRobot reads the text of task i as ``tasks.iloc[i].name``). Written without pandas."""
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
+                            "metadata": {"encoding": "UTF-8"}}],
+        "columns": [{"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+                     "metadata": None},
+                    {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object",
+                     "metadata": None}],
+        "creator": {"library": "pyarrow", "version": pa.__version__}, "pandas_version": "2.2.3"}
+    t = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks, pa.string())})
+    return t.replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})
+
+
+def finalize(root: Path, info_extra: dict | None = None, *, frames_untouched: bool = False) -> dict:
+    """Global metadata from the shard manifests: frame index, meta/info.json, stats.json, tasks.parquet.
+
+    Format-1 manifests are upgraded first (``upgrade_manifest``). With ``frames_untouched`` (what
+    ``tacsim dataset upgrade`` asks), a dataset whose frame rows would need renumbering is refused
+    (ValueError) instead of rewritten. meta/info.json is written last: it carries the format marker."""
     root = Path(root)
     manifests = list_manifests(root)
     if not manifests:
         raise ValueError(f"{root} holds no shard manifests; nothing to finalize")
+    for i, m in enumerate(manifests):
+        up = upgrade_manifest(root, m)
+        if up is not None:
+            write_json_atomic(root / layout.manifest_path(m["shard"]), up)
+            manifests[i] = up
     offset = 0
     tasks: dict[int, str] = {}
     features: dict = {}
     fps = manifests[0]["fps"]
     episodes = 0
-    for m in manifests:
+    for i, m in enumerate(manifests):
         # Episodes are numbered 0..N-1 in shard order: a shard's provisional numbers (the factory's
         # draws, with gaps where an expert failed) become consecutive, as loaders expect.
         consecutive = [e["episode_index"] for e in m["episodes"]] == list(range(episodes, episodes + len(m["episodes"])))
         if m["frames"] and (m["index_offset"] != offset or not consecutive):
-            m = _reindex_shard(root, m, offset, episodes)
+            if frames_untouched:
+                raise ValueError(f"{root}: shard {m['shard']}'s frame rows are not numbered as a finished dataset's "
+                                 "(an unfinished generate run?); run the same generate command to finish it")
+            m = manifests[i] = _reindex_shard(root, m, offset, episodes)
         offset += m["frames"]
         episodes += len(m["episodes"])
         for e in m["episodes"]:
             tasks[e["task_index"]] = e["instruction"]
         features.update(m["features"])
     total_frames = offset
-    # Statistics merged across shards (per element), as LeRobot's stats.json.
+    # LeRobot finds task i's text at row i of tasks.parquet, so every index up to the last has a row: a task
+    # whose every draw failed (no episode carries its index) gets its name from its shards' manifests.
+    names = {m["task_index"]: m.get("task") for m in manifests if "task_index" in m}
+    task_rows = [tasks.get(i) or names.get(i) or f"task {i} (no episodes)" for i in range(max(tasks, default=-1) + 1)]
+    # Statistics merged across shards, in each feature's shape, as LeRobot's stats.json.
     stats = {}
-    for key in features:
+    for key, feat in features.items():
         parts = [m["stats"][key] for m in manifests if key in m.get("stats", {})]
-        if not parts:
-            continue
-        n = sum(p["count"] for p in parts)
-        s = np.sum([p["sum"] for p in parts], axis=0)
-        ss = np.sum([p["sumsq"] for p in parts], axis=0)
-        mean = s / n
-        stats[key] = {"mean": mean.tolist(), "std": np.sqrt(np.maximum(ss / n - mean ** 2, 0)).tolist(),
-                      "min": np.min([p["min"] for p in parts], axis=0).tolist(),
-                      "max": np.max([p["max"] for p in parts], axis=0).tolist(), "count": [n]}
-    write_json_atomic(root / "meta" / "stats.json", stats)
-    _write_parquet(pa.table({"task_index": pa.array(sorted(tasks), pa.int64()),
-                             "task": pa.array([tasks[k] for k in sorted(tasks)])}), root / "meta" / "tasks.parquet")
-    all_features = {k: v for k, v in features.items()}
+        if parts:
+            stats[key] = merge_stats(parts, feat)
+    all_features = dict(features)
     for k, dt in (("timestamp", "float32"), ("frame_index", "int64"), ("episode_index", "int64"),
                   ("index", "int64"), ("task_index", "int64")):
         all_features[k] = {"dtype": dt, "shape": [1], "names": None}
     info = {
-        "codebase_version": layout.CODEBASE_VERSION, "robot_type": layout.ROBOT_TYPE, "fps": fps,
-        "total_episodes": episodes, "total_frames": total_frames, "total_tasks": len(tasks),
-        "chunks_size": layout.CHUNK_SIZE, "data_path": layout.DATA_PATH, "video_path": layout.VIDEO_PATH,
+        "codebase_version": layout.CODEBASE_VERSION, "tacsim_format": layout.TACSIM_FORMAT,
+        "robot_type": layout.ROBOT_TYPE, "fps": layout.info_fps(fps),
+        "total_episodes": episodes, "total_frames": total_frames, "total_tasks": len(task_rows),
+        "chunks_size": layout.CHUNK_SIZE, "data_files_size_in_mb": layout.DATA_FILES_SIZE_IN_MB,
+        "video_files_size_in_mb": layout.VIDEO_FILES_SIZE_IN_MB, "data_path": layout.DATA_PATH,
+        "video_path": layout.VIDEO_PATH, "splits": {"train": f"0:{episodes}"},
         "features": all_features, "total_shards": len(manifests),
         "shards": [m["shard"] for m in manifests], **(info_extra or {}),
     }
+    write_json_atomic(root / "meta" / "stats.json", stats)
+    _write_parquet(tasks_table(task_rows), root / "meta" / "tasks.parquet")
     write_json_atomic(root / "meta" / "info.json", info)
     return info
 

@@ -19,7 +19,7 @@ H, W, N = 32, 40, 6
 FEATURES = [
     layout.Feature("observation.state", "float32", (7,)),
     layout.Feature("action", "float32", (7,)),
-    layout.Feature("observation.tactile.markers", "float32", (N, 2)),
+    layout.Feature("observation.tactile.markers", "float32", (2 * N,), layout.xy_names("marker", N)),
     layout.Feature("phase", "int64", (1,)),
     layout.Feature("observation.images.wrist", "video", (H, W, 3)),
     layout.Feature("observation.tactile.image", "video", (H, W, 3)),
