@@ -390,6 +390,10 @@ def write_reports(root: str | Path) -> list[str]:
         lines = ["# All experiments", "", f"Preset `{marker['preset']}`. Rebuilt by `tacsim experiment report` "
                  "from the stored stages.", ""]
         lines += [f"- [{n}]({n}.md)" for n in P.EXPERIMENTS if n in req]
+        from experiments.findings import write_findings
+
+        written += write_findings(root)
+        lines += ["- [findings](findings.md): the paper's claims, point by point"]
         (root / "all.md").write_text("\n".join(lines) + "\n")
         written.append("all.md")
     return written

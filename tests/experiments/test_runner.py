@@ -331,3 +331,44 @@ def test_export_and_run_refuse_the_wrong_folders(tmp_path):
 def test_a_folder_marker_of_the_older_form_reads_as_seeds_0_to_n():
     assert runner.requested({"experiments": {"all": 2, "table3": [0, 2]}})["table3"] == (0, 1, 2)
     assert runner.requested({"experiments": {"all": 2}})["fig-gate"] == (0, 1)
+
+
+def test_findings_answer_the_papers_questions_from_the_tables(tmp_path):
+    """Every question of issue 15 gets a row with the paper's number and a verdict; the doubles' gate
+    (0.05 before contact, 0.8 after) must read as rising in contact."""
+    from experiments.findings import findings
+
+    out = tmp_path / "exp"
+    _run("all", out)
+    rows = findings(out)
+    claims = {r["claim"] for r in rows}
+    assert {"Vision only drops from alignment (A) to interaction (I)", "Each ablation hurts",
+            "ResTacVLA beats T-UniT, T-ResNet (and vision only)", "The gate stays low in free space and rises in contact",
+            "Under grasp perturbation ResTacVLA keeps its lead"} <= claims
+    vs_vla = next(r for r in rows if r["what"] == "`restacvla` vs `vla`, Table I Avg")
+    assert "62.8 vs 28.2" in vs_vla["paper"] and "Holm" in vs_vla["measured"]
+    gate = next(r for r in rows if r["claim"].startswith("The gate"))
+    assert gate["verdict"].startswith("agrees"), gate
+    md = (out / "findings.md").read_text()
+    assert "## Each ablation hurts" in md and "findings.md" in (out / "all.md").read_text()
+
+
+def test_findings_verdicts_follow_direction_and_significance():
+    from experiments.findings import _method_vs, _separation, _verdict
+
+    assert _verdict(0.3, 20.0, True) == "agrees (significant)"
+    assert _verdict(0.3, 20.0, False) == "same direction, not significant"
+    assert _verdict(-0.3, 20.0, True).startswith("disagrees")
+    assert _verdict(0.0, 20.0, False) == "no difference measured"
+
+    def cell(rate, paper):
+        return {"k": int(rate * 25), "n": 25, "rate": rate, "lo": rate / 2, "hi": min(1, rate * 1.5), "paper": paper}
+
+    t = {"rows": {"restacvla": {"Avg": cell(0.6, 62.8)}, "vla": {"Avg": cell(0.0, 28.2)}},
+         "comparisons": [{"a": "restacvla", "b": "vla", "column": "Avg", "diff": 0.6, "p": 0.001,
+                          "test": "permutation", "significant": True}]}
+    (row,) = _method_vs(t, "Table I", "restacvla", ("vla",), "Avg", "claim")
+    assert row["verdict"] == "agrees (significant)" and "+60.0 points" in row["measured"]
+    zeros = {"rows": {m: {"Avg": cell(0.0, None)} for m in ("vla", "restacvla")}}
+    assert _separation(zeros, "Table I", "Avg")[0]["verdict"].startswith("separates nothing")
+    assert _separation(t, "Table I", "Avg")[0]["verdict"].startswith("can separate")
