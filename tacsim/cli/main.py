@@ -17,6 +17,7 @@ import sys
 COMMAND_MODULES = (
     "tacsim.cli.doctor",
     "tacsim.cli.press",
+    "tacsim.cli.sensor",
     "tacsim.cli.demo",
     "assets.cli",
     "tasks.cli",

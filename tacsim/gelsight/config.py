@@ -89,8 +89,30 @@ class OpticsConfig:
     shading_gain: float = 180.0
     background_rgb: tuple[float, float, float] = (118.0, 122.0, 128.0)
     vignette: float = 0.18
+    # Calibrated mode (issue 17): a real sensor's no-contact frame and slope-to-RGB table replace the
+    # LEDs, ambient, gain and background above. A preset name (`taxim:gelsight_mini`, fitted from
+    # the `taxim` package's real frames) or an .npz from `tacsim sensor calibrate` (a relative path
+    # is read from the YAML's folder). None: the analytic LEDs.
+    calibration: str | None = None
+    # Multiplies the table's colour change (contrast); per-channel scale and a background offset are
+    # the randomization's hooks; the blur (Gaussian sigma of the colour change, mm) defaults to the
+    # calibration's fitted one.
+    calibration_gain: float = 1.0
+    calibration_channel_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    calibration_background_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    calibration_blur_mm: float | None = None
 
     def __post_init__(self) -> None:
+        if self.calibration is not None and (not isinstance(self.calibration, str) or not self.calibration):
+            raise SensorConfigError(f"optics.calibration must be a preset name or an .npz path, got {self.calibration!r}")
+        _nonneg("optics.calibration_gain", self.calibration_gain)
+        if len(self.calibration_channel_scale) != 3 or len(self.calibration_background_offset) != 3:
+            raise SensorConfigError("optics.calibration_channel_scale and calibration_background_offset take 3 "
+                                    "numbers (R, G, B)")
+        for c in self.calibration_channel_scale:
+            _nonneg("optics.calibration_channel_scale[i]", c)
+        if self.calibration_blur_mm is not None:
+            _nonneg("optics.calibration_blur_mm", self.calibration_blur_mm)
         if len(self.leds) != 3:
             raise SensorConfigError(f"optics.leds must list exactly 3 LED groups (R, G, B), got {len(self.leds)}")
         _nonneg("optics.ambient", self.ambient)
@@ -209,9 +231,14 @@ def load_sensor_config(path: str | Path | None = None) -> SensorConfig:
     if not isinstance(data, dict):
         raise SensorConfigError(f"sensor config {path} must be a mapping of fields, got {type(data).__name__}")
     try:
-        return SensorConfig.from_dict(data)
+        cfg = SensorConfig.from_dict(data)
     except SensorConfigError as exc:
         raise SensorConfigError(f"sensor config {path}: {exc}") from None
+    calib = cfg.optics.calibration
+    if calib is not None and ":" not in calib and not Path(calib).is_absolute():
+        # A calibration file beside the YAML travels with it.
+        cfg = cfg.replace(optics=dataclasses.replace(cfg.optics, calibration=str(path.parent / calib)))
+    return cfg
 
 
 _NESTED = {"gel": GelConfig, "optics": OpticsConfig, "markers": MarkerConfig, "noise": NoiseConfig}

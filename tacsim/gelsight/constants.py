@@ -52,6 +52,17 @@ class OpticalConstants:
     noise_bank: np.ndarray                  # (K, H, W, 3) float32 pixel noise
     noisy_background: np.ndarray            # (K, H, W, 3) uint8: rint(background + noise), clipped
     reference_images: np.ndarray            # (K, H, W, 3) uint8: the untouched gel with its markers
+    # Calibrated mode (optics.calibration set; None in the analytic mode): the slope-to-RGB table
+    # with gain and channel scale folded in, its zero-slope value, its slope range, and the blur of
+    # the colour change (1-D Gaussian on the image grid, or None for no blur).
+    calib_table: np.ndarray | None = None   # (B, B, 3) float32
+    calib_zero: np.ndarray | None = None    # (3,) float32
+    calib_max_slope: float = 0.0
+    calib_blur_kernel: np.ndarray | None = None
+
+    @property
+    def calibrated(self) -> bool:
+        return self.calib_table is not None
 
 
 def marker_grid(cfg: SensorConfig) -> np.ndarray:
@@ -87,6 +98,39 @@ def shading(normals: np.ndarray, led_dirs: np.ndarray, led_colors: np.ndarray, a
     return ambient + lambert @ led_colors
 
 
+def resample_to_sensor(image: np.ndarray, src_mm_per_px: float, width: int, height: int,
+                       mm_per_px: float) -> np.ndarray:
+    """A calibration frame (h, w, C) seen by a sensor of another size and scale, centres aligned.
+
+    Each sensor pixel takes the frame's value at the same distance (mm) from the optical centre,
+    bilinearly; beyond the frame's field of view the edge is replicated (the GelSight Mini's
+    0.0634 mm/px 320 x 240 window is 20.3 x 15.2 mm, the `taxim` frames 18.9 x 14.2 mm)."""
+    import cv2
+    h, w = image.shape[:2]
+    k = mm_per_px / src_mm_per_px
+    xs = ((np.arange(width) - (width - 1) / 2.0) * k + (w - 1) / 2.0).astype(np.float32)
+    ys = ((np.arange(height) - (height - 1) / 2.0) * k + (h - 1) / 2.0).astype(np.float32)
+    mx, my = np.meshgrid(xs, ys)
+    return cv2.remap(np.asarray(image, np.float32), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _calibrated_parts(cfg: SensorConfig) -> dict:
+    from tacsim.gelsight.calibration import lookup_bilinear, resolve_calibration
+    o = cfg.optics
+    cal = resolve_calibration(o.calibration)
+    bg = resample_to_sensor(cal.background, cal.mm_per_px, cfg.width_px, cfg.height_px, cfg.mm_per_px)
+    bg = np.clip(bg + np.asarray(o.calibration_background_offset, np.float32), 0, 255)
+    scale = np.float32(o.calibration_gain) * np.asarray(o.calibration_channel_scale, np.float32)
+    table = (cal.table.table * scale).astype(np.float32)
+    blur_mm = cal.blur_mm if o.calibration_blur_mm is None else o.calibration_blur_mm
+    sigma_px = blur_mm / cfg.mm_per_px
+    return {"background": bg.astype(np.float32), "calib_table": table,
+            "calib_zero": lookup_bilinear(table, cal.table.max_slope, np.zeros(1), np.zeros(1))[0].astype(np.float32),
+            "calib_max_slope": float(cal.table.max_slope),
+            # Below a tenth of a pixel a blur is a no-op; skipping it keeps the fast path exact.
+            "calib_blur_kernel": gaussian_kernel_1d(sigma_px) if sigma_px >= 0.1 else None}
+
+
 def build_constants(cfg: SensorConfig) -> OpticalConstants:
     w, h = cfg.width_px, cfg.height_px
     coarse_mm = cfg.mm_per_px * FIELD_DOWNSAMPLE
@@ -98,6 +142,8 @@ def build_constants(cfg: SensorConfig) -> OpticalConstants:
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
     r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
     bg = np.asarray(cfg.optics.background_rgb)[None, None, :] * (1.0 - cfg.optics.vignette * r2)[..., None]
+    calibrated = _calibrated_parts(cfg) if cfg.optics.calibration is not None else {}
+    bg = calibrated.pop("background", bg)
     rng = np.random.default_rng(np.random.SeedSequence(cfg.noise.seed))
     noise = (rng.standard_normal((cfg.noise.bank_size, h, w, 3), dtype=np.float32)
              * np.float32(cfg.noise.pixel_sigma))
@@ -113,7 +159,7 @@ def build_constants(cfg: SensorConfig) -> OpticalConstants:
         dot_rgb=np.asarray(cfg.markers.dot_rgb, np.float32), bulge_gain=float(cfg.markers.bulge_gain),
         noise_bank=noise,
         noisy_background=np.clip(np.rint(bg.astype(np.float32)[None] + noise), 0, 255).astype(np.uint8),
-        reference_images=np.zeros((0, h, w, 3), np.uint8),
+        reference_images=np.zeros((0, h, w, 3), np.uint8), **calibrated,
     )
     # Imported here: optics_numpy depends on this module for the constants' type.
     from tacsim.gelsight.optics_numpy import reference_image

@@ -185,6 +185,31 @@ def shade_height(height_mm: np.ndarray, const: OpticalConstants) -> np.ndarray:
     return cv2.transform(dots, affine)
 
 
+def shade_height_calibrated(height_mm: np.ndarray, in_contact: np.ndarray, const: OpticalConstants) -> np.ndarray:
+    """Change of pixel value (H, W, 3) of a gel depression (H, W) through a real sensor's table.
+
+    The slope (central differences, as shade_height) indexes the table bilinearly; outside the
+    contact the table's zero-slope value is taken off (the flat-gel darkening belongs to the contact,
+    so an untouched gel is the background); the change is then blurred as the real optics blur it.
+    """
+    # Slopes straight into table coordinates (bin units, bin centres at integers): the scale folds
+    # into the difference kernel and the offset into filter2D's delta.
+    b = const.calib_table.shape[0]
+    k = np.array([[-0.5, 0.0, 0.5]], np.float32) * np.float32(b / (2.0 * const.calib_max_slope * const.mm_per_px))
+    off = b / 2.0 - 0.5
+    u = cv2.filter2D(height_mm, cv2.CV_32F, k, delta=off, borderType=cv2.BORDER_REPLICATE)
+    v = cv2.filter2D(height_mm, cv2.CV_32F, k.T, delta=off, borderType=cv2.BORDER_REPLICATE)
+    # The table as a B x B image: remap's bilinear sampling (between bin centres, edges replicated)
+    # is calibration.lookup_bilinear in one SIMD pass (coordinates to 1/32 of a bin).
+    diff = cv2.remap(const.calib_table, v, u, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    outside = np.logical_not(in_contact).view(np.uint8)
+    cv2.subtract(diff, (*const.calib_zero.tolist(), 0.0), dst=diff, mask=outside)
+    if const.calib_blur_kernel is not None:
+        kern = const.calib_blur_kernel
+        diff = cv2.sepFilter2D(diff, cv2.CV_32F, kern, kern, borderType=cv2.BORDER_REPLICATE)
+    return diff
+
+
 def sample_bilinear(field: np.ndarray, points_px: np.ndarray, f: int = FIELD_DOWNSAMPLE) -> np.ndarray:
     """Sample a coarse field (h, w[, C]) at full-resolution pixel positions (N, 2) -> (N[, C])."""
     h, w = field.shape[:2]
@@ -305,11 +330,20 @@ def render_frame(indentation_mm: np.ndarray, const: OpticalConstants, shear_mm=(
     diff = None
     if roi is not None:
         y0, y1, x0, x1 = roi
-        # One extra pixel on each side so the central differences inside the box are exact.
-        py0, py1, px0, px1 = max(y0 - 1, 0), min(y1 + 1, const.height), max(x0 - 1, 0), min(x1 + 1, const.width)
+        # One extra pixel on each side so the central differences inside the box are exact, and in
+        # the calibrated mode the blur's reach too.
+        m = 1 + (len(const.calib_blur_kernel) // 2 if const.calib_blur_kernel is not None else 0)
+        if const.calibrated:
+            y0, y1, x0, x1 = max(y0 - m + 1, 0), min(y1 + m - 1, const.height), max(x0 - m + 1, 0), min(x1 + m - 1, const.width)
+        py0, py1, px0, px1 = max(y0 - m, 0), min(y1 + m, const.height), max(x0 - m, 0), min(x1 + m, const.width)
         up = _upsample_window(spread_c, py0, py1, px0, px1)
-        height = np.maximum(ind[py0:py1, px0:px1], up)
-        diff = shade_height(height, const)[y0 - py0:y1 - py0, x0 - px0:x1 - px0]
+        window = ind[py0:py1, px0:px1]
+        height = np.maximum(window, up)
+        if const.calibrated:
+            full = shade_height_calibrated(height, window > 0, const)
+        else:
+            full = shade_height(height, const)
+        diff = full[y0 - py0:y1 - py0, x0 - px0:x1 - px0]
         clean_roi = const.background[y0:y1, x0:x1] + diff
         out[y0:y1, x0:x1] = np.clip(np.rint(clean_roi + noise[y0:y1, x0:x1]), 0, 255).astype(np.uint8)
     centre = contact_centre(ind_c, const.width, const.height)

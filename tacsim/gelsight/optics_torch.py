@@ -32,6 +32,9 @@ class TorchConstants:
     markers_visible: torch.Tensor  # (N,) bool
     dot_rgb: torch.Tensor
     noise_bank: torch.Tensor       # (K, H, W, 3)
+    calib_table: torch.Tensor | None = None    # (B, B, 3), calibrated mode only
+    calib_zero: torch.Tensor | None = None     # (3,)
+    calib_blur_kernel: torch.Tensor | None = None
 
     @classmethod
     def from_numpy(cls, const: OpticalConstants, device: str | torch.device | None = None) -> "TorchConstants":
@@ -44,7 +47,10 @@ class TorchConstants:
                    flat_offset=t(flat), background=t(const.background),
                    markers_initial=t(const.markers_initial),
                    markers_visible=torch.as_tensor(const.markers_visible, device=dev), dot_rgb=t(const.dot_rgb),
-                   noise_bank=t(const.noise_bank))
+                   noise_bank=t(const.noise_bank),
+                   calib_table=None if const.calib_table is None else t(const.calib_table),
+                   calib_zero=None if const.calib_zero is None else t(const.calib_zero),
+                   calib_blur_kernel=None if const.calib_blur_kernel is None else t(const.calib_blur_kernel))
 
 
 def area_downsample(a: torch.Tensor, f: int = FIELD_DOWNSAMPLE) -> torch.Tensor:
@@ -92,6 +98,32 @@ def shade_height(height: torch.Tensor, tc: TorchConstants) -> torch.Tensor:
     n = torch.stack([gx, gy, torch.ones_like(gx)], dim=-1)
     lam = torch.clamp((n @ tc.led_dirs.T) * inv[..., None], min=0.0)
     return lam @ tc.shade_matrix - tc.flat_offset
+
+
+def lookup_bilinear(table: torch.Tensor, max_slope: float, gx: torch.Tensor, gy: torch.Tensor) -> torch.Tensor:
+    """calibration.lookup_bilinear on tensors: (B, B, 3) table at slopes (...) -> (..., 3)."""
+    b = table.shape[0]
+    scale = b / (2.0 * max_slope)
+    u = torch.clamp((gx + max_slope) * scale - 0.5, 0, b - 1)
+    v = torch.clamp((gy + max_slope) * scale - 0.5, 0, b - 1)
+    u0 = torch.clamp(u.long(), max=b - 2)
+    v0 = torch.clamp(v.long(), max=b - 2)
+    du, dv = (u - u0)[..., None], (v - v0)[..., None]
+    t00, t01 = table[u0, v0], table[u0, v0 + 1]
+    t10, t11 = table[u0 + 1, v0], table[u0 + 1, v0 + 1]
+    return (t00 * (1 - dv) + t01 * dv) * (1 - du) + (t10 * (1 - dv) + t11 * dv) * du
+
+
+def shade_height_calibrated(height: torch.Tensor, in_contact: torch.Tensor, tc: TorchConstants) -> torch.Tensor:
+    """optics_numpy.shade_height_calibrated on batches: (B, H, W) depression -> (B, H, W, 3)."""
+    gx, gy = central_gradient(height, tc.const.mm_per_px)
+    diff = lookup_bilinear(tc.calib_table, tc.const.calib_max_slope, gx, gy)
+    diff = diff - (~in_contact).to(diff.dtype)[..., None] * tc.calib_zero
+    if tc.calib_blur_kernel is not None:
+        B, H, W, _ = diff.shape
+        flat = blur(diff.permute(0, 3, 1, 2).reshape(B * 3, H, W), tc.calib_blur_kernel)
+        diff = flat.view(B, 3, H, W).permute(0, 2, 3, 1)
+    return diff
 
 
 def sample_bilinear(field: torch.Tensor, points: torch.Tensor, f: int = FIELD_DOWNSAMPLE) -> torch.Tensor:
@@ -183,7 +215,10 @@ def render_batch(indentation_mm, tc: TorchConstants, shear_mm=None, twist_rad=No
     k = torch.zeros(B, dtype=torch.long, device=tc.device) if noise_index is None else torch.as_tensor(noise_index, device=tc.device).long().view(B)
     ind_c, spread, stick = coarse_fields(ind, tc)
     height = torch.maximum(ind, upsample(spread, const.height, const.width))
-    clean = tc.background[None] + shade_height(height, tc)
+    if tc.calib_table is not None:
+        clean = tc.background[None] + shade_height_calibrated(height, ind > 0, tc)
+    else:
+        clean = tc.background[None] + shade_height(height, tc)
     markers = marker_displacement(spread, stick, shear, twist, contact_centre(ind_c, const.width, const.height), tc)
     img = draw_dots(clean, markers, tc) + tc.noise_bank[k % tc.noise_bank.shape[0]]
     return torch.clamp(torch.round(img), 0, 255).to(torch.uint8), markers
