@@ -8,6 +8,21 @@ import numpy as np
 
 from tacsim.gelsight.config import LedConfig, SensorConfig
 
+# Calibrated optics: the blur of the colour change and the table's contrast are scaled by factors
+# drawn uniformly in these ranges, from a stream seeded by the draw's own noise_seed (so they are
+# reproducible from the stored draw, and the spec, its hash and existing draws stay as they were).
+# 0.6-1.5 of the fitted blur spans a sharper and a softer gel than the real one. The contrast range
+# brackets the real presses the preset was fitted on: their contrast (mean absolute change within
+# 1.5 contact radii) is 0.60-1.24 of the nominal render's, per channel (BENCHMARKS.md, "Realism").
+CALIBRATION_BLUR_SCALE = (0.6, 1.5)
+CALIBRATION_CONTRAST_SCALE = (0.55, 1.3)
+
+
+def calibration_jitter(tactile: dict) -> tuple[float, float]:
+    """(blur scale, contrast scale) of a calibrated sensor for one tactile draw."""
+    r = np.random.default_rng([int(tactile["noise_seed"]), 17])
+    return float(r.uniform(*CALIBRATION_BLUR_SCALE)), float(r.uniform(*CALIBRATION_CONTRAST_SCALE))
+
 
 def randomized_sensor_config(base: SensorConfig, tactile: dict | None) -> SensorConfig:
     """The sensor config for one episode; `tactile` is EpisodeDraw.values['tactile'] (or None)."""
@@ -26,6 +41,19 @@ def randomized_sensor_config(base: SensorConfig, tactile: dict | None) -> Sensor
                  for i, led in enumerate(o.leds))
     bg = tuple(np.clip(np.asarray(o.background_rgb) + np.asarray(tactile["background_offset"]), 0, 255).tolist())
     optics = dataclasses.replace(o, leds=leds, background_rgb=bg)
+    if o.calibration is not None:
+        # The same draws jitter a real sensor's table and frame: each channel's contrast by its own
+        # LED group's colour scale (the red LEDs light the red channel) times the intensity, the
+        # frame by the background offset; blur and overall contrast by calibration_jitter.
+        from tacsim.gelsight.calibration import resolve_calibration
+        blur = o.calibration_blur_mm if o.calibration_blur_mm is not None else resolve_calibration(o.calibration).blur_mm
+        blur_scale, contrast = calibration_jitter(tactile)
+        optics = dataclasses.replace(
+            optics, calibration_gain=float(o.calibration_gain * contrast), calibration_channel_scale=tuple(float(o.calibration_channel_scale[i] * tactile["led_intensity_scale"]
+                                                          * np.asarray(tactile["led_color_scale"])[i, i]) for i in range(3)),
+            calibration_background_offset=tuple(float(b + x) for b, x in zip(o.calibration_background_offset,
+                                                                              tactile["background_offset"])),
+            calibration_blur_mm=float(blur * blur_scale))
     m = base.markers
     pitch = tactile["marker_pitch_mm"]
     markers = dataclasses.replace(m, pitch_mm=pitch, grid_rotation_deg=tactile["grid_rotation_deg"],
