@@ -164,6 +164,8 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
             except Exception as exc:  # never hide the stage's own error behind a report problem
                 log(f"(the write-ups could not be rebuilt: {type(exc).__name__}: {exc})")
             raise
+        finally:
+            steps.close_pools()
         written = write_reports(root)
     return {"stages": len(stages), "ran": len(todo), "seconds": time.perf_counter() - t0, "written": written}
 

@@ -90,14 +90,33 @@ def run_policy(st: Stage, work: Path, deps: dict) -> dict:
     return _plain(m)
 
 
+# Evaluation workers kept warm across a run's evaluation stages (46 in `all`): a fresh pair per stage
+# paid ~35 CPU-s of renderer set-up each time. The runner closes them when it stops.
+_EVAL_POOLS: dict = {}
+
+
+def _eval_pool(workers: int):
+    from policy.eval.runner import eval_pool
+
+    if workers not in _EVAL_POOLS:
+        _EVAL_POOLS[workers] = eval_pool(workers)
+    return _EVAL_POOLS[workers]
+
+
+def close_pools() -> None:
+    while _EVAL_POOLS:
+        _EVAL_POOLS.popitem()[1].close()
+
+
 def run_eval(st: Stage, work: Path, deps: dict) -> dict:
     from policy.eval import EvalConfig, run_eval as _run
 
     i = st.inputs
+    workers = st.params.get("workers", 1)
     cfg = EvalConfig(policy=str(deps["policy"]), tasks=(i["task"],), episodes=i["episodes"],
-                     out=str(work / OUTPUTS[st.kind]), seed=i["seed"], suite=i["suite"], workers=st.params.get("workers", 1),
+                     out=str(work / OUTPUTS[st.kind]), seed=i["seed"], suite=i["suite"], workers=workers,
                      execute=i["execute"], max_steps=i["max_steps"])
-    s = _run(cfg, progress=PROGRESS["on"])
+    s = _run(cfg, progress=PROGRESS["on"], pool=_eval_pool(workers) if workers > 1 else None)
     t = s["tasks"][i["task"]]
     return {"episodes": t["episodes"], "success": t["success"], "alignment": t.get("alignment")}
 

@@ -306,8 +306,21 @@ def _plain(x):
 
 
 # -- the run (parent process) ---------------------------------------------------------------------
-def run_eval(cfg: EvalConfig, progress: bool = True) -> dict:
+def eval_pool(workers: int):
+    """Worker processes for `run_eval(..., pool=)`: an episode's outcome depends only on (policy, task,
+    suite, seed, episode), never on what a worker ran before, so one pool serves any evaluations.
+    The caller closes it (`pool.close()`)."""
+    from randomization.local_backend import WorkerPool
+    return WorkerPool(workers, fn=run_job, max_tasks_per_child=WORKER_MAX_EPISODES)
+
+
+def run_eval(cfg: EvalConfig, progress: bool = True, pool=None) -> dict:
     """Run (or resume) an evaluation; write DIR/episodes.jsonl, DIR/summary.json and DIR/summary.md.
+
+    pool: a `randomization.local_backend.WorkerPool` of `eval_pool`, kept warm by the caller across
+        several evaluations (the experiments run dozens in a row: each fresh pair of workers pays the
+        renderer's set-up again). Used for --workers > 1 on the local backend; its processes, not
+        cfg.workers, set the parallelism.
 
     Returns:
         The content of DIR/summary.json.
@@ -354,6 +367,8 @@ def run_eval(cfg: EvalConfig, progress: bool = True) -> dict:
             finally:
                 close_worker_envs()
                 _WORKER["policy"] = None
+        elif pool is not None:
+            pool.run(jobs, on_result)
         else:
             from randomization.local_backend import run_with_processes
             run_with_processes(jobs, cfg.workers, on_result, fn=run_job, max_tasks_per_child=WORKER_MAX_EPISODES)

@@ -102,6 +102,23 @@ def test_two_workers_equal_one(baseline, tmp_path):
     assert strip(read_records(out / "episodes.jsonl")) == strip(recs)
 
 
+def test_a_pool_kept_across_evaluations_gives_the_same_records(baseline, tmp_path):
+    """The experiments keep one pair of workers for all their evaluations: what a worker ran before
+    (another suite, other seeds) must not change an episode."""
+    from policy.eval.runner import eval_pool
+    _, _, recs = baseline
+    pool = eval_pool(2)
+    try:
+        run_eval(EvalConfig(**{**BASE, "seed": 2000, "episodes": 2, "suite": "tactile-noise"},
+                            out=str(tmp_path / "other"), workers=2), progress=False, pool=pool)
+        warm = list(pool.slots)
+        run_eval(EvalConfig(**BASE, out=str(tmp_path / "again"), workers=2), progress=False, pool=pool)
+        assert len(warm) == 2 and pool.slots == warm, "the same worker processes serve the second evaluation"
+    finally:
+        pool.close()
+    assert strip(read_records(tmp_path / "again" / "episodes.jsonl")) == strip(recs)
+
+
 def test_different_command_refused_by_name(baseline):
     out, _, _ = baseline
     with pytest.raises(ValueError, match=r"differs in max_steps"):
