@@ -260,6 +260,7 @@ def write_press_outputs(result: PressResult, out_dir: str | Path) -> dict[str, P
         "sensor_config": cfg.sensor.to_dict(),
     }
     paths["frame"].write_text(json.dumps(info, indent=2))
-    contact_sheet(f, title=f"{cfg.indenter}: depth {result.measured_depth_mm:.2f} mm, "
-                  f"force {f.normal_force_n:.2f} N").savefig(paths["contact_sheet"], dpi=110)
+    contact_sheet(f, title=f"{cfg.indenter}: depth {result.measured_depth_mm:.2f} mm, force {f.normal_force_n:.2f} N "
+                  f"(PyBullet's {result.engine_normal_force_n:.2f} N), shear {math.hypot(*f.shear_mm):.3f} mm",
+                  mm_per_px=cfg.sensor.mm_per_px).savefig(paths["contact_sheet"], dpi=110)
     return paths
