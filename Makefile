@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 OUT ?= out/demo
 
-.PHONY: install demo test mutants bench doctor clean
+.PHONY: install demo test mutants bench doctor check-lerobot clean
 
 install:
 	@bash scripts/install.sh
@@ -22,6 +22,13 @@ test:
 mutants:
 	@bash scripts/install.sh --extras
 	@$(PY) scripts/mutants.py $(MUTANTS)
+
+# LeRobot compatibility with the real client (issue 18): generates a full and a cmp dataset, loads them with
+# LeRobotDataset offline, compares frames with tacsim's reader, trains ACT 2 steps with lerobot-train. Builds a
+# ~5 GB virtualenv once, outside the repository (LEROBOT_VENV, default ~/.cache/tacsim/lerobot-venv); ~10 min
+# after that. Not part of `make test`; run it whenever the dataset writer changes (docs/factory.md).
+check-lerobot: install
+	@bash scripts/check_lerobot.sh
 
 bench: install
 	@for b in bench/bench_*.py; do $(PY) $$b; done

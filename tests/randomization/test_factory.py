@@ -14,6 +14,7 @@ from randomization import factory
 from randomization.dataset import layout
 from randomization.dataset.manifest import verify_files
 from randomization.dataset.reader import DatasetReader
+from randomization.dataset.lerobot import contract_problems
 from randomization.dataset.validate import validate
 from randomization.dataset.writer import list_manifests
 from randomization.factory import GenerateConfig, generate
@@ -63,6 +64,12 @@ def test_small_dataset_validates_and_carries_its_draws(reference):
     assert validate(out) == []
     r = DatasetReader(out)
     assert r.info["codebase_version"] == "v3.0" and r.info["total_frames"] == summary["frames"] == len(r)
+    # The LeRobot contract (issue 18) on the factory's own output: the markers declared flat, x and y
+    # interleaved, as their rows are stored.
+    assert contract_problems(out) == []
+    markers = r.info["features"]["observation.tactile.markers"]
+    assert len(markers["shape"]) == 1 and markers["names"][:4] == ["marker_0.x", "marker_0.y", "marker_1.x", "marker_1.y"]
+    assert r.episode(sorted(r.episodes)[0])["observation.tactile.markers"].shape[1:] == tuple(markers["shape"])
     assert {"observation.images.base", "observation.images.side", "observation.images.wrist",
             "observation.tactile.image"} <= set(r.video_keys)
     for e in r.episodes:

@@ -191,3 +191,25 @@ def test_validate_checks_each_contract_point(dataset, tmp_path):
         assert problems and expected in problems[0], (name, problems)
         # One broken point, one problem (the 2-D declaration also mismatches its stats' shape).
         assert len(problems) == (2 if name == "2-D markers" else 1), (name, problems)
+
+
+def test_a_2d_numeric_feature_is_refused_with_the_flat_declaration_to_use():
+    """LeRobot casts a declared (N, 2) to nested lists; tacsim's flat rows then fail to load
+    (ArrowNotImplementedError: Unsupported cast from float to list)."""
+    with pytest.raises(ValueError, match=r"declare numeric features flat, e\.g\. \(8,\)"):
+        layout.Feature("observation.tactile.markers", "float32", (N, 2))
+    with pytest.raises(ValueError, match="3 names for shape"):
+        layout.Feature("observation.state", "float32", (7,), ("x", "y", "z"))
+
+
+def test_the_contract_check_finds_every_point_a_format_1_dataset_breaks():
+    """The real old bytes (data/format1, tacsim's writer before issue 18) break each point."""
+    from pathlib import Path
+    problems = "\n".join(contract_problems(Path(__file__).parent / "data" / "format1"))
+    for expected in ("fps 20.0 is not an integer", "video 'observation.images.wrist' has names None",
+                     "video 'observation.tactile.image' has names None",
+                     "'observation.tactile.markers' is declared with shape [3, 2]",
+                     "not the pandas index named 'task'", "no stats for 'observation.images.wrist'",
+                     "no stats for 'observation.tactile.image'",
+                     "'observation.tactile.markers' min has shape [6], the feature's is [3, 2]"):
+        assert expected in problems, expected
