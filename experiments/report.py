@@ -41,6 +41,19 @@ def episode_records(store: StageStore, st: Stage) -> list[dict] | None:
     return out
 
 
+def _furthest_phase(rec: dict) -> int:
+    """Index in tasks.base.PHASES of the furthest phase an episode reached (an aligned episode counts as
+    having reached alignment even if its phase log moved on)."""
+    from tasks.base import PHASES
+
+    got = [PHASES.index(p) for p in rec.get("phases_reached", {}) if p in PHASES]
+    if rec.get("success"):
+        got.append(PHASES.index("success"))
+    if rec.get("aligned"):
+        got.append(PHASES.index("alignment"))
+    return max(got, default=0)
+
+
 def _outcome(rec: dict, outcome: str) -> int:
     return int(bool(rec.get(outcome)))
 
@@ -50,7 +63,7 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
     out = {}
     for m in table.methods:
         cells = {c.name: [] for c in table.cells}
-        used, failures = [], {}
+        used, failures, reached = [], {}, {}
         for s in P.seed_list(seeds):
             for c in table.cells:
                 if c.task not in planner.cfg.tasks:
@@ -61,11 +74,13 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
                 if recs is not None:
                     cells[c.name].append(np.array([_outcome(r, c.outcome) for r in recs], int))
                     if st.key not in {u.key for u in used[:-1]}:  # A and I share an evaluation: count it once
+                        where = reached.setdefault(f"{c.task}|{c.suite}", [])
                         for r in recs:
+                            where.append(_furthest_phase(r))
                             if not r.get("success"):
                                 why = r.get("failure") or "unknown"
                                 failures[why] = failures.get(why, 0) + 1
-        out[m] = {"cells": cells, "stages": used, "failures": failures}
+        out[m] = {"cells": cells, "stages": used, "failures": failures, "reached": reached}
     return out
 
 
@@ -200,6 +215,37 @@ def drops_markdown(drops: list[dict]) -> list[str]:
     for d in drops:
         lines.append(f"| `{d['method']}` | {d['task'].split('/')[-1]} | {_pct(d['A'])} | {_pct(d['I'])} | "
                      f"{100 * (d['A'] - d['I']):+.1f} | {d['n']} | {d['p']:.3g} | {'yes' if d['significant'] else 'no'} |")
+    return lines
+
+
+def progress_rows(table: paper.Table, data: dict) -> list[dict]:
+    """Per method and evaluated (task, suite): the share of episodes that reached each phase at least.
+    Success rates near 0 still separate methods that get further (into contact, to alignment)."""
+    from tasks.base import PHASES
+
+    out = []
+    for m in table.methods:
+        for where, furthest in data[m]["reached"].items():
+            task, suite = where.split("|")
+            f = np.asarray(furthest)
+            out.append({"method": m, "task": task, "suite": suite, "episodes": int(len(f)),
+                        "reached": {p: float((f >= i).mean()) for i, p in enumerate(PHASES) if i > 0}})
+    return out
+
+
+def progress_markdown(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
+    from tasks.base import PHASES
+
+    shown = PHASES[1:]
+    lines = ["## How far the episodes got", "",
+             "Share of episodes (%) that reached each phase at least once (tasks.base phases; seeds pooled), from "
+             "episodes.jsonl `phases_reached`.", "",
+             "| Method | task | suite | episodes | " + " | ".join(shown) + " |", "|---|---|---|---|" + "---|" * len(shown)]
+    for r in rows:
+        lines.append(f"| `{r['method']}` | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | "
+                     + " | ".join(_pct(r["reached"][p]) for p in shown) + " |")
     return lines
 
 
@@ -338,6 +384,8 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     md += ([""] + drops_markdown(drops) if drops else [])
     nums["failures"] = {m: data[m]["failures"] for m in table.methods}
     md += [""] + failures_markdown(nums["failures"])
+    nums["progress"] = progress_rows(table, data)
+    md += [""] + progress_markdown(nums["progress"])
     md += [""] + provenance_markdown(prov)
     (root / f"{name}.md").write_text("\n".join(md) + "\n")
     with open(root / f"{name}.csv", "w", newline="") as f:

@@ -372,3 +372,15 @@ def test_findings_verdicts_follow_direction_and_significance():
     zeros = {"rows": {m: {"Avg": cell(0.0, None)} for m in ("vla", "restacvla")}}
     assert _separation(zeros, "Table I", "Avg")[0]["verdict"].startswith("separates nothing")
     assert _separation(t, "Table I", "Avg")[0]["verdict"].startswith("can separate")
+
+
+def test_progress_counts_the_furthest_phase_of_each_episode_once():
+    recs = [{"phases_reached": {"approach": 0}, "success": False, "aligned": False},
+            {"phases_reached": {"approach": 0, "pre-contact": 5}, "success": False, "aligned": True},
+            {"phases_reached": {"approach": 0, "pre-contact": 3, "alignment": 6, "interaction": 9, "success": 12},
+             "success": True, "aligned": True}]
+    assert [report._furthest_phase(r) for r in recs] == [0, 2, 4]
+    data = {m: {"reached": {f"{paper.PEG}|nominal": [0, 2, 4]} if m == "vla" else {}} for m in paper.TABLE1.methods}
+    (row,) = report.progress_rows(paper.TABLE1, data)
+    assert row["reached"] == {"pre-contact": 2 / 3, "alignment": 2 / 3, "interaction": 1 / 3, "success": 1 / 3}
+    assert "| `vla` | PegInHole-v0 | nominal | 3 | 66.7 | 66.7 | 33.3 | 33.3 |" in report.progress_markdown([row])
