@@ -249,6 +249,48 @@ def progress_markdown(rows: list[dict]) -> list[str]:
     return lines
 
 
+def fit_rows(store: StageStore, table: paper.Table, data: dict) -> list[dict]:
+    """Per method and seed: the trained policy's action error on its held-out demonstration frames against
+    predicting the mean action (policy stage results). A ratio near 1 is a policy that learned little
+    beyond the average motion, whatever the closed loop then shows."""
+    out, seen = [], set()
+    for m in table.methods:
+        for st in data[m]["stages"]:
+            pol = st.dep("policy")
+            if pol.key in seen:
+                continue
+            seen.add(pol.key)
+            rec = store.record(pol)
+            if rec is None:
+                continue
+            r = rec.get("result", {})
+            mse, base = r.get("val_action_mse"), r.get("val_action_mse_mean_baseline")
+            out.append({"method": m, "seed": pol.inputs["seed"], "steps": pol.inputs["steps"], "val_action_mse": mse,
+                        "mean_action_mse": base, "ratio": None if not mse or not base else mse / base,
+                        "val_frames": r.get("val_frames"), "train_seconds": rec["seconds"]})
+    return out
+
+
+def fit_markdown(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
+    lines = ["## How well each policy fits held-out demonstrations", "",
+             "Action MSE (normalised actions) on the demonstration frames held out of training, against always "
+             "predicting the mean action; ratio = policy / mean (1 = learned nothing beyond the average motion).", "",
+             "| Method | seed | steps | held-out MSE | mean-action MSE | ratio | frames | training time |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}"
+        lines.append(f"| `{r['method']}` | {r['seed']} | {r['steps']} | {_f4(r['val_action_mse'])} | "
+                     f"{_f4(r['mean_action_mse'])} | {ratio} | {r['val_frames'] or '-'} | "
+                     f"{r['train_seconds'] / 60:.1f} min |")
+    return lines
+
+
+def _f4(x) -> str:
+    return "-" if x is None else f"{x:.4f}"
+
+
 def failures_markdown(failures: dict) -> list[str]:
     """How the failed episodes of each method ended (policy.eval's `failure`: timeout, force_limit, ...)."""
     reasons = sorted({r for f in failures.values() for r in f})
@@ -386,6 +428,8 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     md += [""] + failures_markdown(nums["failures"])
     nums["progress"] = progress_rows(table, data)
     md += [""] + progress_markdown(nums["progress"])
+    nums["fit"] = fit_rows(store, table, data)
+    md += [""] + fit_markdown(nums["fit"])
     md += [""] + provenance_markdown(prov)
     (root / f"{name}.md").write_text("\n".join(md) + "\n")
     with open(root / f"{name}.csv", "w", newline="") as f:

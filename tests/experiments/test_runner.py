@@ -384,3 +384,18 @@ def test_progress_counts_the_furthest_phase_of_each_episode_once():
     (row,) = report.progress_rows(paper.TABLE1, data)
     assert row["reached"] == {"pre-contact": 2 / 3, "alignment": 2 / 3, "interaction": 1 / 3, "success": 1 / 3}
     assert "| `vla` | PegInHole-v0 | nominal | 3 | 66.7 | 66.7 | 33.3 | 33.3 |" in report.progress_markdown([row])
+
+
+def test_the_write_up_shows_each_policys_held_out_fit(tmp_path):
+    out = tmp_path / "exp"
+
+    def policy_with_fit(st, work, deps):
+        fakes.fake_checkpoint(st, work, deps)
+        return {"val_action_mse": 0.09, "val_action_mse_mean_baseline": 0.12, "val_frames": 128}
+
+    _run("table2", out, functions={**fakes.FUNCTIONS, "policy": policy_with_fit})
+    md = (out / "table2.md").read_text()
+    assert "## How well each policy fits held-out demonstrations" in md
+    assert "| `restacvla-novq` | 0 | 4 | 0.0900 | 0.1200 | 0.75 | 128 |" in md
+    rows = json.loads((out / "table2.json").read_text())["fit"]
+    assert len(rows) == len(paper.TABLE2.methods) and {r["method"] for r in rows} == set(paper.TABLE2.methods)
