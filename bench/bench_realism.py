@@ -178,7 +178,11 @@ def main() -> None:
         emit("realism/taxim_jax_no_shadow/640x480", s, resolution="640x480", calib=str(taxim_calib_dir()))
     if args.figure and tiles:
         Path(args.figure).parent.mkdir(parents=True, exist_ok=True)
-        cv2.imwrite(args.figure, np.concatenate(tiles, axis=0)[..., ::-1])
+        labels = ["real GelSight Mini", "tacsim calibrated", "tacsim analytic"] + (["Taxim (package)"] if taxim else [])
+        header = np.full((26, tiles[0].shape[1], 3), 255, np.uint8)
+        for k, text in enumerate(labels):
+            cv2.putText(header, text, (240 * k + 8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.imwrite(args.figure, np.concatenate([header, *tiles], axis=0)[..., ::-1])
         print(f"# wrote {args.figure}: rows presses 16, 19, 21, 23; columns real | tacsim calibrated | "
               f"tacsim analytic{' | Taxim' if taxim else ''}")
 

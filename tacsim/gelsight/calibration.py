@@ -1,4 +1,4 @@
-"""A gradient-to-RGB lookup table fitted from ball presses (issue 17, requirement 3: the start).
+"""Real-sensor optics as data: a slope-to-RGB table fitted from ball presses (issue 17, requirement 3).
 
 A GelSight image is, to first order, the no-contact frame plus a colour change that depends on the
 local slope of the gel surface. Pressing a ball of known radius at a known centre fixes that slope
