@@ -99,9 +99,12 @@ for mode in full cmp; do
     nice -n 19 "$REPO/.venv/bin/tacsim" dataset validate "$ds" | tail -1
     echo "== $mode: LeRobotDataset"
     load "$ds" "$CHECK_DIR/$mode-ref"
-    echo "== $mode: lerobot-train (ACT, 2 steps, CPU)"
+    # full: LeRobot's default, ImageNet statistics for the cameras (it still needs an entry per video key);
+    # cmp: the dataset's own per-channel video statistics.
+    imagenet=$([ "$mode" = full ] && echo true || echo false)
+    echo "== $mode: lerobot-train (ACT, 2 steps, CPU, --dataset.use_imagenet_stats=$imagenet)"
     nice -n 19 "$LEROBOT_VENV/bin/lerobot-train" --dataset.repo_id="tacsim/check-$mode" --dataset.root="$ds" \
-        --dataset.video_backend=pyav --policy.type=act --policy.device=cpu --policy.push_to_hub=false \
+        --dataset.video_backend=pyav --dataset.use_imagenet_stats="$imagenet" --policy.type=act --policy.device=cpu --policy.push_to_hub=false \
         --policy.pretrained_backbone_weights=null --steps=2 --batch_size=2 --num_workers=0 --log_freq=1 \
         --save_checkpoint=false --wandb.enable=false --output_dir="$CHECK_DIR/train-$mode" \
         > "$CHECK_DIR/train-$mode.log" 2>&1 || { tail -40 "$CHECK_DIR/train-$mode.log"; exit 1; }

@@ -24,6 +24,7 @@ rewrites its metadata.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 CODEBASE_VERSION = "v3.0"
@@ -95,7 +96,7 @@ class Feature:
                 raise ValueError(f"video feature {self.key!r} has shape {self.shape}; videos are (height, width, 3)")
         elif len(self.shape) != 1:
             raise ValueError(f"feature {self.key!r} has shape {self.shape}: declare numeric features flat, e.g. "
-                             f"({int(_prod(self.shape))},) with names such as layout.xy_names(...) "
+                             f"({int(math.prod(self.shape))},) with names such as layout.xy_names(...) "
                              "(LeRobot stores a 2-D shape as nested lists)")
         if self.names is not None and not self.is_video and len(self.names) != self.shape[0]:
             raise ValueError(f"feature {self.key!r}: {len(self.names)} names for shape {self.shape}")
@@ -117,13 +118,6 @@ class Feature:
         return {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names) if self.names else None}
 
 
-def _prod(shape) -> int:
-    n = 1
-    for s in shape:
-        n *= int(s)
-    return n
-
-
 def upgrade_feature(key: str, feat: dict, fps: float) -> dict:
     """A format-1 feature declaration in format 2: video axis names and fps; a 2-D numeric shape
     declared flat (its rows are stored flat already, so no frame changes)."""
@@ -134,9 +128,12 @@ def upgrade_feature(key: str, feat: dict, fps: float) -> dict:
                         "video.fps": info_fps(fps)}
     elif len(feat["shape"]) > 1:
         shape = feat["shape"]
-        feat["shape"] = [_prod(shape)]
-        feat["names"] = (list(xy_names(key.rsplit(".", 1)[-1].rstrip("s") or "p", shape[0]))
-                         if len(shape) == 2 and shape[1] == 2 else [f"{key}.{i}" for i in range(_prod(shape))])
+        feat["shape"] = [math.prod(shape)]
+        if len(shape) == 2 and shape[1] == 2:  # points: observation.tactile.markers -> marker_0.x, marker_0.y, ...
+            last = key.rsplit(".", 1)[-1]
+            feat["names"] = list(xy_names(last[:-1] if last.endswith("s") else last, shape[0]))
+        else:
+            feat["names"] = [f"{key}.{i}" for i in range(math.prod(shape))]
     return feat
 
 

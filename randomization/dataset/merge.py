@@ -84,6 +84,10 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
                                     task_index=remap_task[e["task_index"]]) for e in m["episodes"]]
             new["files"] = [file_entry(out, r) for r in rels]
             new["merged_from"] = {"dir": str(d), "shard": m["shard"]}
+            # The shard's task index is the source's; in the merged numbering where its episodes give it.
+            new.pop("task_index", None)
+            if m["episodes"]:
+                new["task_index"] = remap_task[m["episodes"][0]["task_index"]]
             write_json_atomic(out / layout.manifest_path(shard_out), new)
             shard_out += 1
         ep_offset += max_ep + 1

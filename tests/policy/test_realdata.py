@@ -9,6 +9,8 @@ from PIL import Image
 from policy import config as C
 from policy.data import CMPFrames
 from policy.realdata import RealDataError, import_plain_folder
+from randomization.dataset.lerobot import contract_problems
+from randomization.dataset.validate import validate
 
 
 def _episode(root, name, n=6, gel=(24, 32), cam=(32, 32), state_dim=7, tactile_n=None):
@@ -27,6 +29,7 @@ def test_import_then_frames(tmp_path):
     _episode(src, "episode_001")
     info = import_plain_folder(src, tmp_path / "ds")
     assert info["total_episodes"] == 2 and info["total_frames"] == 12 and info["fps"] == 15
+    assert validate(tmp_path / "ds") == [] and contract_problems(tmp_path / "ds") == []   # loadable in LeRobot too
     f = CMPFrames(tmp_path / "ds", C.cmp_preset("smoke"))
     assert len(f) == 12 and (f.contact == -1).all() and (f.phase == -1).all()
     # previous action = state_t - state_{t-1}: zero at t = 0, then one
