@@ -59,20 +59,24 @@ def _numeric_column(arr: np.ndarray, feat: layout.Feature) -> pa.Array:
 
 def video_stats(videos) -> dict:
     """Per-channel sums over every pixel of uint8 (T, H, W, 3) frame arrays, in [0, 1] units (LeRobot's image
-    stats); `count` is the number of frames, `pixels` the number of pixels summed per channel."""
-    s, ss = np.zeros(3, np.int64), np.zeros(3, np.int64)
-    lo, hi = np.full(3, 255, np.int64), np.zeros(3, np.int64)
-    frames = pixels = 0
+    stats); `count` is the number of frames, `pixels` the number of pixels summed per channel.
+
+    Exact, from a 256-bin histogram per channel (~1-3 ms per 240 x 320 frame; summing the pixels as int64 took
+    ~18 ms, a third of a factory frame)."""
+    hist = np.zeros((3, 256), np.int64)
+    frames = 0
     for v in videos:
         frames += len(v)
-        for start in range(0, len(v), 16):  # a few frames at a time: a shard's touch video is ~1 GB as int64
-            a = np.asarray(v[start:start + 16]).reshape(-1, 3).astype(np.int64)
-            s += a.sum(0)
-            ss += (a * a).sum(0)
-            lo, hi = np.minimum(lo, a.min(0)), np.maximum(hi, a.max(0))
-            pixels += len(a)
-    return {"count": int(frames), "pixels": int(pixels), "sum": (s / 255).tolist(), "sumsq": (ss / 255 ** 2).tolist(),
-            "min": (lo / 255).tolist(), "max": (hi / 255).tolist()}
+        for start in range(0, len(v), 16):  # a few frames at a time: bincount copies its input
+            block = np.asarray(v[start:start + 16])
+            for c in range(3):
+                hist[c] += np.bincount(block[..., c].reshape(-1), minlength=256)
+    values = np.arange(256, dtype=np.int64)
+    seen = hist > 0
+    return {"count": int(frames), "pixels": int(hist[0].sum()), "sum": (hist @ values / 255).tolist(),
+            "sumsq": (hist @ (values * values) / 255 ** 2).tolist(),
+            "min": [float(np.flatnonzero(r)[0]) / 255 if r.any() else 0.0 for r in seen],
+            "max": [float(np.flatnonzero(r)[-1]) / 255 if r.any() else 0.0 for r in seen]}
 
 
 def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -> dict:
