@@ -46,11 +46,12 @@ def randomized_sensor_config(base: SensorConfig, tactile: dict | None) -> Sensor
         # LED group's colour scale (the red LEDs light the red channel) times the intensity, the
         # frame by the background offset; blur and overall contrast by calibration_jitter.
         from tacsim.gelsight.calibration import resolve_calibration
-        blur = o.calibration_blur_mm if o.calibration_blur_mm is not None else resolve_calibration(o.calibration).blur_mm
+        blur = resolve_calibration(o.calibration).blur_mm if o.calibration_blur_mm is None else o.calibration_blur_mm
         blur_scale, contrast = calibration_jitter(tactile)
+        own = np.diag(np.asarray(tactile["led_color_scale"])) * tactile["led_intensity_scale"]
         optics = dataclasses.replace(
-            optics, calibration_gain=float(o.calibration_gain * contrast), calibration_channel_scale=tuple(float(o.calibration_channel_scale[i] * tactile["led_intensity_scale"]
-                                                          * np.asarray(tactile["led_color_scale"])[i, i]) for i in range(3)),
+            optics, calibration_gain=float(o.calibration_gain * contrast),
+            calibration_channel_scale=tuple(float(c * s) for c, s in zip(o.calibration_channel_scale, own)),
             calibration_background_offset=tuple(float(b + x) for b, x in zip(o.calibration_background_offset,
                                                                               tactile["background_offset"])),
             calibration_blur_mm=float(blur * blur_scale))

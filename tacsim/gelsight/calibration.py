@@ -293,7 +293,8 @@ def find_contacts(background: np.ndarray, presses: np.ndarray, threshold_dn: flo
     where the summed absolute change over the channels exceeds `threshold_dn`, its centroid and the
     radius of a disc of its area. A start for presses without annotations (annotated discs are
     better: the change fades at the rim). On the `taxim` GelSight Mini presses, 50 DN finds radii
-    1.01x the annotated ones on average (20 DN: 1.47x) and centres 5-7 px from the annotations (mean |dx|, |dy| 5.1, 6.6).
+    1.01x the annotated ones on average (20 DN: 1.47x) and centres 5-7 px from the annotations
+    (mean |dx|, |dy| 5.1, 6.6).
 
     Raises:
         CalibrationError: a press shows no change above the threshold.
@@ -406,7 +407,8 @@ def read_press_folder(folder: str | Path, threshold_dn: float = 50.0) -> PressFo
 
     bg_path = folder / PRESS_FOLDER_BACKGROUND
     if not bg_path.is_file():
-        raise FileNotFoundError(f"{bg_path} not found: the folder needs the no-contact frame as {PRESS_FOLDER_BACKGROUND}")
+        raise FileNotFoundError(f"{bg_path} not found: the folder needs the no-contact frame as "
+                                f"{PRESS_FOLDER_BACKGROUND}")
     names = sorted(p.name for p in folder.iterdir()
                    if p.suffix.lower() in _IMAGE_SUFFIXES and p.name != PRESS_FOLDER_BACKGROUND)
     if not names:

@@ -104,7 +104,8 @@ class OpticsConfig:
 
     def __post_init__(self) -> None:
         if self.calibration is not None and (not isinstance(self.calibration, str) or not self.calibration):
-            raise SensorConfigError(f"optics.calibration must be a preset name or an .npz path, got {self.calibration!r}")
+            raise SensorConfigError(f"optics.calibration must be a preset name or an .npz path, "
+                                    f"got {self.calibration!r}")
         _nonneg("optics.calibration_gain", self.calibration_gain)
         if len(self.calibration_channel_scale) != 3 or len(self.calibration_background_offset) != 3:
             raise SensorConfigError("optics.calibration_channel_scale and calibration_background_offset take 3 "

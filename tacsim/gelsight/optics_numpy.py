@@ -334,7 +334,8 @@ def render_frame(indentation_mm: np.ndarray, const: OpticalConstants, shear_mm=(
         # the calibrated mode the blur's reach too.
         m = 1 + (len(const.calib_blur_kernel) // 2 if const.calib_blur_kernel is not None else 0)
         if const.calibrated:
-            y0, y1, x0, x1 = max(y0 - m + 1, 0), min(y1 + m - 1, const.height), max(x0 - m + 1, 0), min(x1 + m - 1, const.width)
+            y0, y1 = max(y0 - m + 1, 0), min(y1 + m - 1, const.height)
+            x0, x1 = max(x0 - m + 1, 0), min(x1 + m - 1, const.width)
         py0, py1, px0, px1 = max(y0 - m, 0), min(y1 + m, const.height), max(x0 - m, 0), min(x1 + m, const.width)
         up = _upsample_window(spread_c, py0, py1, px0, px1)
         window = ind[py0:py1, px0:px1]

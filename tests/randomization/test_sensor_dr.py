@@ -35,8 +35,10 @@ def test_a_calibrated_sensor_gets_its_frame_table_blur_and_noise_jittered(tmp_pa
     assert o.calibration_channel_scale == pytest.approx((s[0, 0], 2 * s[1, 1], s[2, 2]))
     assert o.calibration_background_offset == pytest.approx(v["background_offset"])
     k, g = calibration_jitter(v)
-    assert CALIBRATION_BLUR_SCALE[0] <= k <= CALIBRATION_BLUR_SCALE[1] and o.calibration_blur_mm == pytest.approx(0.06 * k)
-    assert CALIBRATION_CONTRAST_SCALE[0] <= g <= CALIBRATION_CONTRAST_SCALE[1] and o.calibration_gain == pytest.approx(g)
+    assert CALIBRATION_BLUR_SCALE[0] <= k <= CALIBRATION_BLUR_SCALE[1]
+    assert o.calibration_blur_mm == pytest.approx(0.06 * k)
+    assert CALIBRATION_CONTRAST_SCALE[0] <= g <= CALIBRATION_CONTRAST_SCALE[1]
+    assert o.calibration_gain == pytest.approx(g)
     assert cfg.noise.pixel_sigma == v["pixel_noise"]
     assert randomized_sensor_config(base, v) == cfg  # reproducible from the stored draw
     c0, c1 = build_constants(base), build_constants(cfg)

@@ -81,8 +81,8 @@ def test_untouched_gel_is_the_calibration_background_resampled_to_the_sensor(tmp
     # The native GelSight Mini (0.0634 mm/px, 320 x 240) sees a wider field: its centre is the
     # frame's centre (its 2 x 2 centre spans 4.2 frame pixels of a cone: within 1.5 DN; 3 px off
     # centre would miss by more), the edges replicate the frame's edge.
-    native = SensorConfig().replace(optics=dataclasses.replace(SensorConfig().optics, calibration=str(tmp_path / "c.npz"),
-                                                               calibration_background_offset=(5.0, 0.0, -5.0)))
+    native = SensorConfig().replace(optics=dataclasses.replace(
+        SensorConfig().optics, calibration=str(tmp_path / "c.npz"), calibration_background_offset=(5.0, 0.0, -5.0)))
     bg = build_constants(native).background
     centre = c.background[H // 2 - 1:H // 2 + 1, W // 2 - 1:W // 2 + 1].mean(axis=(0, 1))
     assert np.allclose(bg[119:121, 159:161].mean(axis=(0, 1)), centre + [5, 0, -5], atol=1.5)
@@ -143,8 +143,9 @@ def test_a_wrong_ball_radius_does_not_recover_it(tmp_path):
                        for c, a in zip(centres, radii)])
     good = cal.fit_calibration(truth.background, frames, centres, radii, BALL_MM, SCALE, bins=31)
     bad = cal.fit_calibration(truth.background, frames, centres, radii, 1.4 * BALL_MM, SCALE, bins=31)
-    err = lambda f: np.mean([cal._ball_render_error(truth.background, f.table, frames.astype(np.float32), centres, radii,  # noqa: E731
-                                                    BALL_MM / SCALE, 0.0)])
+    def err(fit):
+        return cal._ball_render_error(truth.background, fit.table, frames.astype(np.float32), centres, radii,
+                                      BALL_MM / SCALE, 0.0)
     assert err(bad) > err(good) + 1.0
 
 
