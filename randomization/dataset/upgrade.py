@@ -33,6 +33,9 @@ def upgrade(root: str | Path) -> dict:
     root = Path(root)
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
+        if (root / "meta" / "manifests").is_dir():
+            raise ValueError(f"{root} is an unfinished generate run (shard manifests, no meta/info.json): run the same "
+                             "generate command to finish it; today's tacsim finishes it in the current format")
         raise FileNotFoundError(f"{root} is not a dataset (no meta/info.json); upgrade rewrites tacsim datasets only")
     try:
         info = json.loads(info_path.read_text())

@@ -109,6 +109,11 @@ def test_upgrade_refuses_folders_tacsim_did_not_write(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     with pytest.raises(FileNotFoundError, match="not a dataset"):
         upgrade(tmp_path / "empty")
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(FORMAT1, unfinished)
+    (unfinished / "meta" / "info.json").unlink()
+    with pytest.raises(ValueError, match="unfinished generate run .* run the same generate command"):
+        upgrade(unfinished)
     other = tmp_path / "lerobot"
     (other / "meta").mkdir(parents=True)
     (other / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v3.0", "robot_type": "so100"}))
