@@ -70,9 +70,9 @@ def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
 
 
 def _identity(cfg):
-    """The config without what does not change results (description, time estimates, worker counts)."""
+    """The config without what does not change results (description, time estimates, worker and thread counts)."""
     if isinstance(cfg, dict):
-        return {k: _identity(v) for k, v in cfg.items() if k not in ("description", "estimates", "workers")}
+        return {k: _identity(v) for k, v in cfg.items() if k not in ("description", "estimates", "workers", "threads")}
     return cfg
 
 
