@@ -25,7 +25,7 @@ mutants:
 
 # LeRobot compatibility with the real client (issue 18): generates a full and a cmp dataset, loads them with
 # LeRobotDataset offline, compares frames with tacsim's reader, trains ACT 2 steps with lerobot-train. Builds a
-# ~5 GB virtualenv once, outside the repository (LEROBOT_VENV, default ~/.cache/tacsim/lerobot-venv); ~10 min
+# ~5 GB virtualenv once, outside the repository (LEROBOT_VENV, default ~/.cache/tacsim/lerobot-venv); ~4 min
 # after that. Not part of `make test`; run it whenever the dataset writer changes (docs/factory.md).
 check-lerobot: install
 	@bash scripts/check_lerobot.sh

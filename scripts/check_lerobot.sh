@@ -11,7 +11,7 @@
 #   LEROBOT_VENV    where the client's virtualenv lives (default ~/.cache/tacsim/lerobot-venv)
 #   LEROBOT_PYTHON  a Python >= 3.12 to build it with (LeRobot 0.6.1 requires >= 3.12). Default: the first
 #                   of python3.12, python3.13 on PATH, else CPython 3.13 built from Debian's source package
-#                   (scripts/build_python_debian.sh; ~10 min once on 2 cores), as on tacsim's Debian 12
+#                   (scripts/build_python_debian.sh; ~5 min once on 2 cores), as on tacsim's Debian 12
 #                   machines, whose only Python is 3.11.
 #   CHECK_DIR       where the datasets, references and training output go (default out/check-lerobot)
 #   --setup-only    build the virtualenv and stop.
