@@ -41,6 +41,8 @@ SITE = Path(__file__).resolve().parent / "mutants_site"
 FACTORY_RESUME = "tests/randomization/test_factory.py::test_kill_9_then_resume_remakes_only_the_unfinished_shard"
 ROUNDTRIP = "tests/randomization/dataset/test_roundtrip.py"
 EXPERT = "tests/tasks/test_tasks.py::test_expert_succeeds_in_the_factory_env_with_touch_on"
+CONTRACT = "tests/randomization/dataset/test_lerobot_contract.py"
+UPGRADE = "tests/randomization/dataset/test_upgrade.py"
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,17 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("finalize-keeps-shard-local-index", "finalize never renumbers a shard's frame index to the global one",
            "randomization.dataset.writer", ("tests/randomization/dataset/test_roundtrip.py::test_round_trip_is_exact_for_numbers_and_touch",),
            _no_reindex),
+    Mutant("tasks-parquet-without-index", "tasks.parquet loses its pandas metadata (LeRobot then reads every task as 0, 1, ...)",
+           "randomization.dataset.writer", (CONTRACT,),
+           replace=(('return t.replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})', "return t"),),
+           note="issue 18"),
+    Mutant("video-stats-per-frame", "a video's mean and std divided by its frames, not its pixels",
+           "randomization.dataset.writer", (CONTRACT,),
+           replace=(('denom = sum(p["pixels"] for p in parts) if feature["dtype"] == "video" else n', "denom = n"),),
+           note="issue 18"),
+    Mutant("upgrade-keeps-2d-markers", "upgrade leaves a format-1 (N, 2) declaration over the flat rows",
+           "randomization.dataset.layout", (UPGRADE,),
+           replace=(('elif len(feat["shape"]) > 1:', "elif False:"),), note="issue 18"),
     Mutant("world-substeps-halved", "12 physics substeps per 20 Hz control step instead of 24 (240 Hz)",
            "tacsim.world", ("tests/tacsim/test_world.py::test_config_rejects_non_integer_substeps", EXPERT),
            _substeps_halved),
