@@ -145,6 +145,12 @@ def _check_tactile_size(info: dict | None, data_hw) -> None:
                               "same --tactile-scale) first")
 
 
+def _dataset_sensor_model(data) -> str | None:
+    """The sensor model id the factory recorded in the dataset's info.json (None before it did)."""
+    p = Path(data) / "meta" / "info.json"
+    return (json.loads(p.read_text()).get("tacsim_sensor") or {}).get("id") if p.is_file() else None
+
+
 def _episodes_for_task(root, task: str | None) -> list[int] | None:
     if task is None:
         return None
@@ -242,7 +248,8 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     run = {"method": method, "preset": preset, "data": str(data), "task": task,
            "dataset": {"path": str(Path(data).resolve()), "episodes": len(pdata.episode_list),
                        "episode_indices": pdata.episode_list, "frames": len(pdata),
-                       "global_seeds": sorted({d[0] for d in draws}), "draws": [list(d) for d in draws]},
+                       "global_seeds": sorted({d[0] for d in draws}), "draws": [list(d) for d in draws],
+                       "sensor_model": _dataset_sensor_model(data)},
            "frozen": finfo, "camera_size": pdata.camera_size, "views": views,
            "tactile_hw": list(pdata.tactile_hw) if pdata.tactile_hw else None,
            "prev_action_source": pdata.prev_action_source, "instructions": pdata.instructions,

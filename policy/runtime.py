@@ -45,6 +45,9 @@ class LoadedPolicy:
                                             tactile=tact, tactile_scale=(hw[0] / 240.0) if hw else 1.0)
         self.n_action_steps = cfg.n_action_steps
         self.training_draws = frozenset(tuple(d) for d in run["dataset"]["draws"])
+        # The sensor model its corpus was made with (tacsim.gelsight.config.sensor_model_id; None for
+        # checkpoints from before it was recorded): touch from another model is another input.
+        self.sensor_model = run["dataset"].get("sensor_model")
         fr = run.get("frozen")
         self._frozen_norm = PC.from_dict(TactileNormConfig, fr["norm"]) if fr else None
         self._frozen_images = (tuple(fr["views"]), fr["image_size"]) if fr and fr["kind"] == "cmp" else None

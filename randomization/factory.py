@@ -163,12 +163,17 @@ def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
 
 
 def _package_versions() -> dict:
+    """What made a shard besides its command: package versions, and the sensor model (the shipped
+    sensor YAML and its calibration's source, `sensor_model_id`), which no command option names."""
+    from tacsim.gelsight.config import sensor_model_id
+
     out = {"python": platform.python_version()}
-    for p in ("tacsim", "pybullet", "sapien", "numpy", "pyarrow", "av", "torch"):
+    for p in ("tacsim", "pybullet", "sapien", "numpy", "pyarrow", "av", "torch", "taxim"):
         try:
             out[p] = version(p)
         except Exception:
             out[p] = None
+    out["sensor_model"] = sensor_model_id()
     return out
 
 
@@ -346,7 +351,8 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
         if have and have != versions:
             diff = sorted(k for k in have.keys() | versions.keys() if have.get(k) != versions.get(k))
             shown = ", ".join(f"{k} {have.get(k)} (now {versions.get(k)})" for k in diff)
-            raise ValueError(f"{cfg.out} holds shards written with other package versions: {shown}; mixing them would "
+            raise ValueError(f"{cfg.out} holds shards written with other package versions or another sensor model: "
+                             f"{shown}; mixing them would "
                              "give a dataset whose episodes differ in how they were made: use another --out, or "
                              "resume with those versions")
 
@@ -455,7 +461,11 @@ def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
         bar.close()
         if pool is not None:
             pool.close()  # after an exception the pool has already stopped its workers
-    info = finalize(root, {"tacsim_generate": cfg.to_dict()})
+    from tacsim.gelsight.config import load_sensor_config, sensor_model_id
+
+    sensor = load_sensor_config()
+    info = finalize(root, {"tacsim_generate": cfg.to_dict(),
+                           "tacsim_sensor": {"id": sensor_model_id(sensor), "config": sensor.to_dict()}})
     manifests = list_manifests(root)
     failures = failures_by_task(manifests)
     summary = {"episodes": info["total_episodes"], "frames": info["total_frames"],

@@ -78,6 +78,7 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     n_steps = int(policy.n_action_steps)
     execute = cfg.execute or n_steps
     _check_seed(cfg, ids, policy)
+    _check_sensor_model(cfg, policy)
     ident = policy_identity(cfg.policy)
     identity = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
     identity.update({"format": "tacsim-eval-1", "policy": {**ident, "name": policy.name}, "tasks": ids,
@@ -90,6 +91,22 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
 def _req_dict(req: ObsRequirements) -> dict:
     return {"views": list(req.views), "camera_size": req.camera_size, "tactile": req.tactile,
             "markers": req.markers, "tactile_scale": req.tactile_scale}
+
+
+def _check_sensor_model(cfg: EvalConfig, policy) -> None:
+    """Refuse a touch-reading policy trained on another sensor model's images than the env renders now
+    (e.g. a corpus from before the calibrated optics): its tactile inputs would be out of distribution
+    without anything saying so. Vision-only policies and checkpoints that recorded none pass."""
+    from tacsim.gelsight.config import sensor_model_id
+    trained = getattr(policy, "sensor_model", None)
+    req = policy.requirements
+    if not trained or not (req.tactile or req.markers):
+        return
+    now = sensor_model_id()
+    if trained != now:
+        raise ValueError(f"{cfg.policy} was trained on touch from sensor model {trained} and tacsim now renders "
+                         f"{now} (tacsim/gelsight/configs/gelsight_mini.yaml or its calibration changed); retrain "
+                         "it on a corpus generated now")
 
 
 def _check_seed(cfg: EvalConfig, ids: list[str], policy) -> None:

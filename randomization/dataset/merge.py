@@ -27,6 +27,14 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
             raise ValueError(f"{d} is given twice (also as {seen[real]}): merging a dataset with itself would "
                              "duplicate every episode; name each source once")
         seen[real] = str(d)
+    # Checked before anything is written: a refused merge leaves no half-made folder behind.
+    sensors = {str(d): json.loads((Path(d) / "meta" / "info.json").read_text()).get("tacsim_sensor")
+               for d in dirs if (Path(d) / "meta" / "info.json").is_file()}
+    if len({str((v or {}).get("id")) for v in sensors.values()}) > 1:
+        named = ", ".join(f"{k}: {(v or {}).get('id', 'not recorded (made before sensor ids)')}"
+                          for k, v in sensors.items())
+        raise ValueError(f"the datasets were made with different sensor models ({named}); a merged corpus would "
+                         "mix two kinds of touch images: regenerate them with one tacsim")
     fps = None
     tasks: dict[str, int] = {}
     shard_out, ep_offset = 0, 0
@@ -91,5 +99,6 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
             write_json_atomic(out / layout.manifest_path(shard_out), new)
             shard_out += 1
         ep_offset += max_ep + 1
-    info = finalize(out, {"merged_from": [str(d) for d in dirs]})
+    sensor = next(iter(sensors.values()), None)
+    info = finalize(out, {"merged_from": [str(d) for d in dirs], **({"tacsim_sensor": sensor} if sensor else {})})
     return {"out": str(out), "episodes": info["total_episodes"], "frames": info["total_frames"], "shards": shard_out}

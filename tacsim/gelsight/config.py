@@ -242,6 +242,30 @@ def load_sensor_config(path: str | Path | None = None) -> SensorConfig:
     return cfg
 
 
+def sensor_model_id(cfg: SensorConfig | None = None) -> str:
+    """A short fingerprint of the sensor model that made a dataset or that a policy was trained on:
+    every field of the (nominal, unscaled) config plus, for a calibration, where it comes from (the
+    `taxim` package's version for a preset, the file's bytes for an .npz). Two ids differ whenever the
+    touch images could, so a corpus is not resumed, nor a policy evaluated, with another sensor model."""
+    import hashlib
+    import json
+
+    cfg = load_sensor_config() if cfg is None else cfg
+    calib = cfg.optics.calibration
+    source = None
+    if calib is not None and ":" in calib:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            source = f"taxim {version('taxim')}"
+        except PackageNotFoundError:
+            source = "taxim missing"
+    elif calib is not None and Path(calib).is_file():
+        source = hashlib.sha256(Path(calib).read_bytes()).hexdigest()
+    text = json.dumps({"config": cfg.to_dict(), "calibration_source": source}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 _NESTED = {"gel": GelConfig, "optics": OpticsConfig, "markers": MarkerConfig, "noise": NoiseConfig}
 
 

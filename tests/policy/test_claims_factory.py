@@ -7,14 +7,16 @@ fixed seed, and every frame is evaluated. Contact versus free space is the facto
 
 What holds at this size, and is asserted: the corpus labels contact by the world, not by the sensor,
 the touch the claims rest on is there (the normalised tactile signal is several times larger in
-contact than in free space), and free space collapses onto fewer codes than contact. "Fewer codes" is
-measured as perplexity (the effective number of codes, exp of the code entropy) with a margin; the raw
-count of codes touched is only asserted not to be larger in free space, since one stray frame adds a
-code (contact / free 8 / 4 at seed 0, 3 / 3 at seeds 1 and 2). With feature_norm none (the default)
-and 500 steps, perplexity contact / free is 3.78 / 1.63, 2.12 / 1.26 and 2.43 / 1.26 for seeds 0, 1, 2.
-Sigma is not higher in contact at this size (0.87-0.91x in those three seeds): it stays a strict
-xfail, so the day it starts to hold the suite says so. The larger corpus, where both claims hold on
-held-out frames, is in BENCHMARKS.md "Policy".
+contact than in free space), free space collapses onto fewer codes than contact, and sigma is higher
+in contact. "Fewer codes" is measured as perplexity (the effective number of codes, exp of the code
+entropy) with a margin; the raw count of codes touched is only asserted not to be larger in free
+space, since one stray frame adds a code. With the calibrated optics (the default since issue 17:
+the real GelSight Mini's background and slope-to-RGB table) and 500 steps, training seeds 0, 1, 2
+give perplexity contact / free 8.68 / 1.58, 4.41 / 1.41, 3.54 / 1.58, codes touched 13 / 5, 7 / 4,
+7 / 5, and sigma 1.15x, 1.11x, 1.20x higher in contact. With the analytic optics before it, sigma was
+lower in contact at this size (0.87-0.91x; a strict xfail then) and perplexity 3.78 / 1.63,
+2.12 / 1.26, 2.43 / 1.26. The larger corpus, where both claims hold on held-out frames, is in
+BENCHMARKS.md "Policy".
 """
 
 import numpy as np
@@ -27,8 +29,8 @@ from policy.metrics import run_cmp, summarize
 from policy.trainer import load_cmp, train_cmp
 
 STEPS = 500
-SIGMA_MARGIN = 1.05  # sigma in contact must beat free space by 5 %, not by float noise
-PERPLEXITY_MARGIN = 1.3  # contact must use 1.3x the effective codes of free space (1.7-2.3x measured)
+SIGMA_MARGIN = 1.05  # sigma in contact must beat free space by 5 %, not by float noise (1.11-1.20x measured)
+PERPLEXITY_MARGIN = 1.3  # contact must use 1.3x the effective codes of free space (2.2-5.5x measured)
 
 
 @pytest.fixture(scope="module")
@@ -68,8 +70,6 @@ def test_factory_corpus_splits_by_the_world_and_shows_touch(factory_run):
     assert all(np.isfinite(s[k]) for k in ("rec_mse", "nll", "sigma_contact", "sigma_free"))
 
 
-@pytest.mark.xfail(strict=True, reason="not reproduced at this size: after 500 smoke steps on 2 episodes sigma is "
-                   "lower in contact than in free space (see the module docstring and BENCHMARKS.md Policy)")
 def test_sigma_is_higher_in_contact_than_in_free_space(factory_run):
     s = factory_run[2]
     assert s["sigma_contact"] > SIGMA_MARGIN * s["sigma_free"], (s["sigma_contact"], s["sigma_free"])

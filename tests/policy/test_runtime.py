@@ -62,6 +62,8 @@ def test_every_method_trains_loads_and_acts(trained, factory, method):
     assert req.views == ("base", "side", "wrist") and req.camera_size == 32
     assert req.tactile == (method in TACTILE) and req.tactile_scale == 0.25
     assert p.training_draws == {(0, "tacsim/PegInHole-v0", 0), (0, "tacsim/PlugInsertion-v0", 0)}
+    from tacsim.gelsight.config import sensor_model_id
+    assert p.sensor_model == sensor_model_id(), "the checkpoint names the sensor model of its corpus"
     _, frames, _ = _frames(root)
     actions, infos = _run(p, frames)
     assert actions.shape == (2, 16, 7) and actions.dtype == np.float32 and np.abs(actions).max() <= 1.0

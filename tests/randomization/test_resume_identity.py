@@ -67,8 +67,45 @@ def test_shards_of_other_package_versions_are_refused(done, tmp_path):
     data["versions"]["pybullet"] = "0.0.1"
     m.write_text(json.dumps(data))
     assert list_manifests(copy)
-    with pytest.raises(ValueError, match=r"other package versions: pybullet 0\.0\.1 \(now 3\.2\.7\)"):
+    with pytest.raises(ValueError, match=r"other package versions or another sensor model: pybullet 0\.0\.1 \(now 3\.2\.7\)"):
         generate(_config(copy), progress=False)
+
+
+def test_the_dataset_records_its_sensor_model_and_another_one_is_not_mixed_in(done, tmp_path):
+    """The sensor YAML is no command option: a changed sensor model (e.g. the switch to the calibrated
+    optics) must still stop a resume, and the dataset must say which model made its touch."""
+    import shutil
+
+    from tacsim.gelsight.config import sensor_model_id
+    info = json.loads((done / "meta" / "info.json").read_text())
+    assert info["tacsim_sensor"]["id"] == sensor_model_id()
+    assert info["tacsim_sensor"]["config"]["optics"]["calibration"] == "taxim:gelsight_mini"
+    assert all(m["versions"]["sensor_model"] == sensor_model_id() for m in list_manifests(done))
+    copy = tmp_path / "copy"
+    shutil.copytree(done, copy)
+    m = sorted((copy / "meta" / "manifests").glob("*.json"))[0]
+    data = json.loads(m.read_text())
+    data["versions"]["sensor_model"] = "0123456789abcdef"
+    m.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match=r"another sensor model: sensor_model 0123456789abcdef \(now "):
+        generate(_config(copy), progress=False)
+
+
+def test_merge_refuses_datasets_of_two_sensor_models_before_writing(done, tmp_path):
+    import shutil
+
+    from randomization.dataset.merge import merge
+    other = tmp_path / "other"
+    shutil.copytree(done, other)
+    info = json.loads((other / "meta" / "info.json").read_text())
+    info["tacsim_sensor"]["id"] = "0123456789abcdef"
+    (other / "meta" / "info.json").write_text(json.dumps(info))
+    with pytest.raises(ValueError, match="different sensor models.*0123456789abcdef"):
+        merge(tmp_path / "merged", [done, other])
+    assert not (tmp_path / "merged").exists()
+    same = merge(tmp_path / "ok", [done])
+    assert json.loads((tmp_path / "ok" / "meta" / "info.json").read_text())["tacsim_sensor"]["id"] == \
+        json.loads((done / "meta" / "info.json").read_text())["tacsim_sensor"]["id"] and same["episodes"] == 2
 
 
 def test_a_folder_tacsim_did_not_write_is_never_written_into(tmp_path):

@@ -31,7 +31,13 @@ gel:
   # incompressible layer (E (1 + 2 S^2), shape factor S 0.6-1.1) gives 0.7-1.4 MPa.
   foundation_modulus_mpa: 2.5
 optics:
-  # Three LED groups around the gel. Direction: unit vector from the surface toward the light
+  # The real GelSight Mini's look (issue 17): its no-contact frame and a slope-to-RGB table fitted at
+  # first use from the ball presses 0-15 that the PyPI package `taxim` ships (docs/sensor.md
+  # "Calibrated optics"). On the held-out presses 16-23 it has 1.52 DN frame / 15.9 DN in-contact
+  # error against the analytic LEDs' 24.4 / 59.5 (BENCHMARKS.md "Realism"). Remove the line (or set
+  # null) for the analytic model below, which needs no package.
+  calibration: taxim:gelsight_mini
+  # The analytic model (used without a calibration). Three LED groups around the gel. Direction: unit vector from the surface toward the light
   # (x right, y down in image coordinates, z out of the gel); colour in [0, 1] per channel.
   leds:
     - {color: [1.0, 0.15, 0.1], direction: [-0.866, 0.5, 0.55]}

@@ -57,6 +57,13 @@ def overlapping():
     return FixedChunkPolicy(training_draws=draws)
 
 
+def other_sensor():
+    """A touch-reading policy whose corpus came from another sensor model than tacsim renders now."""
+    p = FixedChunkPolicy()
+    p.sensor_model = "0123456789abcdef"
+    return p
+
+
 def recording():
     """Keeps every observation it is shown (tactile and markers)."""
     return FixedChunkPolicy(keep_obs=True)

@@ -170,6 +170,16 @@ def test_overlapping_seed_refused(tmp_path):
     assert not out.exists()
 
 
+def test_a_policy_trained_on_another_sensor_models_touch_is_refused(tmp_path):
+    from tacsim.gelsight.config import sensor_model_id
+    out = tmp_path / "sensor"
+    with pytest.raises(ValueError, match=rf"trained on touch from sensor model 0123456789abcdef and tacsim now renders "
+                                         rf"{sensor_model_id()}.*retrain"):
+        run_eval(EvalConfig(policy="tests.policy.eval.doubles:other_sensor", tasks=("PegInHole",), episodes=1,
+                            out=str(out)), progress=False)
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("kw,match", [
     ({"suite": "no-such-suite"}, "unknown suite 'no-such-suite'; shipped: camera-occlusion"),
     ({"tasks": ("NoSuchTask",)}, "unknown task 'NoSuchTask'"),

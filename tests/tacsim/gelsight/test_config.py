@@ -55,3 +55,23 @@ def test_malformed_yaml_says_what_is_wrong(tmp_path, text, needle):
 def test_missing_yaml_names_the_default(tmp_path):
     with pytest.raises(FileNotFoundError, match=str(DEFAULT_CONFIG_PATH.name)):
         load_sensor_config(tmp_path / "nope.yaml")
+
+
+def test_sensor_model_id_changes_with_what_changes_the_touch_images(tmp_path):
+    import dataclasses
+
+    from tacsim.gelsight.config import sensor_model_id
+
+    cfg = load_sensor_config()
+    assert cfg.optics.calibration == "taxim:gelsight_mini", "the shipped default is the calibrated GelSight Mini"
+    assert sensor_model_id() == sensor_model_id(cfg) == sensor_model_id(load_sensor_config())
+    analytic = cfg.replace(optics=dataclasses.replace(cfg.optics, calibration=None))
+    stiffer = cfg.replace(gel=dataclasses.replace(cfg.gel, foundation_modulus_mpa=5.0))
+    assert len({sensor_model_id(c) for c in (cfg, analytic, stiffer)}) == 3
+    # A calibration file counts by its content: rewriting it in place is another sensor model.
+    f = tmp_path / "mine.npz"
+    f.write_bytes(b"one")
+    mine = cfg.replace(optics=dataclasses.replace(cfg.optics, calibration=str(f)))
+    before = sensor_model_id(mine)
+    f.write_bytes(b"two")
+    assert sensor_model_id(mine) != before
