@@ -123,6 +123,28 @@ def _gate(g: dict | None) -> list[dict]:
              "measured": f"free space {fm:.3f}, contact {cm:.3f}; " + measured, "verdict": verdict}]
 
 
+def _primitives(f: dict | None) -> list[dict]:
+    claim = "Free space mixes across tasks; contact separates them onto more codes"
+    if not f or "knn_task_purity" not in f:
+        return [{"claim": claim, "what": "t-SNE of h", "verdict": "not run yet"}]
+    pur, chance, m = f["knn_task_purity"], f["knn_chance"], f.get("cmp_metrics", {})
+    rows = [{"claim": claim, "what": "same-task share of 10 nearest neighbours in h",
+             "paper": "free-space frames of all tasks in one cluster, contact frames by task",
+             "measured": f"contact {pur['contact']:.3f}, free space {pur['free']:.3f} (chance {chance:.3f})",
+             "verdict": "agrees" if pur["contact"] > chance + 0.2 and pur["free"] < chance + 0.1 else
+             ("partly: contact separates by task, free space does not mix" if pur["contact"] > chance + 0.2
+              else "disagrees: contact does not separate by task")}]
+    if "perplexity_contact" in m:
+        rows.append({"claim": claim, "what": "codes used / perplexity, contact vs free space",
+                     "paper": "free space collapses onto few codes",
+                     "measured": f"{m['codes_used_contact']} / {m['perplexity_contact']:.2f} vs "
+                                 f"{m['codes_used_free']} / {m['perplexity_free']:.2f}",
+                     "verdict": "agrees" if m["perplexity_free"] * 1.3 < m["perplexity_contact"] else
+                     ("same direction, weak (under 1.3x)" if m["perplexity_free"] < m["perplexity_contact"]
+                      else "disagrees")})
+    return rows
+
+
 def _separation(t: dict | None, name: str, col: str) -> list[dict]:
     if t is None:
         return []
@@ -144,7 +166,7 @@ def _separation(t: dict | None, name: str, col: str) -> list[dict]:
 def findings(root: str | Path) -> list[dict]:
     """Every claim's rows from the write-ups present in `root` (missing ones read "not run yet")."""
     root = Path(root)
-    t1, t2, t3, g = (_load(root, n) for n in ("table1", "table2", "table3", "fig-gate"))
+    t1, t2, t3, g, f = (_load(root, n) for n in ("table1", "table2", "table3", "fig-gate", "fig-primitives"))
     rows = _separation(t1, "Table I", "Avg") + _separation(t2, "Table II", "Avg")
     rows += _alignment(t1)
     rows += _method_vs(t1, "Table I", "restacvla", ("vla-tunit", "vla-tresnet", "vla"), "Avg",
@@ -152,6 +174,7 @@ def findings(root: str | Path) -> list[dict]:
     rows += _method_vs(t2, "Table II", "restacvla", ("restacvla-novq", "restacvla-nogate", "vla"), "Avg",
                        "Each ablation hurts")
     rows += _gate(g)
+    rows += _primitives(f)
     rows += _method_vs(t3, "Table III", "restacvla", ("vla-tunit", "vla"), "Grasp",
                        "Under grasp perturbation ResTacVLA keeps its lead")
     return rows

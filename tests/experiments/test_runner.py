@@ -349,6 +349,9 @@ def test_findings_answer_the_papers_questions_from_the_tables(tmp_path):
     assert "62.8 vs 28.2" in vs_vla["paper"] and "Holm" in vs_vla["measured"]
     gate = next(r for r in rows if r["claim"].startswith("The gate"))
     assert gate["verdict"].startswith("agrees"), gate
+    # The doubles' primitives: contact frames in task clusters, free space in one blob.
+    prim = next(r for r in rows if r["claim"].startswith("Free space mixes"))
+    assert prim["verdict"] == "agrees", prim
     md = (out / "findings.md").read_text()
     assert "## Each ablation hurts" in md and "findings.md" in (out / "all.md").read_text()
 
