@@ -51,7 +51,7 @@ def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Pla
     from experiments.report import provenance, provenance_markdown
 
     st = planner.primitives()
-    prov = provenance(store, marker, P.plan("fig-primitives", planner.cfg, seeds), planner, seeds)
+    prov = provenance(store, marker, P.plan("fig-primitives", planner.cfg, seeds, planner.versions), planner, seeds)
     md = ["# Figure: t-SNE of per-frame latent contact primitives", ""]
     out = {"figure": "fig-primitives", "provenance": prov}
     if not store.is_done(st):
@@ -160,7 +160,7 @@ def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, 
     from experiments.report import episode_records, provenance, provenance_markdown
 
     stages = [planner.evaluation(paper.FIGURE_METHOD, s, paper.GATE_TASK, "nominal") for s in P.seed_list(seeds)]
-    prov = provenance(store, marker, P.plan("fig-gate", planner.cfg, seeds), planner, seeds)
+    prov = provenance(store, marker, P.plan("fig-gate", planner.cfg, seeds, planner.versions), planner, seeds)
     records = [r for st in stages for r in (episode_records(store, st) or [])]
     traces = [t for t in gate_traces(records) if len(t["gate"])]
     md = [f"# Figure: the surprise-aware gate g_t over {paper.GATE_TASK.split('/')[-1]} episodes "

@@ -9,6 +9,8 @@ plug insertion, nominal, in Tables I and II) is one stage with one key, run once
 
 from __future__ import annotations
 
+import dataclasses
+
 from experiments import paper
 from experiments.config import CorpusConfig, ExperimentConfig
 from experiments.stages import Stage
@@ -59,12 +61,15 @@ def _policy_inputs(method: str, preset: str, steps: int | None, seed: int, task:
 class Planner:
     """Builds (and de-duplicates) the stages of one preset; `stages` lists them in run order."""
 
-    def __init__(self, cfg: ExperimentConfig):
+    def __init__(self, cfg: ExperimentConfig, versions: dict | None = None):
         self.cfg = cfg
+        self.versions = versions  # stage code versions by kind (a folder's recorded ones); None: this code's
         self._by_key: dict[str, Stage] = {}
         self.stages: list[Stage] = []
 
     def _add(self, st: Stage) -> Stage:
+        if self.versions is not None:
+            st = dataclasses.replace(st, version=self.versions.get(st.kind, 1))
         if st.key not in self._by_key:
             self._by_key[st.key] = st
             self.stages.append(st)
@@ -168,10 +173,11 @@ def seed_list(seeds) -> tuple[int, ...]:
     return tuple(sorted({int(s) for s in seeds}))
 
 
-def plan(names, cfg: ExperimentConfig, seeds) -> list[Stage]:
+def plan(names, cfg: ExperimentConfig, seeds, versions: dict | None = None) -> list[Stage]:
     """The stages of experiments `names` in run order; `seeds` (a count or the seeds, see seed_list)
-    for all of them, or a dict of it by experiment."""
-    pl = Planner(cfg)
+    for all of them, or a dict of it by experiment; `versions`: the stage code versions to key them by
+    (a folder's recorded ones, `runner.folder_versions`), default this code's."""
+    pl = Planner(cfg, versions)
     for n in ([names] if isinstance(names, str) else names):
         pl.add(n, seeds[n] if isinstance(seeds, dict) else seeds)
     return pl.stages

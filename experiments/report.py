@@ -413,7 +413,7 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     table = paper.TABLES[name]
     data = table_data(store, planner, table, seeds)
     nums = table_numbers(table, data)
-    stages = P.plan(name, planner.cfg, seeds)
+    stages = P.plan(name, planner.cfg, seeds, planner.versions)
     prov = provenance(store, marker, stages, planner, seeds)
     md = [f"# {table.title}", "",
           "Each cell: our success rate in sim (%), its 95 % Wilson interval over the pooled evaluation episodes of "
@@ -464,11 +464,11 @@ def _jsonable(d):
 def write_reports(root: str | Path) -> list[str]:
     """Every write-up of the folder's experiments, from what is done."""
     from experiments import figures
-    from experiments.runner import folder_state, requested
+    from experiments.runner import folder_state, folder_versions, requested
 
     root, marker, cfg = folder_state(root)
     store = StageStore(root)
-    planner = P.Planner(cfg)
+    planner = P.Planner(cfg, folder_versions(marker))
     written = []
     req = requested(marker)
     for name, seeds in req.items():

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from experiments import plan as P
 from experiments.config import ExperimentConfig, from_dict, load_preset
-from experiments.stages import StageStore, write_json_atomic
+from experiments.stages import STAGE_VERSIONS, StageStore, write_json_atomic
 
 FORMAT = "tacsim-experiment-1"
 MARKER = "experiment.json"
@@ -49,12 +49,18 @@ def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
             raise ExperimentFolderError(f"{root} is not empty and is not an experiment folder; use a new --out")
         root.mkdir(parents=True, exist_ok=True)
         marker = {"format": FORMAT, "preset": cfg.preset, "config": cfg.to_dict(), "experiments": {},
-                  "commands": [], "created": time.time()}
+                  "commands": [], "created": time.time(), "stage_versions": dict(STAGE_VERSIONS)}
         write_json_atomic(root / MARKER, marker)
         return marker
     if marker.get("results_only"):
         raise ExperimentFolderError(f"{root} holds exported results (no corpora or checkpoints to run from); run "
                                     "into another --out, then `tacsim experiment export` that folder here")
+    old = folder_versions(marker)
+    if old != STAGE_VERSIONS:
+        changed = ", ".join(f"{k} {old.get(k)} -> {v}" for k, v in STAGE_VERSIONS.items() if old.get(k) != v)
+        raise ExperimentFolderError(f"{root} was made by an older tacsim whose stages differ ({changed}: e.g. corpora "
+                                    "from another sensor model); its write-ups stay readable (`report`, `export`), "
+                                    "but run into a new --out")
     if marker["preset"] != cfg.preset:
         raise ExperimentFolderError(f"{root} holds a {marker['preset']!r} experiment; use another --out for "
                                     f"preset {cfg.preset!r}")
@@ -67,6 +73,12 @@ def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
         marker["config"] = cfg.to_dict()
         write_json_atomic(root / MARKER, marker)
     return marker
+
+
+def folder_versions(marker: dict) -> dict:
+    """The stage code versions a folder's stages were keyed with (experiments.stages.STAGE_VERSIONS
+    when it was made); folders from before they were recorded were all version 1."""
+    return dict(marker.get("stage_versions") or {k: 1 for k in STAGE_VERSIONS})
 
 
 def _identity(cfg):
@@ -207,7 +219,7 @@ def status(out: str | Path) -> dict:
     root, marker, cfg = folder_state(out)
     store = StageStore(root)
     records = store.done_records()
-    stages = P.plan(list(requested(marker)), cfg, requested(marker))
+    stages = P.plan(list(requested(marker)), cfg, requested(marker), folder_versions(marker))
     rows, totals = [], {"done": 0, "running": 0, "left": 0}
     left_s, known = 0.0, True
     for st in stages:
@@ -280,12 +292,14 @@ def export(src: str | Path, into: str | Path) -> dict:
             raise ExperimentFolderError(f"{dest} is not empty and is not an experiment results folder; use a new --into")
         dest.mkdir(parents=True, exist_ok=True)
         dmarker = {"format": FORMAT, "preset": marker["preset"], "config": marker["config"], "experiments": {},
-                   "commands": [], "created": time.time(), "results_only": True, "sources": []}
+                   "commands": [], "created": time.time(), "results_only": True, "sources": [],
+                   "stage_versions": folder_versions(marker)}
         write_json_atomic(dest / MARKER, dmarker)
     elif not dmarker.get("results_only"):
         raise ExperimentFolderError(f"{dest} is a run folder, not a results folder; export into a new --into")
-    elif dmarker["preset"] != marker["preset"] or _identity(dmarker["config"]) != _identity(marker["config"]):
-        raise ExperimentFolderError(f"{root} was run with another preset or config than the results in {dest}; "
+    elif dmarker["preset"] != marker["preset"] or _identity(dmarker["config"]) != _identity(marker["config"]) \
+            or folder_versions(dmarker) != folder_versions(marker):
+        raise ExperimentFolderError(f"{root} was run with another preset, config or tacsim than the results in {dest}; "
                                     "export it into another --into")
     copied = kept = 0
     with _lock(dest):

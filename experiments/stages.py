@@ -59,6 +59,8 @@ class Stage:
         group: what the kind's time per unit depends on (the method, the task), for estimates.
         params: how to run it that does not change its output (worker counts): not part of the key, so a
             stage started with 2 workers may be finished with 1 (the factory and the evaluator allow it).
+        version: the kind's code version its key uses; None = this code's (STAGE_VERSIONS). A folder
+            made by an older tacsim is read back with the versions it recorded.
     """
 
     kind: str
@@ -68,6 +70,7 @@ class Stage:
     units: float = 1.0
     group: str = ""
     params: dict = field(default_factory=dict)
+    version: int | None = None
 
     def __post_init__(self):
         if self.kind not in STAGE_VERSIONS:
@@ -76,9 +79,13 @@ class Stage:
 
     @cached_property
     def key(self) -> str:
-        text = canonical({"kind": self.kind, "version": STAGE_VERSIONS[self.kind], "inputs": self.inputs,
+        text = canonical({"kind": self.kind, "version": self.code_version, "inputs": self.inputs,
                           "deps": {role: dep.key for role, dep in self.deps}})
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @property
+    def code_version(self) -> int:
+        return STAGE_VERSIONS[self.kind] if self.version is None else self.version
 
     @property
     def name(self) -> str:
@@ -221,7 +228,7 @@ class StageStore:
         seconds = time.perf_counter() - t0
         if not self._machine:
             self._machine = machine()
-        rec = {"kind": st.kind, "key": st.key, "label": st.label, "version": STAGE_VERSIONS[st.kind],
+        rec = {"kind": st.kind, "key": st.key, "label": st.label, "version": st.code_version,
                "inputs": st.inputs, "params": st.params, "deps": {role: f"{d.kind}/{d.name}" for role, d in st.deps},
                "units": st.units, "group": st.group, "result": result or {},
                "seconds": seconds, "seconds_earlier_attempts": prior, "resumed": resumed,

@@ -402,3 +402,28 @@ def test_the_write_up_shows_each_policys_held_out_fit(tmp_path):
     assert "| `restacvla-novq` | 0 | 4 | 0.0900 | 0.1200 | 0.75 | 128 |" in md
     rows = json.loads((out / "table2.json").read_text())["fit"]
     assert len(rows) == len(paper.TABLE2.methods) and {r["method"] for r in rows} == set(paper.TABLE2.methods)
+
+
+def test_a_folder_of_an_older_tacsim_is_still_reported_but_not_run_into(tmp_path, monkeypatch):
+    """Stage keys carry the code version of their kind. A folder made before a version was bumped
+    (e.g. the corpora's when the default sensor changed) keeps its write-ups: report, status and
+    export key its stages with the versions it recorded; running into it is refused."""
+    from experiments import stages as S
+
+    out = tmp_path / "old"
+    monkeypatch.setattr(S, "STAGE_VERSIONS", {k: 1 for k in S.STAGE_VERSIONS})
+    monkeypatch.setattr(runner, "STAGE_VERSIONS", S.STAGE_VERSIONS)
+    _run("fig-gate", out)
+    marker = json.loads((out / "experiment.json").read_text())
+    del marker["stage_versions"]  # folders from before versions were recorded were all version 1
+    (out / "experiment.json").write_text(json.dumps(marker))
+    monkeypatch.undo()
+    assert S.STAGE_VERSIONS["demos"] >= 2, "this test needs a kind whose version moved past 1"
+    n = len(P.plan("fig-gate", load_preset("smoke"), 1))
+    assert runner.status(out)["totals"] == {"done": n, "running": 0, "left": 0}
+    report.write_reports(out)
+    assert "Not run yet" not in (out / "fig-gate.md").read_text()
+    with pytest.raises(runner.ExperimentFolderError, match=r"made by an older tacsim whose stages differ \(demos 1 -> "):
+        _run("fig-gate", out)
+    res = runner.export(out, tmp_path / "results")
+    assert res["copied"] == n and runner.status(tmp_path / "results")["totals"]["left"] == 0
