@@ -291,7 +291,7 @@ def _f4(x) -> str:
     return "-" if x is None else f"{x:.4f}"
 
 
-def failures_markdown(failures: dict) -> list[str]:
+def failures_markdown(failures: dict, evaluated: set | None = None) -> list[str]:
     """How the failed episodes of each method ended (policy.eval's `failure`: timeout, force_limit, ...)."""
     reasons = sorted({r for f in failures.values() for r in f})
     if not reasons:
@@ -301,6 +301,8 @@ def failures_markdown(failures: dict) -> list[str]:
              "where it fills an A and an I column).", "",
              "| Method | " + " | ".join(reasons) + " |", "|---|" + "---|" * len(reasons)]
     for m, f in failures.items():
+        if evaluated is not None and m not in evaluated:  # not run yet: no row of zeros that reads as data
+            continue
         lines.append(f"| `{m}` | " + " | ".join(str(f.get(r, 0)) for r in reasons) + " |")
     return lines
 
@@ -425,7 +427,7 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     nums["alignment_drops"] = drops
     md += ([""] + drops_markdown(drops) if drops else [])
     nums["failures"] = {m: data[m]["failures"] for m in table.methods}
-    md += [""] + failures_markdown(nums["failures"])
+    md += [""] + failures_markdown(nums["failures"], {m for m in table.methods if data[m]["reached"]})
     nums["progress"] = progress_rows(table, data)
     md += [""] + progress_markdown(nums["progress"])
     nums["fit"] = fit_rows(store, table, data)
