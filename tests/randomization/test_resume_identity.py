@@ -58,15 +58,21 @@ def test_a_changed_command_is_still_refused(done):
         generate(dataclasses.replace(_config(done), seed=4), progress=False)
 
 
-def test_shards_of_other_package_versions_are_refused(done, tmp_path):
+def _copy_with_version(done, tmp_path, key, value):
+    """A copy of the dataset whose first shard says it was written with `key` = `value`."""
     import shutil
     copy = tmp_path / "copy"
     shutil.copytree(done, copy)
     m = sorted((copy / "meta" / "manifests").glob("*.json"))[0]
     data = json.loads(m.read_text())
-    data["versions"]["pybullet"] = "0.0.1"
+    data["versions"][key] = value
     m.write_text(json.dumps(data))
     assert list_manifests(copy)
+    return copy
+
+
+def test_shards_of_other_package_versions_are_refused(done, tmp_path):
+    copy = _copy_with_version(done, tmp_path, "pybullet", "0.0.1")
     with pytest.raises(ValueError, match=r"other package versions or another sensor model: pybullet 0\.0\.1 \(now 3\.2\.7\)"):
         generate(_config(copy), progress=False)
 
@@ -74,19 +80,12 @@ def test_shards_of_other_package_versions_are_refused(done, tmp_path):
 def test_the_dataset_records_its_sensor_model_and_another_one_is_not_mixed_in(done, tmp_path):
     """The sensor YAML is no command option: a changed sensor model (e.g. the switch to the calibrated
     optics) must still stop a resume, and the dataset must say which model made its touch."""
-    import shutil
-
     from tacsim.gelsight.config import sensor_model_id
     info = json.loads((done / "meta" / "info.json").read_text())
     assert info["tacsim_sensor"]["id"] == sensor_model_id()
     assert info["tacsim_sensor"]["config"]["optics"]["calibration"] == "taxim:gelsight_mini"
     assert all(m["versions"]["sensor_model"] == sensor_model_id() for m in list_manifests(done))
-    copy = tmp_path / "copy"
-    shutil.copytree(done, copy)
-    m = sorted((copy / "meta" / "manifests").glob("*.json"))[0]
-    data = json.loads(m.read_text())
-    data["versions"]["sensor_model"] = "0123456789abcdef"
-    m.write_text(json.dumps(data))
+    copy = _copy_with_version(done, tmp_path, "sensor_model", "0123456789abcdef")
     with pytest.raises(ValueError, match=r"another sensor model: sensor_model 0123456789abcdef \(now "):
         generate(_config(copy), progress=False)
 
