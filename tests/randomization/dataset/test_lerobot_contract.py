@@ -16,6 +16,7 @@ from randomization.dataset import layout
 from randomization.dataset.lerobot import contract_problems
 from randomization.dataset.validate import validate
 from randomization.dataset.writer import EpisodeRecord, finalize, write_shard
+from tests.randomization.dataset.edits import edit_info, edit_stats
 
 H, W, N = 32, 40, 4
 FEATURES = [
@@ -149,22 +150,6 @@ def test_validate_checks_each_contract_point(dataset, tmp_path):
         shutil.copytree(root, copy)
         edit(copy)
         return contract_problems(copy)
-
-    def edit_info(fn):
-        def go(copy):
-            p = copy / "meta" / "info.json"
-            info = json.loads(p.read_text())
-            fn(info)
-            p.write_text(json.dumps(info))
-        return go
-
-    def edit_stats(fn):
-        def go(copy):
-            p = copy / "meta" / "stats.json"
-            st = json.loads(p.read_text())
-            fn(st)
-            p.write_text(json.dumps(st))
-        return go
 
     def plain_tasks(copy):
         p = copy / "meta" / "tasks.parquet"

@@ -14,6 +14,7 @@ from randomization.dataset.reader import ActionChunkDataset, DatasetReader
 from randomization.dataset.validate import validate
 from randomization.dataset.video import VideoWriter, read_video
 from randomization.dataset.writer import EpisodeRecord, finalize, shard_is_complete, write_shard
+from tests.randomization.dataset.edits import edit_info
 
 H, W, N = 32, 40, 6
 FEATURES = [
@@ -166,15 +167,6 @@ def _edit_manifest(fn):
     return damage
 
 
-def _edit_info(fn):
-    def damage(root):
-        p = root / "meta" / "info.json"
-        info = json.loads(p.read_text())
-        fn(info)
-        p.write_text(json.dumps(info))
-    return damage
-
-
 def _reversed_in_episode(episode):
     def fn(col, ep):
         sel = ep == episode
@@ -201,13 +193,13 @@ DATA, CAMERA, TOUCH = layout.data_path(1), SHARD_FILES["camera video"], SHARD_FI
 BRANCHES = {
     "info.json missing": (lambda r: (r / "meta" / "info.json").unlink(), ["meta/info.json: missing"]),
     "info.json not JSON": (lambda r: (r / "meta" / "info.json").write_text("{"), ["meta/info.json: not valid JSON"]),
-    "other codebase version": (_edit_info(lambda i: i.update(codebase_version="v2.1")),
+    "other codebase version": (edit_info(lambda i: i.update(codebase_version="v2.1")),
                                ["meta/info.json: codebase_version 'v2.1' != 'v3.0'"]),
-    "info lists other shards": (_edit_info(lambda i: i.update(shards=[0])),
+    "info lists other shards": (edit_info(lambda i: i.update(shards=[0])),
                                 ["meta/info.json: lists shards [0] but meta/manifests has [0, 1]"]),
-    "info total frames": (_edit_info(lambda i: i.update(total_frames=36)),
+    "info total frames": (edit_info(lambda i: i.update(total_frames=36)),
                           ["meta/info.json: total_frames 36 != 35 in the shards"]),
-    "info total episodes": (_edit_info(lambda i: i.update(total_episodes=6)),
+    "info total episodes": (edit_info(lambda i: i.update(total_episodes=6)),
                             ["meta/info.json: total_episodes 6 != 5 in the shards"]),
     "manifest deleted": (lambda r: (r / layout.manifest_path(1)).unlink(),
                          ["meta/info.json: lists shards [0, 1] but meta/manifests has [0]",
