@@ -1,5 +1,6 @@
-# cpu: `all` with one seed on the 2-core machine without GPU in about 3 hours (projected, not yet run
-# end to end; see README "Experiments" for the measurements behind each number). --seeds N adds N - 1
+# cpu: `all` with one seed on the 2-core machine without GPU in about 3 hours (projected; a one-seed
+# pilot ran part of it on 2026-12-15, RESULTS.md: its stage costs match the projection below, and every
+# closed-loop cell it ran was 0/10, so at these sizes the tables do not separate methods). --seeds N adds N - 1
 # more policy trainings and evaluations per method (about 2.1 h a seed), nothing else.
 #
 # Projected wall time of `all`, one seed, idle machine (CPU seconds measured 2026-12-15 on this VM
