@@ -34,6 +34,8 @@ def register(sub) -> None:
     g.add_argument("--keep-failures", action="store_true",
                    help="store failed expert episodes too, flagged (success false, a failure reason), instead of "
                         "drawing replacements: --episodes draws per task (useful for CMP corpora)")
+    g.add_argument("--sensor", default=None,
+                   help="a sensor YAML (default: the shipped GelSight Mini, tacsim/gelsight/configs/gelsight_mini.yaml)")
     g.add_argument("--out", required=True)
     g.set_defaults(func=run_generate)
 
@@ -80,7 +82,7 @@ def run_generate(args) -> int:
                          shard_size=args.shard_size, camera_size=args.camera_size,
                          tactile_scale=args.tactile_scale, tactile_compression=args.tactile_compression,
                          max_steps=args.max_steps, max_draws=args.max_draws, keep_failures=args.keep_failures,
-                         cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()))
+                         cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()), sensor=args.sensor)
     summary = generate(cfg)
     print(json.dumps(summary))
     return 0

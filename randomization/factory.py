@@ -47,9 +47,14 @@ class GenerateConfig:
     max_steps: int | None = None
     keep_failures: bool = False
     max_draws: int | None = None
+    # A sensor YAML (tacsim.gelsight.config); None: the shipped GelSight Mini. Stored resolved (an
+    # absolute path; the shipped YAML named explicitly is None), so two spellings are one command.
+    sensor: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", tuple(self.tasks))
+        if self.sensor is not None:
+            object.__setattr__(self, "sensor", _resolve_sensor(self.sensor))
         if not self.tasks:
             raise ValueError("name at least one task (--task NAME or --task all)")
         if not isinstance(self.episodes, int) or self.episodes < 1:
@@ -74,6 +79,11 @@ class GenerateConfig:
         if self.max_draws is not None and (not isinstance(self.max_draws, int) or self.max_draws < self.episodes):
             raise ValueError(f"--max-draws must be an integer >= --episodes ({self.episodes}), got {self.max_draws!r}")
 
+    def sensor_config(self):
+        """The nominal (unscaled, unrandomized) sensor config every episode starts from."""
+        from tacsim.gelsight.config import load_sensor_config
+        return load_sensor_config(self.sensor)
+
     @property
     def draw_budget(self) -> int:
         """Draws per task at most. --episodes N means N kept demonstrations: failed draws are replaced
@@ -87,6 +97,20 @@ class GenerateConfig:
         d = asdict(self)
         d["spec"] = self.spec.to_dict()
         return d
+
+
+def _resolve_sensor(path: str) -> str | None:
+    """An absolute path to a sensor YAML that loads, or None for the shipped one; a bad one is refused here,
+    before any shard runs, with what was wrong."""
+    from tacsim.gelsight.config import DEFAULT_CONFIG_PATH, load_sensor_config
+    p = Path(path).expanduser().resolve()
+    if p == DEFAULT_CONFIG_PATH.resolve():
+        return None
+    try:
+        load_sensor_config(p)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ValueError(f"--sensor: {exc}") from None
+    return str(p)
 
 
 @dataclass(frozen=True)
@@ -162,9 +186,11 @@ def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
     return feats
 
 
-def _package_versions() -> dict:
-    """What made a shard besides its command: package versions, and the sensor model (the shipped
-    sensor YAML and its calibration's source, `sensor_model_id`), which no command option names."""
+def _package_versions(cfg: GenerateConfig | None = None) -> dict:
+    """What made a shard besides its command: package versions, and the sensor model (the content of
+    the command's sensor YAML and its calibration's source, `sensor_model_id`): the YAML's path is in
+    the command, but an edit to the file or another `taxim` changes the touch images without it.
+    Without a command: the shipped sensor."""
     from tacsim.gelsight.config import sensor_model_id
 
     out = {"python": platform.python_version()}
@@ -173,7 +199,7 @@ def _package_versions() -> dict:
             out[p] = version(p)
         except Exception:
             out[p] = None
-    out["sensor_model"] = sensor_model_id()
+    out["sensor_model"] = sensor_model_id(None if cfg is None else cfg.sensor_config())
     return out
 
 
@@ -186,7 +212,8 @@ def make_env(cfg: GenerateConfig, task: str):
     # physics group is drawn (the parked copies cost a little per physics step).
     kw = {"clearance_levels": True} if "physics" in cfg.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
     return TacsimEnv(task, EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size, cameras=True,
-                                     camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale), **kw)
+                                     camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale,
+                                     sensor=cfg.sensor), **kw)
 
 
 def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
@@ -297,7 +324,7 @@ def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
     write_shard(root, plan.shard, records, feats, env.config.control_hz, {
         "task": plan.task, "task_index": plan.task_index, "planned_episodes": list(plan.episodes), "failed": failed,
         "seeds": {"global_seed": cfg.seed, "episode_seeds": [s["draw"]["env_seed"] for s in summaries]},
-        "versions": _package_versions(), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
+        "versions": _package_versions(cfg), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
     }, tactile_compression=cfg.tactile_compression)
     return {"shard": plan.shard, "episodes": len(records), "failed": len(failed),
             "frames": sum(r.length for r in records), "seconds": time.perf_counter() - t0}
@@ -316,7 +343,7 @@ def config_from_dict(d: dict) -> GenerateConfig:
 # as 1, tested), so a run started one way resumes another.
 NOT_IDENTITY = ("out", "workers", "backend", "max_draws")
 # Fields added to GenerateConfig after datasets were written: a stored config without them had these values.
-ADDED_FIELDS = {"keep_failures": False, "max_draws": None}
+ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None}
 
 
 def _identity(config: dict) -> dict:
@@ -333,7 +360,7 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
     (tasks, counts, spec, sizes, seed, mode, ...) and the package versions that wrote its shards."""
     import json
     want = _identity(json.loads(json.dumps(cfg.to_dict())))  # as stored: tuples become lists
-    versions = json.loads(json.dumps(_package_versions()))
+    versions = json.loads(json.dumps(_package_versions(cfg)))
     marker = Path(cfg.out) / OWNER_MARKER
     started = [{"config": json.loads(marker.read_text())["tacsim_generate"]}] if marker.is_file() else []
     for m in started + list_manifests(Path(cfg.out)):
@@ -461,9 +488,9 @@ def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
         bar.close()
         if pool is not None:
             pool.close()  # after an exception the pool has already stopped its workers
-    from tacsim.gelsight.config import load_sensor_config, sensor_model_id
+    from tacsim.gelsight.config import sensor_model_id
 
-    sensor = load_sensor_config()
+    sensor = cfg.sensor_config()
     info = finalize(root, {"tacsim_generate": cfg.to_dict(),
                            "tacsim_sensor": {"id": sensor_model_id(sensor), "config": sensor.to_dict()}})
     manifests = list_manifests(root)

@@ -36,6 +36,7 @@ class EnvConfig:
         control_hz, physics_hz: control rate and physics rate (a whole multiple of it).
         wrist_fovy_deg: vertical field of view of the wrist camera.
         max_tcp_speed_m_per_s: a guard: a tcp faster than this ends the episode as unstable.
+        sensor: a sensor YAML (tacsim.gelsight.config), None for the shipped GelSight Mini.
     """
 
     camera_height: int = 128
@@ -48,6 +49,7 @@ class EnvConfig:
     physics_hz: float = 480.0
     wrist_fovy_deg: float = 60.0
     max_tcp_speed_m_per_s: float = 3.0
+    sensor: str | None = None
 
     def __post_init__(self) -> None:
         for k in ("camera_height", "camera_width"):
@@ -75,9 +77,9 @@ class EnvConfig:
         return cls(**d)
 
 
-def _sensor_config(scale: float):
+def _sensor_config(scale: float, path: str | None = None):
     from tacsim.gelsight.config import load_sensor_config
-    cfg = load_sensor_config()
+    cfg = load_sensor_config(path)
     if scale == 1.0:
         return cfg
     w, h = max(8, round(cfg.width_px * scale)), max(6, round(cfg.height_px * scale))
@@ -120,7 +122,7 @@ class TacsimEnv(gymnasium.Env):
         self.world.add_primitive("table", "box", (0.7, 0.6, 0.02), pose=_pose([0.45, 0.0, -0.02]),
                                  rgba=(0.55, 0.45, 0.35, 1.0))
         fingertip = assets.build_asset("gelsight_fingertip")
-        self.sensor_config = _sensor_config(cfg.tactile_scale) if cfg.tactile else None
+        self.sensor_config = _sensor_config(cfg.tactile_scale, cfg.sensor) if cfg.tactile else None
         self.robot = PandaGelSight(self.world, fingertip, assets.cache_root() / "robot", ControllerConfig(),
                                    sensor_config=self.sensor_config)
         self.task = TASKS[self.env_id](**task_kwargs)
@@ -131,7 +133,7 @@ class TacsimEnv(gymnasium.Env):
         self.cameras = {}
         if cfg.cameras or render_mode is not None:
             self._add_cameras()
-        sc = self.sensor_config or _sensor_config(cfg.tactile_scale)
+        sc = self.sensor_config or _sensor_config(cfg.tactile_scale, cfg.sensor)
         from tacsim.gelsight.constants import build_constants
         from tacsim.gelsight.optics_numpy import reference_frame
         self._reference = reference_frame(build_constants(sc), 0)

@@ -78,8 +78,9 @@ def test_shards_of_other_package_versions_are_refused(done, tmp_path):
 
 
 def test_the_dataset_records_its_sensor_model_and_another_one_is_not_mixed_in(done, tmp_path):
-    """The sensor YAML is no command option: a changed sensor model (e.g. the switch to the calibrated
-    optics) must still stop a resume, and the dataset must say which model made its touch."""
+    """The sensor YAML's path is in the command (--sensor), its content is not: a changed sensor model
+    (an edited YAML, the switch to the calibrated optics) must still stop a resume, and the dataset
+    must say which model made its touch (another --sensor: tests/randomization/test_factory_sensor.py)."""
     from tacsim.gelsight.config import sensor_model_id
     info = json.loads((done / "meta" / "info.json").read_text())
     assert info["tacsim_sensor"]["id"] == sensor_model_id()
