@@ -20,6 +20,7 @@ import multiprocessing as mp
 import os
 import signal
 import sys
+import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -43,6 +44,25 @@ def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for k, v in WORKER_THREAD_ENV.items():
         os.environ.setdefault(k, v)
+    _exit_with_parent(os.getppid())
+
+
+PARENT_POLL_S = 1.0
+
+
+def _exit_with_parent(parent: int) -> None:
+    """A parent killed outright (SIGTERM, SIGKILL, out of memory) cannot stop its workers, and a spawned
+    worker blocks on its job queue forever: seen as two orphans holding a GB each an hour after their
+    run was killed. A daemon thread ends the worker once it is re-parented. Its unfinished job lies in
+    a temporary folder that the next run sweeps."""
+    import threading
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 class _Slot:

@@ -62,3 +62,46 @@ def test_workers_are_recycled_without_the_max_tasks_per_child_deadlock():
     assert len(pids) == 7
     # 7 jobs, 2 per process: 4 processes, in order, each pid used at most twice.
     assert len(set(pids)) == 4 and max(pids.count(p) for p in set(pids)) == 2
+
+
+def _tell_and_sleep(folder: str) -> None:
+    Path(folder, f"{os.getpid()}.pid").write_text("")
+    import time
+    time.sleep(120)
+
+
+def test_workers_end_when_their_parent_is_killed_outright(tmp_path):
+    """SIGKILL (or an OOM kill) gives the parent no chance to stop its workers; they must not live on
+    as orphans blocked on their queue (seen: two 1 GB evaluation workers an hour after their run)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = ("from randomization.local_backend import run_with_processes\n"
+            "from tests.randomization.test_local_backend import _tell_and_sleep\n"
+            f"run_with_processes([({str(tmp_path)!r},)] * 2, 2, print, fn=_tell_and_sleep)\n")
+    root = Path(__file__).resolve().parents[2]
+    parent = subprocess.Popen([sys.executable, "-c", code], cwd=root)
+    try:
+        deadline = time.time() + 90
+        while len(list(tmp_path.glob("*.pid"))) < 2 and time.time() < deadline:
+            time.sleep(0.2)
+        workers = [int(p.stem) for p in tmp_path.glob("*.pid")]
+        assert len(workers) == 2, "the workers did not start"
+    finally:
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+
+    def alive(pid):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        # A zombie (exited, not yet reaped by init) is gone for every purpose here.
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z" if Path(f"/proc/{pid}/stat").exists() else False
+
+    deadline = time.time() + 10
+    while any(alive(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not [w for w in workers if alive(w)], "workers outlived their killed parent"
