@@ -18,7 +18,7 @@ through the VQ and decoder, as the trainer's `rec_mse`), beside the blank-frame 
 all 24 presses, presses 0-15 (those the calibration was fitted on) and 16-23 (held out of the
 fit), and on each corpus's held-out sim episodes (the trainer's split) for reference.
 
-    nice -n 19 .venv/bin/python bench/bench_sim2real_tactile.py [--work DIR] [--episodes 5] [--steps 800]
+    nice -n 19 .venv/bin/python bench/bench_sim2real_tactile.py [--work DIR] [--episodes 5] [--steps 800] [--ae-seed S]
 
 Re-running with the same arguments reuses the corpora and checkpoints in --work (both resume).
 """
@@ -125,17 +125,19 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--preset", default="cpu")
     p.add_argument("--steps", type=int, default=800)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the corpora's seed")
+    p.add_argument("--ae-seed", type=int, default=None, help="the AEs' seed (and held-out split); default --seed")
     p.add_argument("--threads", type=int, default=1, help="torch threads of the AE training")
     args = p.parse_args()
+    args.ae_seed = args.seed if args.ae_seed is None else args.ae_seed
 
     from policy.config import replace, tactile_preset, train_preset
     from policy.trainer import load_tactile_ae, train_tactile_ae
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(args.seed)
+    torch.manual_seed(args.ae_seed)
     model_cfg = tactile_preset(args.preset)
-    train_cfg = replace(train_preset(args.preset), steps=args.steps, seed=args.seed, num_threads=args.threads)
+    train_cfg = replace(train_preset(args.preset), steps=args.steps, seed=args.ae_seed, num_threads=args.threads)
     t_start = time.perf_counter()
     rows = {}
     real_x = real_inputs(model_cfg.norm)
@@ -143,16 +145,18 @@ def main() -> None:
     for sensor in SENSORS:
         data, corpus = make_corpus(args, work, sensor)
         print(json.dumps({"name": "corpus", "sensor": sensor, **corpus}), flush=True)
-        ck = work / f"ae-{sensor}.pt"
+        ck = work / f"ae-{sensor}-seed{args.ae_seed}.pt"
         t0 = time.perf_counter()
         metrics = train_tactile_ae(data, ck, model_cfg, train_cfg, progress=False)
         train_s = round(time.perf_counter() - t0, 1)
         model = load_tactile_ae(ck)
-        held[sensor] = held_out_inputs(data, model_cfg, args.seed)
+        held[sensor] = held_out_inputs(data, model_cfg, args.ae_seed)
         rec, blank = per_frame_mse(model, real_x)
         row = {"name": "sim2real_tactile", "sensor": sensor, "train_seconds": train_s, "steps": args.steps,
-               "trainer_rec_mse": metrics.get("rec_mse"), "trainer_rec_mse_blank": metrics.get("rec_mse_blank"),
-               "per_press_mse": [round(float(v), 5) for v in rec], "per_press_blank": [round(float(v), 5) for v in blank]}
+               "ae_seed": args.ae_seed, "trainer_rec_mse": metrics.get("rec_mse"),
+               "trainer_rec_mse_blank": metrics.get("rec_mse_blank"),
+               "per_press_mse": [round(float(v), 5) for v in rec],
+               "per_press_blank": [round(float(v), 5) for v in blank]}
         for split, sl in SPLITS.items():
             row[split] = figures(rec[sl], blank[sl])
         row["model"] = model
