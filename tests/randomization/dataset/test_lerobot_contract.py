@@ -17,16 +17,10 @@ from randomization.dataset.lerobot import contract_problems
 from randomization.dataset.validate import validate
 from randomization.dataset.writer import EpisodeRecord, finalize, write_shard
 from tests.randomization.dataset.edits import edit_info, edit_stats
+from tests.randomization.dataset.tiny import tiny_features
 
 H, W, N = 32, 40, 4
-FEATURES = [
-    layout.Feature("observation.state", "float32", (7,)),
-    layout.Feature("action", "float32", (7,)),
-    layout.Feature("observation.tactile.markers", "float32", (2 * N,), layout.xy_names("marker", N)),
-    layout.Feature("phase", "int64", (1,)),
-    layout.Feature("observation.images.wrist", "video", (H, W, 3)),
-    layout.Feature("observation.tactile.image", "video", (H, W, 3)),
-]
+FEATURES = tiny_features(H, W, N)
 INSTRUCTIONS = {0: "insert the peg into the hole", 1: "wipe the plate"}
 
 

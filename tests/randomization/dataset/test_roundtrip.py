@@ -15,16 +15,10 @@ from randomization.dataset.validate import validate
 from randomization.dataset.video import VideoWriter, read_video
 from randomization.dataset.writer import EpisodeRecord, finalize, shard_is_complete, write_shard
 from tests.randomization.dataset.edits import edit_info
+from tests.randomization.dataset.tiny import tiny_features
 
 H, W, N = 32, 40, 6
-FEATURES = [
-    layout.Feature("observation.state", "float32", (7,)),
-    layout.Feature("action", "float32", (7,)),
-    layout.Feature("observation.tactile.markers", "float32", (2 * N,), layout.xy_names("marker", N)),
-    layout.Feature("phase", "int64", (1,)),
-    layout.Feature("observation.images.wrist", "video", (H, W, 3)),
-    layout.Feature("observation.tactile.image", "video", (H, W, 3)),
-]
+FEATURES = tiny_features(H, W, N)
 
 
 def make_episode(i: int, length: int) -> EpisodeRecord:
