@@ -173,6 +173,11 @@ def seed_list(seeds) -> tuple[int, ...]:
     return tuple(sorted({int(s) for s in seeds}))
 
 
+def seed_union(*seeds) -> tuple[int, ...]:
+    """Every seed of several seed counts or seed sets (see seed_list), sorted."""
+    return seed_list(set().union(*(seed_list(s) for s in seeds)))
+
+
 def plan(names, cfg: ExperimentConfig, seeds, versions: dict | None = None) -> list[Stage]:
     """The stages of experiments `names` in run order; `seeds` (a count or the seeds, see seed_list)
     for all of them, or a dict of it by experiment; `versions`: the stage code versions to key them by

@@ -118,7 +118,7 @@ def requested(marker: dict) -> dict:
     out: dict = {}
     for name, seeds in marker["experiments"].items():
         for n in P.expand(name):
-            out[n] = P.seed_list(set(out.get(n, ())) | set(P.seed_list(seeds)))
+            out[n] = P.seed_union(out.get(n, ()), seeds)
     return out
 
 
@@ -149,8 +149,7 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
     store = StageStore(root)
     with _lock(root):
         marker = _read_marker(root)
-        marker["experiments"][name] = list(P.seed_list(set(P.seed_list(marker["experiments"].get(name, 0)))
-                                                       | set(seed_set)))
+        marker["experiments"][name] = list(P.seed_union(marker["experiments"].get(name, 0), seed_set))
         command = command or (f"experiments.runner.run({name!r}, {preset!r}, {str(out)!r}, seeds={seeds}, "
                               f"first_seed={first_seed})")
         marker["commands"].append({"argv": command, "name": name, "preset": preset, "seeds": list(seed_set),
@@ -325,8 +324,7 @@ def export(src: str | Path, into: str | Path) -> dict:
             copied += 1
         dmarker = _read_marker(dest)
         for name, seeds in marker["experiments"].items():
-            dmarker["experiments"][name] = list(P.seed_list(set(P.seed_list(dmarker["experiments"].get(name, 0)))
-                                                            | set(P.seed_list(seeds))))
+            dmarker["experiments"][name] = list(P.seed_union(dmarker["experiments"].get(name, 0), seeds))
         dmarker["commands"] += [c for c in marker.get("commands", []) if c not in dmarker["commands"]]
         dmarker["sources"].append({"dir": str(root.resolve()), "exported": time.time(), "copied": copied,
                                    "kept": kept})

@@ -28,8 +28,9 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
                              "duplicate every episode; name each source once")
         seen[real] = str(d)
     # Checked before anything is written: a refused merge leaves no half-made folder behind.
-    sensors = {str(d): json.loads((Path(d) / "meta" / "info.json").read_text()).get("tacsim_sensor")
-               for d in dirs if (Path(d) / "meta" / "info.json").is_file()}
+    infos = {str(Path(d)): json.loads((Path(d) / "meta" / "info.json").read_text())
+             for d in dirs if (Path(d) / "meta" / "info.json").is_file()}
+    sensors = {d: info.get("tacsim_sensor") for d, info in infos.items()}
     if len({str((v or {}).get("id")) for v in sensors.values()}) > 1:
         named = ", ".join(f"{k}: {(v or {}).get('id', 'not recorded (made before sensor ids)')}"
                           for k, v in sensors.items())
@@ -43,7 +44,7 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
         problems = validate(d)
         if problems:
             raise ValueError(f"{d} does not validate ({problems[0]}); fix or regenerate it before merging")
-        info = json.loads((d / "meta" / "info.json").read_text())
+        info = infos[str(d)]  # it exists: d validated
         if fps is None:
             fps = info["fps"]
         elif info["fps"] != fps:
