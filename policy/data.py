@@ -253,3 +253,23 @@ def split_episodes(episodes: np.ndarray, val_fraction: float, seed: int) -> tupl
     val_eps = set(rng.permutation(uniq)[:n_val].tolist())
     is_val = np.isin(episodes, list(val_eps))
     return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+def corpus_sensor_model(data) -> str | None:
+    """The sensor model id the factory recorded in a dataset's info.json (None: real recordings, or a
+    corpus from before datasets recorded it)."""
+    import json
+
+    p = Path(data) / "meta" / "info.json"
+    return (json.loads(p.read_text()).get("tacsim_sensor") or {}).get("id") if p.is_file() else None
+
+
+def sensor_model_mismatch(frozen_path, frozen_model: str | None, data, data_model: str | None) -> str | None:
+    """Why a frozen tactile model must not read this corpus's touch, or None. Only two known, different
+    sim sensor models clash: a model pre-trained in sim reading real frames (None) is the sim-to-real
+    use, and a checkpoint from before the id was recorded cannot be checked."""
+    if frozen_model is None or data_model is None or frozen_model == data_model:
+        return None
+    return (f"{frozen_path} was trained on touch from sensor model {frozen_model} and {data} was made with "
+            f"{data_model}: its tactile inputs would be out of distribution; train it on a corpus of the same "
+            "sensor model (or regenerate this one)")

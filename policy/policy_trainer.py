@@ -27,7 +27,7 @@ import torch
 
 from policy import policy_config as PC
 from policy.augment import random_shift
-from policy.data import split_episodes
+from policy.data import corpus_sensor_model, sensor_model_mismatch, split_episodes
 from policy.policy_data import PolicyData, file_sha256
 from policy.policy_model import PolicyModel, count_parameters
 from policy.tactile_tokens import FrozenTactile
@@ -116,7 +116,7 @@ def load_frozen(cfg: PC.PolicyConfig, cmp: str | Path | None, tactile_ae: str | 
                 "tactile_source_hw": ck["config"]["run"].get("tactile_source_hw"), "views": list(net.cfg.views),
                 "image_size": net.cfg.image_size, "norm": PC.to_dict(net.cfg.tactile.norm),
                 "primitive_dim": net.cfg.primitive_dim, "latent_shape": list(net.cfg.tactile.latent_shape),
-                "model_config": PC.to_dict(net.cfg)}
+                "model_config": PC.to_dict(net.cfg), "sensor_model": ck["config"]["run"].get("sensor_model")}
         return FrozenTactile("restac", net), info
     if kind == "tunit":
         if tactile_ae is None:
@@ -130,7 +130,7 @@ def load_frozen(cfg: PC.PolicyConfig, cmp: str | Path | None, tactile_ae: str | 
         info = {"path": str(tactile_ae), "sha256": file_sha256(tactile_ae), "kind": "tactile-ae",
                 "tactile_source_hw": ck["config"]["run"].get("tactile_source_hw"), "views": [],
                 "norm": PC.to_dict(net.cfg.norm), "latent_shape": list(net.cfg.latent_shape),
-                "model_config": PC.to_dict(net.cfg)}
+                "model_config": PC.to_dict(net.cfg), "sensor_model": ck["config"]["run"].get("sensor_model")}
         return FrozenTactile("tunit", net), info
     return None, None
 
@@ -143,12 +143,6 @@ def _check_tactile_size(info: dict | None, data_hw) -> None:
         raise CheckpointError(f"{info['path']} was trained on {src[0]}x{src[1]} tactile frames, the dataset has "
                               f"{data_hw[0]}x{data_hw[1]}: train the {info['kind']} on this corpus (or one of the "
                               "same --tactile-scale) first")
-
-
-def _dataset_sensor_model(data) -> str | None:
-    """The sensor model id the factory recorded in the dataset's info.json (None before it did)."""
-    p = Path(data) / "meta" / "info.json"
-    return (json.loads(p.read_text()).get("tacsim_sensor") or {}).get("id") if p.is_file() else None
 
 
 def _episodes_for_task(root, task: str | None) -> list[int] | None:
@@ -229,6 +223,9 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         torch.set_num_threads(t.num_threads)
     _seed_all(t.seed)
     frozen, finfo = load_frozen(cfg, cmp, tactile_ae)
+    clash = finfo and sensor_model_mismatch(finfo["path"], finfo.get("sensor_model"), data, corpus_sensor_model(data))
+    if clash:
+        raise CheckpointError(clash)
     episodes = _episodes_for_task(data, task)
     fimg = (tuple(finfo["views"]), finfo["image_size"]) if finfo and finfo["kind"] == "cmp" else None
     from policy.config import TactileNormConfig
@@ -249,7 +246,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
            "dataset": {"path": str(Path(data).resolve()), "episodes": len(pdata.episode_list),
                        "episode_indices": pdata.episode_list, "frames": len(pdata),
                        "global_seeds": sorted({d[0] for d in draws}), "draws": [list(d) for d in draws],
-                       "sensor_model": _dataset_sensor_model(data)},
+                       "sensor_model": corpus_sensor_model(data)},
            "frozen": finfo, "camera_size": pdata.camera_size, "views": views,
            "tactile_hw": list(pdata.tactile_hw) if pdata.tactile_hw else None,
            "prev_action_source": pdata.prev_action_source, "instructions": pdata.instructions,

@@ -26,7 +26,7 @@ import torch
 from policy import config as C
 from policy.augment import random_shift
 from policy.cmp import CrossModalPredictor
-from policy.data import CMPFrames, split_episodes
+from policy.data import CMPFrames, corpus_sensor_model, sensor_model_mismatch, split_episodes
 from policy.metrics import run_cmp, summarize
 from policy.primitives import code_usage
 from policy.tactile_ae import TactileAutoencoder
@@ -255,7 +255,7 @@ def train_tactile_ae(data: str | Path, out: str | Path, model_cfg: C.TactileAECo
     va = va if len(va) else tr
     model = TactileAutoencoder(model_cfg)
     run = {"data": str(data), "train_frames": int(len(tr)), "val_frames": int(len(va)),
-           "tactile_source_hw": list(frames.source_hw)}
+           "tactile_source_hw": list(frames.source_hw), "sensor_model": corpus_sensor_model(data)}
     ws = _start("tactile-ae", out, model_cfg, train_cfg, run, model, fresh)
     ev = _eval_subset(va, train_cfg.eval_frames)
 
@@ -319,6 +319,10 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
         source_hw = ck["config"]["run"].get("tactile_source_hw")
     ae = None
     if tactile_ae is not None and init is None:
+        clash = sensor_model_mismatch(tactile_ae, load_checkpoint(tactile_ae, "tactile-ae")["config"]["run"]
+                                      .get("sensor_model"), data, corpus_sensor_model(data))
+        if clash:
+            raise CheckpointError(clash)
         ae = load_tactile_ae(tactile_ae)
         model_cfg = C.replace(model_cfg, tactile=ae.cfg)
         freeze_ae = True
@@ -331,7 +335,8 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
     run = {"data": str(data), "tactile_ae": None if tactile_ae is None else str(tactile_ae),
            "init": None if init is None else str(init), "freeze_ae": freeze_ae,
            "train_frames": int(len(tr)), "val_frames": int(len(va)), "episodes": episodes,
-           "tactile_source_hw": list(frames.source_hw), "contact_source": frames.contact_source}
+           "tactile_source_hw": list(frames.source_hw), "contact_source": frames.contact_source,
+           "sensor_model": corpus_sensor_model(data)}
     ws = _start("cmp", out, model_cfg, train_cfg, run, model, fresh)
     ev = _eval_subset(va, train_cfg.eval_frames)
 

@@ -220,3 +220,33 @@ def test_a_loaded_policy_drives_the_env_its_requirements_describe(trained):
         env.close()
     assert again.actions.shape == (16, 7) and np.isfinite(again.actions).all()
     assert np.array_equal(p._prev_action, out.actions[p.n_action_steps - 1])  # the CMP saw the executed action
+
+
+def test_frozen_touch_models_refuse_a_corpus_of_another_sensor_model(factory, tmp_path):
+    # A CMP / tactile AE pre-trained on one sensor model's images, frozen under a policy (or a CMP) trained
+    # on another's, would read out-of-distribution touch without anything saying so.
+    import shutil
+
+    from policy.trainer import CheckpointError, load_checkpoint, train_cmp
+    from policy import config as C
+    from tacsim.gelsight.config import sensor_model_id
+    root, cmp, ae = factory
+    assert load_checkpoint(cmp)["config"]["run"]["sensor_model"] == sensor_model_id()
+    assert load_checkpoint(ae)["config"]["run"]["sensor_model"] == sensor_model_id()
+    other = tmp_path / "other-sensor"
+    shutil.copytree(root, other)
+    info = other / "meta" / "info.json"
+    meta = json.loads(info.read_text())
+    meta["tacsim_sensor"]["id"] = "another-model"
+    info.write_text(json.dumps(meta))
+    with pytest.raises(CheckpointError, match=r"cmp\.pt was trained on touch from sensor model .* was made with "
+                                              r"another-model.*same sensor model"):
+        policy.train_policy(other, tmp_path / "p.pt", "restacvla", "smoke", cmp=cmp, train_cfg=smoke_train(2),
+                            progress=False)
+    with pytest.raises(CheckpointError, match=r"ae\.pt was trained on touch from sensor model"):
+        policy.train_policy(other, tmp_path / "q.pt", "vla-tunit", "smoke", tactile_ae=ae, train_cfg=smoke_train(2),
+                            progress=False)
+    with pytest.raises(CheckpointError, match=r"ae\.pt was trained on touch from sensor model"):
+        train_cmp(other, tmp_path / "c.pt", C.cmp_preset("smoke"), C.replace(C.train_preset("smoke"), steps=2),
+                  tactile_ae=ae, progress=False)
+    assert not any(tmp_path.glob("*.pt")), "nothing is written before the refusal"
