@@ -233,6 +233,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         from policy.eval.video import EpisodeVideo
         film = EpisodeVideo(video_path, fps=env.config.control_hz, task=task, episode=episode)
     phases, ft, gel, touching = [info["phase"]], [_f(info.get("ft_force_n"))], [_f(info["tactile_normal_force_n"])], []
+    # How close the held part came to the target's axis (insertion-type tasks report it): what says whether a
+    # failed episode missed by centimetres or by the last millimetre.
+    lateral = [_f(info["lateral_error_mm"])] if "lateral_error_mm" in info else None
     chunks: list[dict] = []
     queue: list[np.ndarray] = []
     last_chunk: dict = {}
@@ -261,6 +264,8 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
             ft.append(_f(info.get("ft_force_n")))
             gel.append(_f(info["tactile_normal_force_n"]))
             touching.append(bool(info.get("tactile_in_contact", True)))
+            if lateral is not None:
+                lateral.append(_f(info.get("lateral_error_mm")))
             if terminated or truncated:
                 break
     except BaseException:
@@ -286,7 +291,8 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                     "corruptions": _plain(corruptor.applied)},
         "success": bool(info["success"]), "aligned": bool(info["ever_aligned"]), "final_phase": info["phase"],
         "phases_reached": reached, "phase_per_step": phases, "ft_force_per_step": ft,
-        "gel_force_per_step": gel, "steps": int(steps), "failure": failure_reason(info, touching),
+        "gel_force_per_step": gel, **({"lateral_error_mm_per_step": lateral} if lateral is not None else {}),
+        "steps": int(steps), "failure": failure_reason(info, touching),
         "policy_queries": len(chunks), "chunks": chunks, "video": str(video_path.name) if video_path else None,
         "wall_s": round(time.perf_counter() - t0, 3),
     }

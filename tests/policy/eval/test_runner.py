@@ -136,6 +136,13 @@ def test_expert_matches_rollout(tmp_path):
         d = ro["episodes_detail"][0]
         assert (r["success"], r["aligned"], r["steps"]) == (d["success"], d["aligned"], d["steps"])
     assert any(r["success"] for r in recs), "no expert success: the comparison would be vacuous"
+    for r in recs:
+        # The part's distance from the hole's axis, per step: the start is 40-110 mm away, a success ends
+        # inside the 2 mm alignment tolerance.
+        lat = r["lateral_error_mm_per_step"]
+        assert len(lat) == r["steps"] + 1 and lat[0] > 2.0
+        if r["success"]:
+            assert lat[-1] < 2.0
 
 
 def test_chunks_executed_and_diagnostics_recorded(monkeypatch, tmp_path):
