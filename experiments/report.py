@@ -63,7 +63,7 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
     out = {}
     for m in table.methods:
         cells = {c.name: [] for c in table.cells}
-        used, failures, reached = [], {}, {}
+        used, failures, reached, closest = [], {}, {}, {}
         for s in P.seed_list(seeds):
             for c in table.cells:
                 if c.task not in planner.cfg.tasks:
@@ -77,10 +77,13 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
                         where = reached.setdefault(f"{c.task}|{c.suite}", [])
                         for r in recs:
                             where.append(_furthest_phase(r))
+                            if r.get("lateral_error_mm_per_step"):
+                                closest.setdefault(f"{c.task}|{c.suite}", []).append(
+                                    min(r["lateral_error_mm_per_step"]))
                             if not r.get("success"):
                                 why = r.get("failure") or "unknown"
                                 failures[why] = failures.get(why, 0) + 1
-        out[m] = {"cells": cells, "stages": used, "failures": failures, "reached": reached}
+        out[m] = {"cells": cells, "stages": used, "failures": failures, "reached": reached, "closest": closest}
     return out
 
 
@@ -228,8 +231,12 @@ def progress_rows(table: paper.Table, data: dict) -> list[dict]:
         for where, furthest in data[m]["reached"].items():
             task, suite = where.split("|")
             f = np.asarray(furthest)
+            near = data[m].get("closest", {}).get(where)
             out.append({"method": m, "task": task, "suite": suite, "episodes": int(len(f)),
-                        "reached": {p: float((f >= i).mean()) for i, p in enumerate(PHASES) if i > 0}})
+                        "reached": {p: float((f >= i).mean()) for i, p in enumerate(PHASES) if i > 0},
+                        # The median over episodes of the part's closest approach to the target's axis (mm);
+                        # None where the task reports no lateral error or the records predate it.
+                        "closest_mm": None if not near else float(np.median(near))})
     return out
 
 
@@ -241,11 +248,14 @@ def progress_markdown(rows: list[dict]) -> list[str]:
     shown = PHASES[1:]
     lines = ["## How far the episodes got", "",
              "Share of episodes (%) that reached each phase at least once (tasks.base phases; seeds pooled), from "
-             "episodes.jsonl `phases_reached`.", "",
-             "| Method | task | suite | episodes | " + " | ".join(shown) + " |", "|---|---|---|---|" + "---|" * len(shown)]
+             "episodes.jsonl `phases_reached`. Closest: the median over episodes of the held part's smallest "
+             "distance from the target's axis (mm, `lateral_error_mm_per_step`; - where the task has none).", "",
+             "| Method | task | suite | episodes | " + " | ".join(shown) + " | closest (mm) |",
+             "|---|---|---|---|" + "---|" * len(shown) + "---|"]
     for r in rows:
+        near = r.get("closest_mm")
         lines.append(f"| `{r['method']}` | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | "
-                     + " | ".join(_pct(r["reached"][p]) for p in shown) + " |")
+                     + " | ".join(_pct(r["reached"][p]) for p in shown) + f" | {'-' if near is None else f'{near:.1f}'} |")
     return lines
 
 

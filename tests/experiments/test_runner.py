@@ -386,7 +386,11 @@ def test_progress_counts_the_furthest_phase_of_each_episode_once():
     data = {m: {"reached": {f"{paper.PEG}|nominal": [0, 2, 4]} if m == "vla" else {}} for m in paper.TABLE1.methods}
     (row,) = report.progress_rows(paper.TABLE1, data)
     assert row["reached"] == {"pre-contact": 2 / 3, "alignment": 2 / 3, "interaction": 1 / 3, "success": 1 / 3}
-    assert "| `vla` | PegInHole-v0 | nominal | 3 | 66.7 | 66.7 | 33.3 | 33.3 |" in report.progress_markdown([row])
+    assert "| `vla` | PegInHole-v0 | nominal | 3 | 66.7 | 66.7 | 33.3 | 33.3 | - |" in report.progress_markdown([row])
+    # With the per-step lateral error recorded: the median over episodes of each one's closest approach.
+    data["vla"]["closest"] = {f"{paper.PEG}|nominal": [12.0, 3.5, 0.4]}
+    (row,) = report.progress_rows(paper.TABLE1, data)
+    assert row["closest_mm"] == 3.5 and report.progress_markdown([row])[-1].endswith("| 3.5 |")
 
 
 def test_the_write_up_shows_each_policys_held_out_fit(tmp_path):
