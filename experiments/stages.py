@@ -28,8 +28,9 @@ from typing import Callable
 # Bumped when a kind's stage function changes what it writes for the same inputs, so that stored
 # results of the old code are not mistaken for the new one's.
 # demos / cmp-corpus 2: the default sensor renders the calibrated GelSight Mini optics (issue 17), and
-# datasets record their sensor model.
-STAGE_VERSIONS = {"demos": 2, "cmp-corpus": 2, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 1, "primitives": 1}
+# datasets record their sensor model. 3: PyBullet's gel compliance follows the sensor's foundation model
+# (the experts' physics changed; the sensor model id changed with it).
+STAGE_VERSIONS = {"demos": 3, "cmp-corpus": 3, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 1, "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt",
            "policy": "policy.pt", "eval": "eval", "primitives": "primitives.npz"}

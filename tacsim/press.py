@@ -1,9 +1,10 @@
 """`tacsim press`: press an indenter into a GelSight Mini in a real PyBullet + SAPIEN scene.
 
-The gel is a static box whose top face is the sensing surface (world z = 0); its compliance is the
-PyBullet contact stiffness from the sensor config. The indenter hangs on a fixed constraint that is
-driven down until PyBullet reports the requested penetration, then moved sideways (shear) and turned
-about the normal (twist). The depth camera behind the gel sees the penetration; the gel model
+The gel is a static box whose top face is the sensing surface (world z = 0); its compliance is
+PyBullet's contact stiffness, which the sensor moves at each read until the engine's normal force is
+the elastic foundation's (docs/sensor.md, "Gel mechanics"). The indenter hangs on a fixed constraint
+that is driven down until PyBullet reports the requested penetration, then moved sideways (shear)
+and turned about the normal (twist). The depth camera behind the gel sees the penetration; the gel model
 (`tacsim.gelsight.mechanics`) turns it into force, shear and twist, and the optics into an image.
 """
 
@@ -72,7 +73,8 @@ class PressResult:
     contact_area_mm2: float
     renders: int
     contact_points: int = 0           # PyBullet's contact points on the gel (the force does not count them)
-    engine_normal_force_n: float = 0.0  # PyBullet's total normal force on the gel (its penalty law)
+    engine_normal_force_n: float = 0.0  # PyBullet's total normal force on the gel in the frame's read
+    engine_stiffness_n_per_m: float = 0.0  # the gel's PyBullet stiffness after the last read
 
 
 def load_indenter_mesh(path: str | Path, units: str = "mm"):
@@ -216,7 +218,8 @@ def run_press(cfg: PressConfig) -> PressResult:
         area = float(frame.contact_mask.sum()) * sensor_cfg.mm_per_px ** 2
         return PressResult(config=cfg, frame=frame, reference=reference, measured_depth_mm=measured,
                            contact_area_mm2=area, renders=sensor.renders, contact_points=len(sensor.contacts()),
-                           engine_normal_force_n=float(sum(c[9] for c in sensor.contacts())))
+                           engine_stiffness_n_per_m=sensor.contact_stiffness_n_per_m,
+                           engine_normal_force_n=sensor.engine_normal_force_n)
 
 
 PRESS_FILES = ("tactile.png", "reference.png", "indentation.npy", "markers.npz", "frame.json", "contact_sheet.png")
@@ -255,6 +258,7 @@ def write_press_outputs(result: PressResult, out_dir: str | Path) -> dict[str, P
         "shear_force_n": list(f.shear_force_n), "twist_deg": math.degrees(f.twist_rad),
         "contact_area_mm2": result.contact_area_mm2, "contact_points": result.contact_points,
         "engine_normal_force_n": result.engine_normal_force_n,
+        "engine_stiffness_n_per_m": result.engine_stiffness_n_per_m,
         "max_marker_displacement_px": float(np.abs(f.marker_displacement).max()) if len(f.markers_initial) else 0.0,
         "press_config": {k: v for k, v in asdict(cfg).items() if k != "sensor"},
         "sensor_config": cfg.sensor.to_dict(),

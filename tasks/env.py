@@ -190,6 +190,10 @@ class TacsimEnv(gymnasium.Env):
         self.task.step_count = 0
         self.task.ever_aligned = False
         self.world.control_steps = 0
+        if self.robot.sensor is not None:
+            # The gel's PyBullet stiffness follows the touch model (docs/sensor.md "Gel mechanics");
+            # an episode starts from the config's, not from where the last one left it.
+            self.robot.sensor.reset_compliance()
         self._flush_contacts()
         self.task.begin_episode(options or {})
         self.task.initialize_episode(self.np_random, options or {})

@@ -54,7 +54,7 @@ class LightbulbScrewing(InsertionTask):
     perturbations = ("grasp",)
     grasp_limits = (5.0, 2.0, 10.0)
     instruction = "screw the lightbulb into the socket"
-    grip_force_n = 15.0         # 0.75 mm into the 4 mm gel (20 kN/m)
+    grip_force_n = 15.0         # about 0.6 mm into the 4 mm gel (its foundation force over the bulb)
     resist_base_nm = 0.02
     resist_seated_nm = 0.15
 

@@ -33,13 +33,25 @@ def _nonneg(name: str, value: float) -> None:
         raise SensorConfigError(f"{name} must be a non-negative finite number, got {value!r}")
 
 
+# How PyBullet's gel contact follows the sensor's model: "foundation" (the engine's summed normal
+# force is fed back to the foundation's, docs/sensor.md "Gel mechanics"), "penalty" (a constant
+# per-point stiffness, tacsim before issue 17's compliance fix).
+COMPLIANCE_MODES = ("foundation", "penalty")
+
+
 @dataclass(frozen=True)
 class GelConfig:
     thickness_mm: float = 4.0
     kernel_sigmas_mm: tuple[float, ...] = (0.25, 0.6, 1.2)
     kernel_weights: tuple[float, ...] = (0.5, 0.3, 0.2)
+    # PyBullet's penalty on the gel link (N/m per contact point) and its damping (N s/m). With
+    # compliance "foundation" they are the starting point that a feedback on each sensor read moves
+    # (the damping with sqrt(stiffness), a constant damping ratio) until the engine's summed normal
+    # force equals the foundation's below; with "penalty" they stay fixed (the engine ignores area).
     contact_stiffness_n_per_m: float = 20000.0
     contact_damping_n_s_per_m: float = 50.0
+    compliance: str = "foundation"
+    compliance_range_n_per_m: tuple[float, float] = (1000.0, 100000.0)
     friction: float = 1.0
     shear_stiffness_n_per_mm: float = 2.0
     # Elastic-foundation modulus E_c of the layer (MPa): pressure = E_c * indentation / thickness.
@@ -59,6 +71,17 @@ class GelConfig:
             raise SensorConfigError(f"gel.kernel_weights must sum to 1, got {sum(self.kernel_weights)}")
         _positive("gel.contact_stiffness_n_per_m", self.contact_stiffness_n_per_m)
         _nonneg("gel.contact_damping_n_s_per_m", self.contact_damping_n_s_per_m)
+        if self.compliance not in COMPLIANCE_MODES:
+            raise SensorConfigError(f"gel.compliance must be one of {', '.join(COMPLIANCE_MODES)}, "
+                                    f"got {self.compliance!r}")
+        if len(self.compliance_range_n_per_m) != 2:
+            raise SensorConfigError("gel.compliance_range_n_per_m takes two numbers (lowest, highest N/m), "
+                                    f"got {self.compliance_range_n_per_m!r}")
+        lo, hi = self.compliance_range_n_per_m
+        _positive("gel.compliance_range_n_per_m[0]", lo)
+        _positive("gel.compliance_range_n_per_m[1]", hi)
+        if lo > hi:
+            raise SensorConfigError(f"gel.compliance_range_n_per_m must be (lowest, highest), got {lo}, {hi}")
         _nonneg("gel.friction", self.friction)
         _positive("gel.shear_stiffness_n_per_mm", self.shear_stiffness_n_per_mm)
         _positive("gel.foundation_modulus_mpa", self.foundation_modulus_mpa)
@@ -246,7 +269,8 @@ def sensor_model_id(cfg: SensorConfig | None = None) -> str:
     """A short fingerprint of the sensor model that made a dataset or that a policy was trained on:
     every field of the (nominal, unscaled) config plus, for a calibration, where it comes from (the
     `taxim` package's version for a preset, the file's bytes for an .npz). Two ids differ whenever the
-    touch images could, so a corpus is not resumed, nor a policy evaluated, with another sensor model."""
+    touch images could, or the gel's physics (`gel.compliance` and its range are fields), so a corpus
+    is not resumed, nor a policy evaluated, with another sensor model."""
     import hashlib
     import json
 

@@ -117,3 +117,56 @@ def load_shear(force_t_n, torque_n_mm: float, normal_n: float, patch: ContactPat
 def spherical_cap_volume_mm3(radius_mm: float, depth_mm: float) -> float:
     """Volume of a sphere of radius R below a plane at depth d: pi d^2 (3R - d) / 3."""
     return math.pi * depth_mm ** 2 * (3.0 * radius_mm - depth_mm) / 3.0
+
+
+# -- PyBullet's compliance: the engine's gel follows the foundation -------------------------------
+# PyBullet's gel is a penalty per contact point (F_i = k * penetration_i), which cannot follow area.
+# The gel link's k is instead a controlled quantity: at each sensor read it moves toward the value at
+# which the engine's summed normal force on the gel equals the foundation's force at the indentation
+# of that same frame. Feedback on the summed force, rather than a k computed from the geometry,
+# is right whatever PyBullet's contact-point layout and however it splits the load between them.
+#
+# Gain: k <- k * (F_model / F_engine)^COMPLIANCE_GAIN. Under a held depth (a press rig) the engine's
+# force is proportional to k, so log k's error shrinks by 1 - gain per read; under a held load (a
+# gripper pushing with its force limit) the model's force goes as k^-m (m = 1 for a flat face, 1.5
+# for a line, 2 for a sphere's cap, 3 for a corner: a peg's chamfered rim), so the error shrinks by
+# 1 - m * gain. 1/3 converges without overshoot for every m up to 3 (factors 0.67 to 0) and still
+# converges, ringing, up to m = 6; 0.5 made a held peg's corner contact ring (model force 92, 12,
+# 49, 25, 21 N at a constant 20 N grip).
+COMPLIANCE_GAIN = 1.0 / 3.0
+# No update while the two forces agree within 5 %: at steady state k stays exactly constant (no
+# chatter from contact noise), and two runs whose renders differ in the last digits (another
+# tactile size) keep the same k and hence the same physics.
+COMPLIANCE_DEADBAND = 0.05
+# At most x2 (or /2) per read, so one transient frame (an impact) cannot throw k far.
+COMPLIANCE_MAX_STEP = 2.0
+# k lives on a 1 % log grid: an update that lands within a grid step of another run's gives the same k.
+COMPLIANCE_GRID = 1.01
+# Below this engine load (N) the ratio is contact noise (a grazing touch), not a force to match.
+COMPLIANCE_MIN_FORCE_N = 0.05
+
+
+def compliance_update(stiffness_n_per_m: float, model_force_n: float, engine_force_n: float,
+                      stiffness_range_n_per_m: tuple[float, float]) -> float:
+    """One feedback step of the gel link's PyBullet contact stiffness (N/m).
+
+    Args:
+        stiffness_n_per_m: the stiffness PyBullet used for the frame.
+        model_force_n: the foundation's normal force at that frame's indentation.
+        engine_force_n: PyBullet's summed normal force on the gel in the same frame.
+        stiffness_range_n_per_m: (lowest, highest) stiffness allowed.
+
+    Returns:
+        The stiffness for the next frame: unchanged within the dead band or without a usable force,
+        else moved by (model / engine)^gain, at most x2 either way, on the 1 % grid, in the range.
+    """
+    if model_force_n <= 0.0 or engine_force_n <= COMPLIANCE_MIN_FORCE_N:
+        return stiffness_n_per_m
+    ratio = model_force_n / engine_force_n
+    if abs(math.log(ratio)) <= math.log1p(COMPLIANCE_DEADBAND):
+        return stiffness_n_per_m
+    step = min(max(ratio ** COMPLIANCE_GAIN, 1.0 / COMPLIANCE_MAX_STEP), COMPLIANCE_MAX_STEP)
+    g = math.log(COMPLIANCE_GRID)
+    k = math.exp(round(math.log(stiffness_n_per_m * step) / g) * g)
+    lo, hi = stiffness_range_n_per_m
+    return min(max(k, lo), hi)

@@ -17,14 +17,17 @@ from scipy.spatial.transform import Rotation
 from tacsim.camera import CameraConfig
 from tacsim.gelsight.config import SensorConfig
 from tacsim.gelsight.constants import build_constants
-from tacsim.gelsight.mechanics import (contact_patch, load_shear, normal_force_n, shear_limit_mm,
-                                      twist_limit_rad)
+from tacsim.gelsight.mechanics import (compliance_update, contact_patch, load_shear, normal_force_n,
+                                      shear_limit_mm, twist_limit_rad)
 from tacsim.gelsight.optics_numpy import TactileFrame, indentation_from_depth, reference_frame, render_frame
 from tacsim.transforms import Pose
 
 # Camera axes (x forward, y left, z up) expressed in the gel frame (x right, y down, z out).
 _CAMERA_IN_GEL = Pose.from_rotation(np.zeros(3), Rotation.from_matrix(
     np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])))
+# Reads to wait, after the gel's contact manifolds were rebuilt on a stiffness change, for PyBullet to
+# find as many contact points as before (it adds about one a step as the contact moves).
+REBUILD_WAIT_READS = 3
 
 
 class GelSightSensor:
@@ -48,8 +51,8 @@ class GelSightSensor:
         self._anchor_body: int | None = None
         g = config.gel
         # The gel's compliance lives in the contact: a penalty stiffness lets objects sink in.
-        world.pb.changeDynamics(body.uid, link, contactStiffness=g.contact_stiffness_n_per_m,
-                                contactDamping=g.contact_damping_n_s_per_m, lateralFriction=g.friction)
+        world.pb.changeDynamics(body.uid, link, lateralFriction=g.friction)
+        self.reset_compliance()
         w_mm, h_mm = config.size_mm
         dw = max(1, round(config.width_px * config.depth_render_scale))
         dh = max(1, round(config.height_px * config.depth_render_scale))
@@ -59,6 +62,8 @@ class GelSightSensor:
                          orthographic=True, ortho_half_width=w_mm / 2000.0, ortho_half_height=h_mm / 2000.0),
             mount=(body, link, gel_frame * _CAMERA_IN_GEL))
         self.renders = 0  # depth captures actually rendered (tests check the no-contact shortcut)
+        # PyBullet's summed normal force on the gel at the last read (N): what the feedback matched.
+        self.engine_normal_force_n = 0.0
 
     def set_config(self, config: SensorConfig, seed: int | None = None) -> None:
         """Swap the sensor description (domain randomization between episodes). The field of view
@@ -71,12 +76,70 @@ class GelSightSensor:
                              "thickness (the depth camera is built for them); make a new sensor instead")
         self.config = config
         self.const = build_constants(config)
-        g = config.gel
-        self.world.pb.changeDynamics(self.body.uid, self.link, contactStiffness=g.contact_stiffness_n_per_m,
-                                     contactDamping=g.contact_damping_n_s_per_m, lateralFriction=g.friction)
+        self.world.pb.changeDynamics(self.body.uid, self.link, lateralFriction=config.gel.friction)
+        self.reset_compliance()
         self._anchor = None
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+
+    @property
+    def contact_stiffness_n_per_m(self) -> float:
+        """The penalty stiffness PyBullet uses on the gel link now (N/m per contact point)."""
+        return self._stiffness
+
+    def reset_compliance(self) -> None:
+        """Put PyBullet's gel back to the config's starting stiffness and damping (a new episode, a
+        new config, a contact that ended), so its physics does not depend on what touched it before."""
+        self._set_stiffness(self.config.gel.contact_stiffness_n_per_m)
+        # A fresh start: nothing from the previous contact (or episode) to wait for.
+        self._points = 0  # PyBullet's contact points on the gel at the previous read
+        self._rebuild_wait = (0, 0)  # (points before the last manifold rebuild, reads left to wait for them)
+
+    def _set_stiffness(self, k: float) -> None:
+        g, pb = self.config.gel, self.world.pb
+        self._stiffness = float(k)
+        # Damping with sqrt(k) keeps the damping ratio of a part resting on the gel that of the
+        # configured pair, whatever the stiffness.
+        damping = g.contact_damping_n_s_per_m * math.sqrt(k / g.contact_stiffness_n_per_m)
+        pb.changeDynamics(self.body.uid, self.link, contactStiffness=float(k), contactDamping=damping)
+        # Bullet copies the stiffness into a contact point when the point is made and keeps it while
+        # the point persists; a convex pair adds one point per step, so a held contact's older
+        # points would keep the stiffness they were born with (a lying cylinder: three of four
+        # points at 26 kN/m with the gel set to 1 kN/m). Dropping the gel's contact manifolds and
+        # rebuilding them at once (Bullet regenerates a whole manifold for a new pair) puts every
+        # point on the new stiffness; only the solver's warm start of those points is lost.
+        contacts = self.contacts()
+        pairs = {(c[2], c[4]) for c in contacts}
+        self._rebuild_wait = (len(contacts), REBUILD_WAIT_READS)
+        if pairs:
+            for other, link in pairs:
+                pb.setCollisionFilterPair(self.body.uid, other, self.link, link, 0)
+            pb.performCollisionDetection()
+            for other, link in pairs:
+                pb.setCollisionFilterPair(self.body.uid, other, self.link, link, 1)
+            pb.performCollisionDetection()
+
+    def _follow_foundation(self, model_n: float, engine_n: float, points: int) -> None:
+        """Move PyBullet's gel stiffness toward the value at which its summed normal force equals the
+        foundation's (mechanics.compliance_update); nothing in "penalty" mode.
+
+        Only while PyBullet's contact is settled: as many points as at the previous read, and, after
+        a rebuild (`_set_stiffness`), as many as before it (for at most REBUILD_WAIT_READS reads). A
+        manifold still gaining points carries the load on too few of them; matching that frame's
+        force is undone when the rest arrive (a lying cylinder pressed 2 mm cycled between 1 and 2
+        points, 49 and 111 N, while the model said 73 N)."""
+        g = self.config.gel
+        settled, self._points = points == self._points, points
+        want, left = self._rebuild_wait
+        if points < want and left > 0:
+            self._rebuild_wait = (want, left - 1)
+            return
+        self._rebuild_wait = (0, 0)
+        if g.compliance != "foundation" or not settled:
+            return
+        k = compliance_update(self._stiffness, model_n, engine_n, g.compliance_range_n_per_m)
+        if k != self._stiffness:
+            self._set_stiffness(k)
 
     def gel_pose(self) -> Pose:
         return self.world.link_pose(self.body, self.link) * self.gel_frame
@@ -116,8 +179,13 @@ class GelSightSensor:
         """
         noise_index = int(self._rng.integers(len(self.const.noise_bank)))
         contacts = self.contacts()
+        self.engine_normal_force_n = float(sum(c[9] for c in contacts))
         if not contacts:
-            self._anchor = None
+            self._anchor, self._points = None, 0
+            if self._stiffness != self.config.gel.contact_stiffness_n_per_m:
+                # A contact that ended: the next one starts from the config's stiffness, not from
+                # what suited the last object.
+                self.reset_compliance()
             return reference_frame(self.const, noise_index)
         ind = self.capture_indentation(contacts)
         if not ind.any():  # touching PyBullet-wise but not penetrating visibly (sub-pixel contact)
@@ -142,10 +210,12 @@ class GelSightSensor:
         # combined friction); the gel slips where the engine lets the object slide.
         mu = g.friction * self.world.pb.getDynamicsInfo(other, other_link)[1]
         # The friction limit is the engine's: PyBullet decides whether the contact sticks, from its
-        # own normal load, and the gel must not show slip while the part is held. (That load is not
-        # the foundation force: PyBullet's per-point penalty gives 0.3-6 N per mm^3 of indented
-        # volume over the experts' grasps against 0.625; docs/sensor.md, "The GelSight Mini".)
-        load_n = float(sum(c[9] for c in contacts))
+        # own normal load, and the gel must not show slip while the part is held. (With compliance
+        # "foundation" that load is the foundation force within the feedback's dead band once it
+        # has settled; docs/sensor.md, "Gel mechanics".)
+        load_n = self.engine_normal_force_n
+        # PyBullet's compliance follows the model: this frame's two forces set the next frames' stiffness.
+        self._follow_foundation(normal, load_n, len(contacts))
         shear_mm, twist = self._shear_and_twist(other, to_gel, centre_gel, load_n, force_t, torque, patch, mu)
         # The tangential force the gel carries is its shear times its stiffness (equal to PyBullet's
         # friction load while that sticks and nothing else moved the contact).

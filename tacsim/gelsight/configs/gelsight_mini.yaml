@@ -11,14 +11,18 @@ gel:
   # follows the object inside the contact and falls off softly outside it, as real elastomer does.
   kernel_sigmas_mm: [0.25, 0.6, 1.2]
   kernel_weights: [0.5, 0.3, 0.2]
-  # Penalty stiffness of the gel in the physics engine (N/m per contact point) and its damping
-  # (N s/m): sets how deep PyBullet lets an object sink (a single-point contact such as a sphere:
-  # 0.25 mm at 5 N, 1 mm at 20 N). Per point, it cannot follow contact area: over the experts'
-  # grasps it gives 0.3-6 N per mm^3 of indented volume (PegInHole seed 3: 0.63-0.71), where the
-  # foundation below gives 0.625. A softer gel (5000 N/m was tried) lets a pinched tool tilt in the
-  # grasp and wiping fails.
+  # PyBullet's gel (issue 17): a penalty stiffness per contact point (N/m) and its damping (N s/m)
+  # cannot follow contact area, so with compliance "foundation" the sensor feeds back, at each read,
+  # PyBullet's summed normal force on the gel against the foundation force below, moving the
+  # stiffness (damping with its square root) until they agree within 5 %: the values here are where
+  # each new contact starts. The range bounds it: 1 kN/m lets a 4 mm sphere follow the cap law from
+  # 0.13 mm (0.08 N); 100 kN/m is twice what the whole window pressed flat on PyBullet's four corner
+  # points needs (48 kN/m). "penalty": the stiffness stays fixed (tacsim before this change; a
+  # sphere then sank 1 mm at 20 N where the model says 7.2 N). docs/sensor.md, "Gel mechanics".
   contact_stiffness_n_per_m: 20000.0
   contact_damping_n_s_per_m: 50.0
+  compliance: foundation
+  compliance_range_n_per_m: [1000.0, 100000.0]
   # The gel's friction coefficient; PyBullet multiplies it by the object's.
   friction: 1.0
   # Tangential stiffness of the layer (N/mm; a thin bonded layer has about G * area / thickness):

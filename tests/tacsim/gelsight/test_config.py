@@ -1,3 +1,5 @@
+import re
+
 import pytest
 
 from tacsim.gelsight.config import (
@@ -67,7 +69,10 @@ def test_sensor_model_id_changes_with_what_changes_the_touch_images(tmp_path):
     assert sensor_model_id() == sensor_model_id(cfg) == sensor_model_id(load_sensor_config())
     analytic = cfg.replace(optics=dataclasses.replace(cfg.optics, calibration=None))
     stiffer = cfg.replace(gel=dataclasses.replace(cfg.gel, foundation_modulus_mpa=5.0))
-    assert len({sensor_model_id(c) for c in (cfg, analytic, stiffer)}) == 3
+    # The gel's PyBullet compliance changes the physics the touch is made in (a corpus made with the
+    # constant per-point penalty is another model's).
+    penalty = cfg.replace(gel=dataclasses.replace(cfg.gel, compliance="penalty"))
+    assert len({sensor_model_id(c) for c in (cfg, analytic, stiffer, penalty)}) == 4
     # A calibration file counts by its content: rewriting it in place is another sensor model.
     f = tmp_path / "mine.npz"
     f.write_bytes(b"one")
@@ -75,3 +80,15 @@ def test_sensor_model_id_changes_with_what_changes_the_touch_images(tmp_path):
     before = sensor_model_id(mine)
     f.write_bytes(b"two")
     assert sensor_model_id(mine) != before
+
+
+@pytest.mark.parametrize("field,value,needle", [
+    ("compliance", "soft", "gel.compliance must be one of foundation, penalty"),
+    ("compliance_range_n_per_m", [1000.0], "takes two numbers"),
+    ("compliance_range_n_per_m", [5000.0, 1000.0], "(lowest, highest)"),
+])
+def test_a_bad_compliance_is_refused_with_the_field_named(field, value, needle):
+    data = SensorConfig().to_dict()
+    data["gel"][field] = value
+    with pytest.raises(SensorConfigError, match=re.escape(needle)):
+        SensorConfig.from_dict(data)

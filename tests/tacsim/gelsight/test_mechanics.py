@@ -61,10 +61,10 @@ def test_sphere_force_follows_the_cap_volume_not_a_linear_spring(sphere_presses)
     # pi d^2 (3R - d) / 3: doubling a shallow press nearly quadruples the force.
     assert force[1.0] / force[0.5] == pytest.approx(4 * 11 / 11.5, rel=0.03)
     assert force[2.0] / force[1.0] == pytest.approx(4 * 10 / 11, rel=0.03)
-    # PyBullet's own penalty stays per contact point (docs/sensor.md: a sphere sinks 1 mm at 20 N).
+    # PyBullet's own force follows the model too (before: its per-point penalty, 1 mm at 20 N).
     for d, r in sphere_presses.items():
         assert r.contact_points == 1
-        assert r.engine_normal_force_n == pytest.approx(G.contact_stiffness_n_per_m * r.measured_depth_mm / 1000, rel=0.03)
+        assert r.engine_normal_force_n == pytest.approx(r.frame.normal_force_n, rel=0.2)
 
 
 def _analytic_volume_mm3(indenter: str, r: float, d: float) -> float:
@@ -146,7 +146,9 @@ def _held_block(lateral_n, steps=50, press_n=10.0, stop_after_mm=None):
             w.sync_render()
             frames.append(sensor.read())
             moved.append(w.pb.getBasePositionAndOrientation(block.uid)[0][0] * 1000)
-            loads.append(sum(c[9] for c in sensor.contacts()))
+            # The frame's own load: a read that changed the gel's stiffness rebuilt its contact points,
+            # whose forces PyBullet reports as zero until the next step.
+            loads.append(sensor.engine_normal_force_n)
             if stop_after_mm is not None and abs(moved[-1]) > stop_after_mm:
                 break
     return frames, moved, loads
@@ -228,3 +230,95 @@ def test_held_peg_shears_the_markers_by_the_load_the_gel_carries():
         assert checked >= 5
     finally:
         env.close()
+
+
+# -- PyBullet's compliance follows the foundation (mechanics.compliance_update, GelSightSensor.read) --
+
+def test_compliance_update_moves_toward_the_model_within_its_bounds():
+    lo_hi = (1000.0, 100000.0)
+    assert mech.compliance_update(20000.0, 10.0, 10.3, lo_hi) == 20000.0      # inside the 5 % dead band
+    assert mech.compliance_update(20000.0, 0.0, 10.0, lo_hi) == 20000.0       # no indentation rendered
+    assert mech.compliance_update(20000.0, 10.0, 0.0, lo_hi) == 20000.0       # no engine load
+    softer = mech.compliance_update(20000.0, 5.0, 20.0, lo_hi)                # engine too strong
+    assert softer == pytest.approx(20000.0 * 0.25 ** mech.COMPLIANCE_GAIN, rel=0.01)
+    assert mech.compliance_update(20000.0, 1000.0, 1.0, lo_hi) == pytest.approx(40000.0, rel=0.01)  # x2 at most
+    assert mech.compliance_update(1500.0, 1.0, 100.0, lo_hi) == 1000.0        # the floor
+    assert mech.compliance_update(90000.0, 100.0, 1.0, lo_hi) == 100000.0     # the ceiling
+
+
+@pytest.mark.parametrize("indenter,depth", [("sphere", 1.0), ("cylinder", 1.0), ("cylinder", 2.0), ("cube", 1.0)])
+def test_engine_force_is_the_models_in_the_press_rig(indenter, depth):
+    """PyBullet's summed normal force on the gel equals the foundation's at the same frame within
+    20 % (stated: 5 %, the dead band). Before, with 20 kN/m per contact point, a sphere at 1 mm
+    pushed 19.8 N against the model's 7.2 N and a lying cylinder 58.5 N against 26.9 N; re-setting
+    the stiffness from the geometry alone gave the cylinder 87.5 N (its older contact points kept
+    their stiffness), and a 2 mm cylinder cycled between one and two contact points."""
+    r = run_press(PressConfig(indenter=indenter, radius_mm=4.0, depth_mm=depth))
+    assert r.measured_depth_mm == pytest.approx(depth, abs=0.02)
+    assert r.engine_normal_force_n == pytest.approx(r.frame.normal_force_n, rel=0.2)
+    assert r.engine_normal_force_n == pytest.approx(r.frame.normal_force_n, rel=0.06)
+
+
+def _sphere_under_load(force_n, reads=40):
+    """A 4 mm sphere pushed onto the gel by a constant force, the sensor read once per control step
+    (as the env does). Returns per read: PyBullet penetration (mm), engine force, model force, k."""
+    rows = []
+    with World(WorldConfig(physics_hz=480.0, control_hz=20.0)) as w:
+        t = G.thickness_mm / 1000
+        gel = w.add_primitive("gel", "box", (0.03, 0.03, t / 2), pose=Pose([0, 0, -t / 2]))
+        sensor = GelSightSensor(w, gel, -1, Pose([0, 0, -t / 2]), CFG)
+        ball = w.add_primitive("ball", "sphere", 0.004, mass=0.05, pose=Pose([0, 0, 0.004]))
+        w.pb.changeDynamics(ball.uid, -1, linearDamping=0.0)
+        for _ in range(reads):
+            for _ in range(w.config.substeps):
+                w.pb.applyExternalForce(ball.uid, -1, [0, 0, -force_n], [0, 0, 0], w.pb.WORLD_FRAME)
+                w.pb.stepSimulation()
+            w.sync_render()
+            cps = sensor.contacts()  # the frame the read sees
+            pen, engine = max((-c[8] for c in cps), default=0.0) * 1000, sum(c[9] for c in cps)
+            f = sensor.read()
+            stiffness = w.pb.getDynamicsInfo(gel.uid, -1)[9]  # what PyBullet uses from now on
+            rows.append((pen, engine, f.normal_force_n, stiffness))
+    return rows
+
+
+@pytest.fixture(scope="module")
+def loaded_spheres():
+    return {f: _sphere_under_load(f) for f in (2.0, 7.2)}
+
+
+def test_a_loaded_sphere_sinks_by_the_cap_law(loaded_spheres):
+    """Under a load F the engine's sphere sinks to the depth where 0.625 N/mm^3 x its cap volume is
+    F: 1.01 mm at 7.2 N + its weight, 0.57 mm at 2 N + its weight (before: F / 20 kN/m, 0.38 and
+    0.12 mm)."""
+    for force, rows in loaded_spheres.items():
+        load = force + 0.05 * 9.81  # the push and the 50 g sphere's weight
+        pen = rows[-1][0]  # PyBullet's penetration of the primitive sphere
+        lo, hi = 0.0, 3.0
+        for _ in range(60):  # the cap law's depth for this load, by bisection
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if K_F * mech.spherical_cap_volume_mm3(4.0, mid) < load else (lo, mid)
+        assert pen == pytest.approx(lo, rel=0.05), force
+
+
+def test_the_stiffness_settles_without_chatter(loaded_spheres):
+    """The feedback converges in a few reads and then holds k exactly: over the last half of the
+    run no update and the engine's force steady within 1 %."""
+    for force, rows in loaded_spheres.items():
+        k = [r[3] for r in rows]
+        late = rows[len(rows) // 2:]
+        assert len({r[3] for r in late}) == 1, (force, k)
+        eng = [r[1] for r in late]
+        assert max(eng) - min(eng) < 0.01 * force
+        assert rows[-1][1] == pytest.approx(rows[-1][2], rel=0.06)
+        # k moves one way only (no overshoot), from the configured 20 kN/m down
+        steps = np.diff(np.log(k))
+        assert np.all(steps <= 1e-12) or np.all(steps >= -1e-12), k
+
+
+def test_penalty_mode_keeps_the_configured_stiffness():
+    import dataclasses
+    cfg = CFG.replace(gel=dataclasses.replace(G, compliance="penalty"))
+    r = run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=1.0, sensor=cfg))
+    assert r.engine_stiffness_n_per_m == G.contact_stiffness_n_per_m
+    assert r.engine_normal_force_n == pytest.approx(G.contact_stiffness_n_per_m * r.measured_depth_mm / 1000, rel=0.03)
