@@ -6,6 +6,7 @@
     python bench/bench_compliance.py --compliance penalty     # the constant per-point stiffness (before)
     python bench/bench_compliance.py --only same-physics --seeds 1000   # touch at full vs quarter size
     python bench/bench_compliance.py --only quarter-rates --episodes 20 # expert rates, touch at quarter size
+    python bench/bench_compliance.py --only speed --tasks PegInHole PlugInsertion --seeds 1000 1001 1002
 
 Press rig (`tacsim.press.run_press`): sphere, edge, lying cylinder and cube (radius 4 mm) at 0.5 / 1 /
 2 mm; PyBullet's summed normal force on the gel against the foundation's force at the same frame's
@@ -21,6 +22,12 @@ size could change the physics. Each expert episode runs with touch at full size 
 on) and at quarter size (cameras off); reported: the first control step whose world state digest
 differs (none: identical to the end) and both outcomes. `--only quarter-rates`: the expert success
 rates of `bench_tasks.py --only rates` (seeds from 1000, touch on, cameras off) with touch at quarter size.
+
+Speed (`--only speed`): what the feedback costs (a stiffness change rebuilds the gel's contact manifolds:
+two collision passes). The same expert episodes with the constant penalty and with the foundation,
+alternating per episode so that load drifts hit both alike, after one uncounted warm-up episode;
+wall seconds per control step (reset included), touch at quarter size, cameras off; the median of the
+per-episode ratios.
 """
 
 from __future__ import annotations
@@ -132,7 +139,7 @@ def quarter_rates(task: str, episodes: int) -> dict:
 def main() -> None:
     import tasks
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("press", "grasps", "same-physics", "quarter-rates"), default=None)
+    ap.add_argument("--only", choices=("press", "grasps", "same-physics", "quarter-rates", "speed"), default=None)
     ap.add_argument("--episodes", type=int, default=20, help="episodes per task for --only quarter-rates")
     ap.add_argument("--tasks", nargs="*", default=None)
     ap.add_argument("--seeds", nargs="*", type=int, default=[1000, 1001])
@@ -180,6 +187,21 @@ def main() -> None:
         out["quarter_rates"] = [quarter_rates(env_id, args.episodes) for env_id in ids]
         for r in out["quarter_rates"]:
             print(f"  {r['task']}: {r['success_rate']:.0%}, mean steps {r['mean_steps']:.0f}, failed {r['failed_seeds']}")
+    if args.only == "speed":
+        ids = [tasks.resolve_task(t) for t in (args.tasks or sorted(tasks.TASKS))]
+        per = {"penalty": [], "foundation": []}
+        grasp_episode(ids[0], args.seeds[0], "penalty")  # warm-up, not counted: imports, the calibration fit
+        for env_id in ids:
+            for seed in args.seeds:
+                for mode in ("penalty", "foundation"):
+                    e = grasp_episode(env_id, seed, mode)
+                    per[mode].append(e["wall_s"] / e["steps"])
+                    print(f"  {env_id} seed {seed} {mode}: {1000 * per[mode][-1]:.1f} ms/step", flush=True)
+        out["speed_ms_per_step"] = {m: 1000 * float(np.mean(v)) for m, v in per.items()}
+        pairs = np.asarray(per["foundation"]) / np.asarray(per["penalty"])
+        out["speed_ratio_foundation_over_penalty_median"] = float(np.median(pairs))
+        print(f"foundation / penalty, per episode pair: median {np.median(pairs):.2f}x "
+              f"(range {pairs.min():.2f}-{pairs.max():.2f})")
     print(json.dumps(out))
 
 
