@@ -35,7 +35,8 @@ def _nonneg(name: str, value: float) -> None:
 
 # How PyBullet's gel contact follows the sensor's model: "foundation" (the engine's summed normal
 # force is fed back to the foundation's, docs/sensor.md "Gel mechanics"), "penalty" (a constant
-# per-point stiffness, tacsim before issue 17's compliance fix).
+# per-point stiffness: the default, because with the feedback a held part rocks in the softer grasp and
+# its imprint fluctuates in free space, docs/sensor.md).
 COMPLIANCE_MODES = ("foundation", "penalty")
 
 
@@ -50,7 +51,7 @@ class GelConfig:
     # force equals the foundation's below; with "penalty" they stay fixed (the engine ignores area).
     contact_stiffness_n_per_m: float = 20000.0
     contact_damping_n_s_per_m: float = 50.0
-    compliance: str = "foundation"
+    compliance: str = "penalty"
     compliance_range_n_per_m: tuple[float, float] = (1000.0, 100000.0)
     friction: float = 1.0
     shear_stiffness_n_per_mm: float = 2.0

@@ -2,6 +2,7 @@
 the load the gel carries, friction limit and slip. Unit checks on analytic maps, then real scenes
 (PyBullet + SAPIEN depth) through the press rig and a block held on the gel by external loads."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,8 @@ from tests.tacsim.gelsight.helpers import sphere_indentation
 
 CFG = SensorConfig()
 G = CFG.gel
+# The feedback mode (opt-in: the shipped default keeps the constant penalty, docs/sensor.md "Gel mechanics").
+FOUNDATION = CFG.replace(gel=dataclasses.replace(G, compliance="foundation"))
 K_F = mech.foundation_stiffness_n_per_mm3(G.foundation_modulus_mpa, G.thickness_mm)  # N / mm^3
 K_S = G.shear_stiffness_n_per_mm
 
@@ -61,10 +64,13 @@ def test_sphere_force_follows_the_cap_volume_not_a_linear_spring(sphere_presses)
     # pi d^2 (3R - d) / 3: doubling a shallow press nearly quadruples the force.
     assert force[1.0] / force[0.5] == pytest.approx(4 * 11 / 11.5, rel=0.03)
     assert force[2.0] / force[1.0] == pytest.approx(4 * 10 / 11, rel=0.03)
-    # PyBullet's own force follows the model too (before: its per-point penalty, 1 mm at 20 N).
+    # The reported force does not come from PyBullet's: with the default per-point penalty the engine
+    # pushes 20 kN/m x depth whatever the cap (test_engine_force_is_the_models_in_the_press_rig: the
+    # feedback mode, where the engine follows the model).
     for d, r in sphere_presses.items():
         assert r.contact_points == 1
-        assert r.engine_normal_force_n == pytest.approx(r.frame.normal_force_n, rel=0.2)
+        assert r.engine_normal_force_n == pytest.approx(G.contact_stiffness_n_per_m * r.measured_depth_mm / 1000,
+                                                        rel=0.03)
 
 
 def _analytic_volume_mm3(indenter: str, r: float, d: float) -> float:
@@ -253,7 +259,7 @@ def test_engine_force_is_the_models_in_the_press_rig(indenter, depth):
     pushed 19.8 N against the model's 7.2 N and a lying cylinder 58.5 N against 26.9 N; re-setting
     the stiffness from the geometry alone gave the cylinder 87.5 N (its older contact points kept
     their stiffness), and a 2 mm cylinder cycled between one and two contact points."""
-    r = run_press(PressConfig(indenter=indenter, radius_mm=4.0, depth_mm=depth))
+    r = run_press(PressConfig(indenter=indenter, radius_mm=4.0, depth_mm=depth, sensor=FOUNDATION))
     assert r.measured_depth_mm == pytest.approx(depth, abs=0.02)
     assert r.engine_normal_force_n == pytest.approx(r.frame.normal_force_n, rel=0.2)
     assert r.engine_normal_force_n == pytest.approx(r.frame.normal_force_n, rel=0.06)
@@ -266,7 +272,7 @@ def _sphere_under_load(force_n, reads=40):
     with World(WorldConfig(physics_hz=480.0, control_hz=20.0)) as w:
         t = G.thickness_mm / 1000
         gel = w.add_primitive("gel", "box", (0.03, 0.03, t / 2), pose=Pose([0, 0, -t / 2]))
-        sensor = GelSightSensor(w, gel, -1, Pose([0, 0, -t / 2]), CFG)
+        sensor = GelSightSensor(w, gel, -1, Pose([0, 0, -t / 2]), FOUNDATION)
         ball = w.add_primitive("ball", "sphere", 0.004, mass=0.05, pose=Pose([0, 0, 0.004]))
         w.pb.changeDynamics(ball.uid, -1, linearDamping=0.0)
         for _ in range(reads):
@@ -317,8 +323,7 @@ def test_the_stiffness_settles_without_chatter(loaded_spheres):
 
 
 def test_penalty_mode_keeps_the_configured_stiffness():
-    import dataclasses
-    cfg = CFG.replace(gel=dataclasses.replace(G, compliance="penalty"))
-    r = run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=1.0, sensor=cfg))
+    assert G.compliance == "penalty", "the shipped default (docs/sensor.md: why the feedback is opt-in)"
+    r = run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=1.0, sensor=CFG))
     assert r.engine_stiffness_n_per_m == G.contact_stiffness_n_per_m
     assert r.engine_normal_force_n == pytest.approx(G.contact_stiffness_n_per_m * r.measured_depth_mm / 1000, rel=0.03)
