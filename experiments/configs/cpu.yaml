@@ -1,6 +1,7 @@
 # cpu: `all` with one seed on the 2-core machine without GPU in about 3 hours (projected; a one-seed
 # pilot ran part of it on 2026-12-15, RESULTS.md: its stage costs match the projection below, and every
-# closed-loop cell it ran was 0/10, so at these sizes the tables do not separate methods). --seeds N adds N - 1
+# closed-loop cell it ran was 0/10, so at these sizes the tables do not separate methods; a deeper one-task
+# pilot on 2026-12-20, bench/pilot_cpu_sizing.sh, got vla to 1/20 on PegInHole with 100 demos and 3000 steps). --seeds N adds N - 1
 # more policy trainings and evaluations per method (about 2.1 h a seed), nothing else.
 #
 # Projected wall time of `all`, one seed, idle machine (CPU seconds measured 2026-12-15 on this VM

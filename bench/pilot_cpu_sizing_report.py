@@ -1,0 +1,56 @@
+"""The sizing pilot's evaluations as one Markdown table (bench/pilot_cpu_sizing.sh): success and alignment
+with 95 % Wilson intervals, the held part's closest approach to the hole's axis, and the gate by phase.
+
+    python bench/pilot_cpu_sizing_report.py RUN_DIR
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from policy.eval.stats import wilson  # noqa: E402
+
+
+def _pct(k: int, n: int) -> str:
+    lo, hi = wilson(k, n)
+    return f"{k}/{n} = {100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def _gate_by_contact(recs: list[dict]) -> str:
+    # Each chunk's gate against whether the part touched the board at the chunk's first step.
+    free, touch = [], []
+    for r in recs:
+        phases = r["phase_per_step"]
+        for c in r["chunks"]:
+            if "gate" in c:
+                (touch if phases[c["step"]] in ("alignment", "interaction", "success") else free).append(c["gate"])
+    if not free and not touch:
+        return "-"
+    f = f"{np.mean(free):.3f}" if free else "-"
+    t = f"{np.mean(touch):.3f}" if touch else "-"
+    return f"{f} / {t}"
+
+
+def main() -> None:
+    root = Path(sys.argv[1])
+    print("| evaluation | episodes | success (I) | aligned (A) | closest to axis, mm: p25 / median / p75 | "
+          "within 5 mm | gate free / contact |")
+    print("|---|---|---|---|---|---|---|")
+    for d in sorted(p.parent for p in root.glob("**/episodes.jsonl")):
+        recs = [json.loads(x) for x in (d / "episodes.jsonl").read_text().splitlines() if x.strip()]
+        n = len(recs)
+        close = np.array([min(r["lateral_error_mm_per_step"]) for r in recs if r.get("lateral_error_mm_per_step")])
+        q = np.percentile(close, [25, 50, 75]) if len(close) else [np.nan] * 3
+        print(f"| {d.relative_to(root)} | {n} | {_pct(sum(r['success'] for r in recs), n)} | "
+              f"{_pct(sum(r['aligned'] for r in recs), n)} | {q[0]:.1f} / {q[1]:.1f} / {q[2]:.1f} | "
+              f"{int((close < 5).sum())}/{len(close)} | {_gate_by_contact(recs)} |")
+
+
+if __name__ == "__main__":
+    main()
