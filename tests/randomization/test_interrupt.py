@@ -9,8 +9,11 @@ import time
 
 from randomization.dataset.validate import validate
 
-ARGS = ["generate", "--task", "PegTransfer", "--episodes", "3", "--shard-size", "1", "--camera-size", "32",
-        "--tactile-scale", "0.25", "--max-steps", "20", "--keep-failures"]  # 20 steps: stored, flagged failures
+# 40 steps: stored, flagged failures. Four one-episode shards on two workers: when the first lands, a second
+# round is still to run, so the interrupt finds work in flight even on a loaded machine (with three
+# 20-step shards the last two once landed before the test's poll saw the first, and the run finished).
+ARGS = ["generate", "--task", "PegTransfer", "--episodes", "4", "--shard-size", "1", "--camera-size", "32",
+        "--tactile-scale", "0.25", "--max-steps", "40", "--keep-failures"]
 
 
 def _cmd(out, workers):
