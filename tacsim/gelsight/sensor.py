@@ -97,10 +97,16 @@ class GelSightSensor:
 
     def _set_stiffness(self, k: float) -> None:
         g, pb = self.config.gel, self.world.pb
-        self._stiffness = float(k)
+        damping = g.contact_damping_n_s_per_m * math.sqrt(k / g.contact_stiffness_n_per_m)
+        if (float(k), damping) == getattr(self, "_applied", None):
+            # Nothing changes: no manifold rebuild either. A rebuild re-orders Bullet's contact pairs,
+            # so an unneeded one at every reset made an episode depend on the episodes its env ran
+            # before (two eval workers gave other records than one; the penalty default never
+            # changes k and must be the old physics exactly).
+            return
+        self._stiffness, self._applied = float(k), (float(k), damping)
         # Damping with sqrt(k) keeps the damping ratio of a part resting on the gel that of the
         # configured pair, whatever the stiffness.
-        damping = g.contact_damping_n_s_per_m * math.sqrt(k / g.contact_stiffness_n_per_m)
         pb.changeDynamics(self.body.uid, self.link, contactStiffness=float(k), contactDamping=damping)
         # Bullet copies the stiffness into a contact point when the point is made and keeps it while
         # the point persists; a convex pair adds one point per step, so a held contact's older
