@@ -9,11 +9,8 @@ import time
 
 from randomization.dataset.validate import validate
 
-# 40 steps: stored, flagged failures. Four one-episode shards on two workers: when the first lands, a second
-# round is still to run, so the interrupt finds work in flight even on a loaded machine (with three
-# 20-step shards the last two once landed before the test's poll saw the first, and the run finished).
-ARGS = ["generate", "--task", "PegTransfer", "--episodes", "4", "--shard-size", "1", "--camera-size", "32",
-        "--tactile-scale", "0.25", "--max-steps", "40", "--keep-failures"]
+ARGS = ["generate", "--task", "PegTransfer", "--episodes", "3", "--shard-size", "1", "--camera-size", "32",
+        "--tactile-scale", "0.25", "--max-steps", "20", "--keep-failures"]  # 20 steps: stored, flagged failures
 
 
 def _cmd(out, workers):
@@ -22,8 +19,12 @@ def _cmd(out, workers):
 
 def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(tmp_path):
     out = tmp_path / "ds"
+    # Its own process group, as a terminal's foreground job, and with Ctrl-C's default action, as a shell
+    # gives a foreground job: a test session started in the background (`nohup pytest ... &`) ignores
+    # SIGINT, and an ignored signal is inherited, so the run would finish instead of being interrupted.
     proc = subprocess.Popen(_cmd(out, 2), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)  # its own process group, as a terminal's foreground job
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     manifests = out / "meta" / "manifests"
     deadline = time.monotonic() + 240
     while not (manifests.is_dir() and any(manifests.glob("*.json"))):  # one shard landed, others in flight
