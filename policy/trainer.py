@@ -89,9 +89,10 @@ def _load_weights(model: torch.nn.Module, state: dict, path: str | Path) -> None
             "checkpoint's config['model'], or retrain") from None
 
 
-def load_tactile_ae(path: str | Path) -> TactileAutoencoder:
-    """A trained tactile autoencoder (eval mode) from a `tacsim train tactile-ae` checkpoint."""
-    ck = load_checkpoint(path, "tactile-ae")
+def load_tactile_ae(path: str | Path, ck: dict | None = None) -> TactileAutoencoder:
+    """A trained tactile autoencoder (eval mode) from a `tacsim train tactile-ae` checkpoint (`ck`: that
+    file's `load_checkpoint`, when the caller has already read it)."""
+    ck = load_checkpoint(path, "tactile-ae") if ck is None else ck
     model = TactileAutoencoder(C.from_dict(C.TactileAEConfig, ck["config"]["model"]))
     _load_weights(model, ck["model"], path)
     return model.eval()
@@ -319,11 +320,12 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
         source_hw = ck["config"]["run"].get("tactile_source_hw")
     ae = None
     if tactile_ae is not None and init is None:
-        clash = sensor_model_mismatch(tactile_ae, load_checkpoint(tactile_ae, "tactile-ae")["config"]["run"]
-                                      .get("sensor_model"), data, corpus_sensor_model(data))
+        ck = load_checkpoint(tactile_ae, "tactile-ae")
+        clash = sensor_model_mismatch(tactile_ae, ck["config"]["run"].get("sensor_model"), data,
+                                      corpus_sensor_model(data))
         if clash:
             raise CheckpointError(clash)
-        ae = load_tactile_ae(tactile_ae)
+        ae = load_tactile_ae(tactile_ae, ck)
         model_cfg = C.replace(model_cfg, tactile=ae.cfg)
         freeze_ae = True
     frames = CMPFrames(data, model_cfg, episodes=episodes, source_hw=source_hw)

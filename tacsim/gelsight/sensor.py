@@ -85,7 +85,7 @@ class GelSightSensor:
     @property
     def contact_stiffness_n_per_m(self) -> float:
         """The penalty stiffness PyBullet uses on the gel link now (N/m per contact point)."""
-        return self._stiffness
+        return self._applied[0]
 
     def reset_compliance(self) -> None:
         """Put PyBullet's gel back to the config's starting stiffness and damping (a new episode, a
@@ -98,13 +98,13 @@ class GelSightSensor:
     def _set_stiffness(self, k: float) -> None:
         g, pb = self.config.gel, self.world.pb
         damping = g.contact_damping_n_s_per_m * math.sqrt(k / g.contact_stiffness_n_per_m)
-        if (float(k), damping) == getattr(self, "_applied", None):
+        if (float(k), damping) == getattr(self, "_applied", None):  # (stiffness, damping) PyBullet has
             # Nothing changes: no manifold rebuild either. A rebuild re-orders Bullet's contact pairs,
             # so an unneeded one at every reset made an episode depend on the episodes its env ran
             # before (two eval workers gave other records than one; the penalty default never
             # changes k and must be the old physics exactly).
             return
-        self._stiffness, self._applied = float(k), (float(k), damping)
+        self._applied = (float(k), damping)
         # Damping with sqrt(k) keeps the damping ratio of a part resting on the gel that of the
         # configured pair, whatever the stiffness.
         pb.changeDynamics(self.body.uid, self.link, contactStiffness=float(k), contactDamping=damping)
@@ -143,8 +143,8 @@ class GelSightSensor:
         self._rebuild_wait = (0, 0)
         if g.compliance != "foundation" or not settled:
             return
-        k = compliance_update(self._stiffness, model_n, engine_n, g.compliance_range_n_per_m)
-        if k != self._stiffness:
+        k = compliance_update(self.contact_stiffness_n_per_m, model_n, engine_n, g.compliance_range_n_per_m)
+        if k != self.contact_stiffness_n_per_m:
             self._set_stiffness(k)
 
     def gel_pose(self) -> Pose:
@@ -188,7 +188,7 @@ class GelSightSensor:
         self.engine_normal_force_n = float(sum(c[9] for c in contacts))
         if not contacts:
             self._anchor, self._points = None, 0
-            if self._stiffness != self.config.gel.contact_stiffness_n_per_m:
+            if self.contact_stiffness_n_per_m != self.config.gel.contact_stiffness_n_per_m:
                 # A contact that ended: the next one starts from the config's stiffness, not from
                 # what suited the last object.
                 self.reset_compliance()
