@@ -7,6 +7,7 @@
     python bench/bench_compliance.py --only same-physics --seeds 1000   # touch at full vs quarter size
     python bench/bench_compliance.py --only quarter-rates --episodes 20 # expert rates, touch at quarter size
     python bench/bench_compliance.py --only speed --tasks PegInHole PlugInsertion --seeds 1000 1001 1002
+    python bench/bench_compliance.py --only holding --tasks PegInHole --seeds 0 1  # a held part in free space
 
 Press rig (`tacsim.press.run_press`): sphere, edge, lying cylinder and cube (radius 4 mm) at 0.5 / 1 /
 2 mm; PyBullet's summed normal force on the gel against the foundation's force at the same frame's
@@ -28,6 +29,11 @@ two collision passes). The same expert episodes with the constant penalty and wi
 alternating per episode so that load drifts hit both alike, after one uncounted warm-up episode;
 wall seconds per control step (reset included), touch at quarter size, cameras off; the median of the
 per-episode ratios.
+
+Holding (`--only holding`): why the feedback is not the default. Over an expert episode's free-space
+steps (approach and pre-contact: the part held, touching nothing else), per mode: the sensor's
+reported normal force (mean, sd), the part's rotation and slip in the hand since the first such
+step, PyBullet's contact point counts on the gel and the stiffness range.
 """
 
 from __future__ import annotations
@@ -100,6 +106,41 @@ def grasp_episode(task: str, seed: int, compliance: str, tactile_scale: float = 
             "trace": {"model_n": model, "engine_n": engine, "stiffness_n_per_m": stiff}}
 
 
+def holding(task: str, seed: int, compliance: str) -> dict:
+    """One expert episode's free-space steps: how steady the held part and its imprint are."""
+    import tempfile
+    from pathlib import Path
+
+    from tasks.base import MAX_STEPS
+    from tasks.env import EnvConfig, TacsimEnv
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "sensor.yaml"
+        cfg = load_sensor_config()
+        cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance)).save_yaml(path)
+        env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
+    sensor = env.robot.sensor
+    obs, info = env.reset(seed=seed)
+    expert = env.expert()
+    force, turn, slip, stiff, points, first = [], [], [], [], set(), None
+    for _ in range(MAX_STEPS[env.env_id]):
+        obs, _, term, trunc, info = env.step(expert.act(obs, info))
+        if info["phase"] not in ("approach", "pre-contact") or term or trunc:
+            break
+        rel = env.robot.tcp_pose().inv() * env.task.part_pose()
+        first = rel if first is None else first
+        d = first.inv() * rel
+        force.append(info["tactile_normal_force_n"])
+        turn.append(float(np.degrees(np.linalg.norm(d.rotation.as_rotvec()))))
+        slip.append(float(np.linalg.norm(d.p) * 1000.0))
+        stiff.append(sensor.contact_stiffness_n_per_m)
+        points.add(len(sensor.contacts()))
+    env.close()
+    return {"task": env.env_id, "seed": seed, "compliance": compliance, "free_steps": len(force),
+            "force_mean_n": float(np.mean(force)), "force_sd_n": float(np.std(force)),
+            "rotation_max_deg": max(turn), "slip_max_mm": max(slip), "points": sorted(points),
+            "stiffness_range_n_per_m": [min(stiff), max(stiff)]}
+
+
 def same_physics(task: str, seed: int) -> dict:
     """One expert episode twice, with different observations; where the world states first differ."""
     from tasks.base import MAX_STEPS
@@ -139,7 +180,7 @@ def quarter_rates(task: str, episodes: int) -> dict:
 def main() -> None:
     import tasks
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("press", "grasps", "same-physics", "quarter-rates", "speed"), default=None)
+    ap.add_argument("--only", choices=("press", "grasps", "same-physics", "quarter-rates", "speed", "holding"), default=None)
     ap.add_argument("--episodes", type=int, default=20, help="episodes per task for --only quarter-rates")
     ap.add_argument("--tasks", nargs="*", default=None)
     ap.add_argument("--seeds", nargs="*", type=int, default=[1000, 1001])
@@ -202,6 +243,14 @@ def main() -> None:
         out["speed_ratio_foundation_over_penalty_median"] = float(np.median(pairs))
         print(f"foundation / penalty, per episode pair: median {np.median(pairs):.2f}x "
               f"(range {pairs.min():.2f}-{pairs.max():.2f})")
+    if args.only == "holding":
+        ids = [tasks.resolve_task(t) for t in (args.tasks or sorted(tasks.TASKS))]
+        out["holding"] = [holding(env_id, seed, mode) for mode in ("penalty", "foundation")
+                          for env_id in ids for seed in args.seeds]
+        for r in out["holding"]:
+            print(f"  {r['task']} seed {r['seed']} {r['compliance']}: {r['free_steps']} free steps, force "
+                  f"{r['force_mean_n']:.1f} N sd {r['force_sd_n']:.2f} N, rotation {r['rotation_max_deg']:.2f} deg, "
+                  f"slip {r['slip_max_mm']:.2f} mm, points {r['points']}, k {r['stiffness_range_n_per_m']}")
     print(json.dumps(out))
 
 

@@ -20,7 +20,7 @@ gel:
   # points needs (48 kN/m). "penalty": the stiffness stays fixed (tacsim before this change; a
   # sphere then sank 1 mm at 20 N where the model says 7.2 N). docs/sensor.md, "Gel mechanics".
   # The default stays "penalty": with "foundation" the imprint of a part held in free space fluctuates
-  # (PegInHole seed 0: reported force sd 13.8 N against 1.9 N), which hides
+  # (PegInHole seed 0: reported force sd 13.6 N against 0.10 N), which hides
   # the contact cue the CMP learns (tests/policy/test_claims_factory.py fails with it).
   contact_stiffness_n_per_m: 20000.0
   contact_damping_n_s_per_m: 50.0
