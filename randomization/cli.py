@@ -36,6 +36,9 @@ def register(sub) -> None:
                         "drawing replacements: --episodes draws per task (useful for CMP corpora)")
     g.add_argument("--sensor", default=None,
                    help="a sensor YAML (default: the shipped GelSight Mini, tacsim/gelsight/configs/gelsight_mini.yaml)")
+    g.add_argument("--placement-scale", type=float, default=1.0,
+                   help="spread of the tasks' initial placements (target pose, hand start) relative to their own "
+                        "ranges, in [0, 1]; the grasp offsets still vary (default 1)")
     g.add_argument("--out", required=True)
     g.set_defaults(func=run_generate)
 
@@ -82,7 +85,8 @@ def run_generate(args) -> int:
                          shard_size=args.shard_size, camera_size=args.camera_size,
                          tactile_scale=args.tactile_scale, tactile_compression=args.tactile_compression,
                          max_steps=args.max_steps, max_draws=args.max_draws, keep_failures=args.keep_failures,
-                         cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()), sensor=args.sensor)
+                         cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()), sensor=args.sensor,
+                         placement_scale=args.placement_scale)
     summary = generate(cfg)
     print(json.dumps(summary))
     return 0

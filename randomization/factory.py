@@ -50,9 +50,14 @@ class GenerateConfig:
     # A sensor YAML (tacsim.gelsight.config); None: the shipped GelSight Mini. Stored resolved (an
     # absolute path; the shipped YAML named explicitly is None), so two spellings are one command.
     sensor: str | None = None
+    # The tasks' spread of initial placements (tasks.base.Task.placement): 1 their own ranges; smaller
+    # narrows where the target sits and the hand starts, the grasp offsets still vary.
+    placement_scale: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", tuple(self.tasks))
+        from tasks.base import check_placement_scale
+        check_placement_scale(self.placement_scale)
         if self.sensor is not None:
             object.__setattr__(self, "sensor", _resolve_sensor(self.sensor))
         if not self.tasks:
@@ -211,6 +216,8 @@ def make_env(cfg: GenerateConfig, task: str):
     # Tasks that can vary their clearance load their counterpart's clearance levels only when the
     # physics group is drawn (the parked copies cost a little per physics step).
     kw = {"clearance_levels": True} if "physics" in cfg.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
+    if cfg.placement_scale != 1.0:
+        kw["placement_scale"] = cfg.placement_scale
     return TacsimEnv(task, EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size, cameras=True,
                                      camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale,
                                      sensor=cfg.sensor), **kw)
@@ -343,7 +350,7 @@ def config_from_dict(d: dict) -> GenerateConfig:
 # as 1, tested), so a run started one way resumes another.
 NOT_IDENTITY = ("out", "workers", "backend", "max_draws")
 # Fields added to GenerateConfig after datasets were written: a stored config without them had these values.
-ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None}
+ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None, "placement_scale": 1.0}
 
 
 def _identity(config: dict) -> dict:

@@ -68,15 +68,25 @@ def resolve_task(name: str) -> str:
     raise UnknownTaskError(f"unknown task {name!r}; known: {', '.join(TASKS)}")
 
 
+def check_placement_scale(scale) -> None:
+    """``placement_scale`` is a number in [0, 1]: 1 the task's own spread of initial placements, 0 every
+    episode placed at the centre of its ranges (the grasp offsets still vary)."""
+    ok = isinstance(scale, (int, float)) and not isinstance(scale, bool) and 0.0 <= float(scale) <= 1.0
+    if not ok:
+        raise ValueError(f"placement scale must be a number in [0, 1] (1: the task's own ranges), got {scale!r}")
+
+
 class Task:
     """Base class; see the module docstring for the hooks. ``world`` and ``robot`` are set by the env."""
 
     env_id: str = ""
     instruction: str = ""
 
-    def __init__(self, **kwargs: Any):
+    def __init__(self, placement_scale: float = 1.0, **kwargs: Any):
         if kwargs:
             raise TypeError(f"{type(self).__name__} got unknown options {sorted(kwargs)}")
+        check_placement_scale(placement_scale)
+        self.placement_scale = float(placement_scale)
         self.world = None
         self.robot = None
         self.step_count = 0
@@ -166,6 +176,19 @@ class Task:
         self.grasp_offsets = (dx, dz, tilt)
         return Pose.from_rotation([0, 0, 0], Rotation.from_euler("y", tilt)) * \
             Pose.from_rotation([dx, 0.0, dz], Rotation.from_euler("x", math.pi))
+
+    def placement(self, rng, low: float, high: float, size: int | None = None):
+        """One draw of the episode's initial placement (where the target sits, where the hand starts):
+        uniform in [low, high], shrunk about the range's centre by ``placement_scale``.
+
+        The rng draws the same numbers at every scale, so an episode's other draws (the grasp offset,
+        the expert's noise) do not change with it; at scale 1 the draw is returned untouched, so the
+        task's own episodes are bit-identical to those of a task without the option."""
+        u = rng.uniform(low, high, size)
+        if self.placement_scale == 1.0:
+            return u
+        mid = 0.5 * (low + high)
+        return mid + self.placement_scale * (u - mid)
 
     # -- hooks ---------------------------------------------------------------------------------
     def load_scene(self, world, robot) -> None:

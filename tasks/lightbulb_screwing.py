@@ -119,15 +119,15 @@ class LightbulbScrewing(InsertionTask):
     def initialize_episode(self, rng, options) -> None:
         c = self.world.pb
         self._disengage()
-        self.socket_pose = Pose([rng.uniform(0.47, 0.53), rng.uniform(-0.04, 0.04), 0.0])
+        self.socket_pose = Pose([self.placement(rng, 0.47, 0.53), self.placement(rng, -0.04, 0.04), 0.0])
         set_asset_pose(self.world, self.target_body, self.socket_asset, self.socket_pose)
         c.resetBasePositionAndOrientation(self.screw, self.socket_pose.p.tolist(), [0, 0, 0, 1])
         mouth = self.target_frame().p
         obj_in_tcp = self.sample_grasp(rng, (2.0, 0.0), 2.0, (0.056, 0.060))
         # Start with the wrist near one end of joint 7's range so the first turn is long.
-        start = Pose.from_rotation(mouth + [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), 0.0],
+        start = Pose.from_rotation(mouth + [self.placement(rng, -0.04, 0.04), self.placement(rng, -0.04, 0.04), 0.0],
                                    Rotation.from_euler("z", 2.2) * DOWN)
-        start = Pose(start.p + [0, 0, obj_in_tcp.p[2] + rng.uniform(0.04, 0.07)], start.q)
+        start = Pose(start.p + [0, 0, obj_in_tcp.p[2] + self.placement(rng, 0.04, 0.07)], start.q)
         grasp_in_hand(self, self.part_body, self.part_asset, obj_in_tcp, start, 0.045)
 
     # -- the thread ----------------------------------------------------------------------------

@@ -82,8 +82,8 @@ class PegTransfer(InsertionTask):
         return self.post_frame(self.target)
 
     def initialize_episode(self, rng, options) -> None:
-        yaw = math.radians(rng.uniform(-15, 15))
-        self.board_pose = Pose.from_rotation([rng.uniform(0.47, 0.53), rng.uniform(-0.03, 0.03), 0.0],
+        yaw = math.radians(self.placement(rng, -15, 15))
+        self.board_pose = Pose.from_rotation([self.placement(rng, 0.47, 0.53), self.placement(rng, -0.03, 0.03), 0.0],
                                              Rotation.from_euler("z", yaw))
         set_asset_pose(self.world, self.target_body, self.board_asset, self.board_pose)
         n = len(self.posts) // 2

@@ -116,17 +116,17 @@ class PlateWiping(Task):
 
     # -- episode -------------------------------------------------------------------------------
     def initialize_episode(self, rng, options) -> None:
-        self.plate_pose = Pose([rng.uniform(0.46, 0.54), rng.uniform(-0.04, 0.04), 0.0])
+        self.plate_pose = Pose([self.placement(rng, 0.46, 0.54), self.placement(rng, -0.04, 0.04), 0.0])
         set_asset_pose(self.world, self.plate_body, self.plate_asset, self.plate_pose)
-        self.region_center = self.plate_pose.p[:2] + rng.uniform(-0.005, 0.005, 2)
+        self.region_center = self.plate_pose.p[:2] + self.placement(rng, -0.005, 0.005, 2)
         self.wiped[:] = False
         self.force_n = self.max_force_n = 0.0
         self._substep_i = 0
         obj_in_tcp = self.sample_grasp(rng, (2.0, 0.0), 3.0, (self.grasp_z - 0.001, self.grasp_z + 0.001))
         dz = self.grasp_offsets[1]
         surface = self.plate_pose.p[2] + self.surface_z
-        start = Pose.from_rotation([*(self.region_center + rng.uniform(-0.03, 0.03, 2)),
-                                    surface + dz + rng.uniform(0.04, 0.07)], DOWN)
+        start = Pose.from_rotation([*(self.region_center + self.placement(rng, -0.03, 0.03, 2)),
+                                    surface + dz + self.placement(rng, 0.04, 0.07)], DOWN)
         grasp_in_hand(self, self.tool_body, self.tool_asset, obj_in_tcp, start, 0.030)
         # Settling in the hand must not count as wiping.
         self.wiped[:] = False

@@ -73,14 +73,14 @@ class PlugInsertion(InsertionTask):
         self.applied_clearance_mm = self.clearance_mm
         if want is not None:
             self.applied_randomization.append("physics.clearance")
-        yaw = math.radians(rng.uniform(-20, 20))
-        self.socket_pose = Pose.from_rotation([rng.uniform(0.47, 0.53), rng.uniform(-0.04, 0.04), 0.0],
+        yaw = math.radians(self.placement(rng, -20, 20))
+        self.socket_pose = Pose.from_rotation([self.placement(rng, 0.47, 0.53), self.placement(rng, -0.04, 0.04), 0.0],
                                               Rotation.from_euler("z", yaw))
         set_asset_pose(self.world, self.target_body, self.socket_asset, self.socket_pose)
         mouth = self.target_frame().p
         obj_in_tcp = self.sample_grasp(rng, (3.0, 0.0), 3.0, (0.022, 0.026))
         start = Pose.from_rotation(
-            mouth + [rng.uniform(-0.04, 0.04), rng.uniform(-0.04, 0.04), 0.0],
-            Rotation.from_euler("z", math.radians(rng.uniform(-10, 10))) * DOWN)
-        start = Pose(start.p + [0, 0, obj_in_tcp.p[2] + rng.uniform(0.04, 0.07)], start.q)
+            mouth + [self.placement(rng, -0.04, 0.04), self.placement(rng, -0.04, 0.04), 0.0],
+            Rotation.from_euler("z", math.radians(self.placement(rng, -10, 10))) * DOWN)
+        start = Pose(start.p + [0, 0, obj_in_tcp.p[2] + self.placement(rng, 0.04, 0.07)], start.q)
         grasp_in_hand(self, self.part_body, self.part_asset, obj_in_tcp, start, self.params.body_thickness_mm / 1000.0)

@@ -27,6 +27,8 @@ class EvalConfig:
         execute: actions executed per chunk before re-planning; None: the policy's n_action_steps.
         video_episodes: record MP4s of the first V episodes of each task.
         max_steps: cap on control steps per episode; None: the task's own limit.
+        placement_scale: the tasks' spread of initial placements (tasks.base.Task.placement), in [0, 1];
+            evaluate a policy at the spread its demonstrations were drawn with.
     """
 
     policy: str
@@ -40,6 +42,7 @@ class EvalConfig:
     execute: int | None = None
     video_episodes: int = 0
     max_steps: int | None = None
+    placement_scale: float = 1.0
 
     def __post_init__(self) -> None:
         tasks = (self.tasks,) if isinstance(self.tasks, str) else tuple(self.tasks)
@@ -59,6 +62,8 @@ class EvalConfig:
             raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if not self.out:
             raise ValueError("--out DIR is required")
+        from tasks.base import check_placement_scale
+        check_placement_scale(self.placement_scale)
 
     def to_dict(self) -> dict:
         return asdict(self)

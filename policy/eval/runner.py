@@ -81,6 +81,8 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     _check_sensor_model(cfg, policy)
     ident = policy_identity(cfg.policy)
     identity = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
+    if identity.get("placement_scale") == 1.0:
+        del identity["placement_scale"]  # added later: folders written before it ran at 1 and still resume
     identity.update({"format": "tacsim-eval-1", "policy": {**ident, "name": policy.name}, "tasks": ids,
                      "suite": suite.to_dict(), "execute": execute})
     return {"config": cfg.to_dict(), "identity": identity, "tasks": ids, "suite": suite.to_dict(),
@@ -145,7 +147,7 @@ def env_config(req: dict, video: bool):
                      tactile=True, tactile_scale=float(req["tactile_scale"]))
 
 
-def _worker_env(task: str, req: dict, video: bool, suite):
+def _worker_env(task: str, req: dict, video: bool, suite, placement_scale: float = 1.0):
     """This process's env for (task, cameras), kept for the next episode; at most two live (a task's
     filmed and unfilmed episodes), the least recently used closed."""
     from randomization.scene_dr import SceneRandomizer
@@ -153,6 +155,8 @@ def _worker_env(task: str, req: dict, video: bool, suite):
     from tasks.env import TacsimEnv
     cfg = env_config(req, video)
     kw = {"clearance_levels": True} if "physics" in suite.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
+    if placement_scale != 1.0:
+        kw["placement_scale"] = placement_scale
     # The suite's randomization groups are part of the key: an env whose scene a DR suite changed must
     # not serve a suite without a randomizer to restore it (in-process callers may switch suites).
     key = json.dumps([task, cfg.to_dict(), kw, sorted(suite.spec.dr)], sort_keys=True)
@@ -185,7 +189,7 @@ def run_job(plan: dict, task: str, episode: int) -> dict:
     cfg = EvalConfig(**{**plan["config"], "tasks": tuple(plan["config"]["tasks"])})
     suite = Suite.from_dict(plan["suite"])
     video = episode < cfg.video_episodes
-    env, randomizer = _worker_env(task, plan["requirements"], video, suite)
+    env, randomizer = _worker_env(task, plan["requirements"], video, suite, cfg.placement_scale)
     policy = _worker_policy(cfg.policy)
     video_path = Path(cfg.out) / "videos" / f"{task.split('/')[-1]}_ep{episode:04d}.mp4" if video else None
     return run_episode(env, randomizer, policy, plan, suite, task, episode, video_path)
@@ -285,7 +289,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     return {
         "task": task, "episode": int(episode), "seed": seed, "env_seed": int(draw.env_seed),
         "policy_seed": policy_seed, "suite": plan["suite"]["name"], "policy": plan["policy_name"],
-        "execute": execute, "max_steps": max_steps,
+        "execute": execute, "max_steps": max_steps, "placement_scale": float(cfg.get("placement_scale", 1.0)),
         "draw": _plain(draw.to_dict()),
         "applied": {"randomization": applied, "perturbations": perturbations,
                     "corruptions": _plain(corruptor.applied)},
