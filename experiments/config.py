@@ -139,8 +139,16 @@ class ExperimentConfig:
     figures: FigureConfig = field(default_factory=FigureConfig)
     seeds: int = 1
     estimates: dict = field(default_factory=dict)
+    # The tasks' spread of initial placements for every corpus and evaluation of the preset
+    # (tasks.base.Task.placement): 1 the tasks' own ranges.
+    placement_scale: float = 1.0
 
     def __post_init__(self):
+        from tasks.base import check_placement_scale
+        try:
+            check_placement_scale(self.placement_scale)
+        except ValueError as exc:
+            raise ExperimentConfigError(f"placement_scale: {exc}") from None
         bad = [t for t in self.tasks if t not in paper.TASKS]
         if bad or not self.tasks:
             raise ExperimentConfigError(f"tasks must be a subset of {', '.join(paper.TASKS)}, got {list(self.tasks)}")

@@ -29,9 +29,14 @@ def _spec(perturb, dr) -> dict:
     return RandomizationSpec(perturb=tuple(perturb), dr=tuple(dr)).to_dict()
 
 
-def _corpus_inputs(c: CorpusConfig, tasks, mode: str) -> dict:
+def _placement(scale: float) -> dict:
+    # Only when narrowed: a stage at the tasks' own spread keeps the key it had before the option existed.
+    return {"placement_scale": scale} if scale != 1.0 else {}
+
+
+def _corpus_inputs(c: CorpusConfig, tasks, mode: str, placement_scale: float = 1.0) -> dict:
     # The resolved spec (every range), so a changed default range is a new corpus, not a reused one.
-    return {"tasks": list(tasks), "episodes_per_task": c.episodes_per_task, "seed": c.seed, "mode": mode,
+    return {**_placement(placement_scale), "tasks": list(tasks), "episodes_per_task": c.episodes_per_task, "seed": c.seed, "mode": mode,
             "spec": _spec(c.perturb, c.dr), "camera_size": c.camera_size, "tactile_scale": c.tactile_scale,
             "views": list(c.views), "max_steps": c.max_steps, "shard_size": c.shard_size,
             **({"keep_failures": True} if c.keep_failures else {}),
@@ -79,7 +84,7 @@ class Planner:
     def demos(self) -> Stage:
         c = self.cfg.demos
         return self._add(Stage("demos", f"demos-{c.episodes_per_task}x{len(self.cfg.tasks)}",
-                               _corpus_inputs(c, self.cfg.tasks, "full"), (),
+                               _corpus_inputs(c, self.cfg.tasks, "full", self.cfg.placement_scale), (),
                                units=c.episodes_per_task * len(self.cfg.tasks), params={"workers": c.workers}))
 
     def cmp_corpus(self) -> Stage:
@@ -89,7 +94,7 @@ class Planner:
             return self.demos()
         c = cc.corpus
         return self._add(Stage("cmp-corpus", f"cmp-corpus-{c.episodes_per_task}x{len(self.cfg.tasks)}",
-                               _corpus_inputs(c, self.cfg.tasks, c.mode), (),
+                               _corpus_inputs(c, self.cfg.tasks, c.mode, self.cfg.placement_scale), (),
                                units=c.episodes_per_task * len(self.cfg.tasks), params={"workers": c.workers}))
 
     def tactile_ae(self) -> Stage:
@@ -123,7 +128,7 @@ class Planner:
         e = self.cfg.eval
         n = e.episodes_for(task)
         inputs = {"task": task, "suite": suite, "episodes": n, "seed": e.seed + seed, "max_steps": e.max_steps,
-                  "execute": e.execute}
+                  "execute": e.execute, **_placement(self.cfg.placement_scale)}
         label = f"{method}-s{seed}-{task.split('/')[-1]}-{suite}"
         return self._add(Stage("eval", label, inputs, (("policy", self.policy(method, seed, task)),),
                                units=n, group=task, params={"workers": e.workers}))

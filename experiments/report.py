@@ -381,7 +381,7 @@ def provenance(store: StageStore, marker: dict, stages: list[Stage], planner: P.
     done_s = [r["seconds"] + r.get("seconds_earlier_attempts", 0.0) for r in recs.values() if r]
     return {"preset": marker["preset"], "seeds": list(P.seed_list(seeds)), "tasks": list(cfg.tasks),
             "episodes_per_cell": {t: cfg.eval.episodes_for(t) for t in cfg.tasks},
-            "demos_per_task": cfg.demos.episodes_per_task, "corpora": corpora,
+            "demos_per_task": cfg.demos.episodes_per_task, "placement_scale": cfg.placement_scale, "corpora": corpora,
             "stages": [{"kind": st.kind, "label": st.label, "key": st.key, "done": recs[st.key] is not None,
                         "seconds": None if not recs[st.key] else recs[st.key]["seconds"]
                         + recs[st.key].get("seconds_earlier_attempts", 0.0),
@@ -397,6 +397,10 @@ def provenance_markdown(prov: dict) -> list[str]:
     lines = ["## How this was produced", "",
              f"- preset `{prov['preset']}`, {len(prov['seeds'])} training seed(s) per method "
              f"({', '.join(map(str, prov['seeds']))}); evaluation episodes per cell and seed: {ep}", f"- demonstrations: {prov['demos_per_task']} per task (the factory's --episodes)"]
+    if prov.get("placement_scale", 1.0) != 1.0:
+        lines.append(f"- placement scale {prov['placement_scale']:g}: every corpus and evaluation drew the targets' and "
+                     "the hand's start poses from the tasks' ranges narrowed about their centres by this factor "
+                     "(tasks.base.Task.placement); the grasp offsets kept their full spread")
     for kind, c in prov["corpora"].items():
         if not c.get("done"):
             lines.append(f"- corpus `{c['label']}` ({kind}): not done yet")

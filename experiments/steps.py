@@ -25,7 +25,7 @@ def run_corpus(st: Stage, work: Path, deps: dict) -> dict:
                          workers=st.params.get("workers", 1), shard_size=i["shard_size"], camera_size=i["camera_size"],
                          tactile_scale=i["tactile_scale"], max_steps=i["max_steps"], cmp_views=tuple(i["views"]),
                          # Only when set: the defaults are the factory's own.
-                         **{k: i[k] for k in ("keep_failures", "max_draws") if k in i})
+                         **{k: i[k] for k in ("keep_failures", "max_draws", "placement_scale") if k in i})
     s = generate(cfg, progress=PROGRESS["on"])
     if s["episodes"] == 0:
         raise RuntimeError(f"the experts kept no demonstration out of {i['episodes_per_task']} per task; "
@@ -115,7 +115,7 @@ def run_eval(st: Stage, work: Path, deps: dict) -> dict:
     workers = st.params.get("workers", 1)
     cfg = EvalConfig(policy=str(deps["policy"]), tasks=(i["task"],), episodes=i["episodes"],
                      out=str(work / OUTPUTS[st.kind]), seed=i["seed"], suite=i["suite"], workers=workers,
-                     execute=i["execute"], max_steps=i["max_steps"])
+                     execute=i["execute"], max_steps=i["max_steps"], placement_scale=i.get("placement_scale", 1.0))
     s = _run(cfg, progress=PROGRESS["on"], pool=_eval_pool(workers) if workers > 1 else None)
     t = s["tasks"][i["task"]]
     return {"episodes": t["episodes"], "success": t["success"], "alignment": t.get("alignment")}

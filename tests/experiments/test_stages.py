@@ -121,6 +121,26 @@ def test_worker_counts_are_not_part_of_a_key():
     assert changed == {"demos", "tactile-ae", "cmp", "policy", "eval", "primitives"}, "everything downstream changes"
 
 
+def test_placement_scale_reaches_every_corpus_and_evaluation_and_is_checked():
+    import dataclasses
+
+    from experiments.config import ExperimentConfigError, from_dict, load_preset
+    from experiments.plan import plan
+
+    cfg = load_preset("smoke")
+    narrow = dataclasses.replace(cfg, placement_scale=0.25)
+    stages = plan("all", narrow, 1)
+    for s in stages:
+        if s.kind in ("demos", "cmp-corpus", "eval"):
+            assert s.inputs["placement_scale"] == 0.25, s.label
+    # The tasks' own spread keeps the keys stages had before the option (no field in their inputs).
+    assert all("placement_scale" not in s.inputs for s in plan("all", cfg, 1))
+    assert {s.kind for s, t in zip(plan("all", cfg, 1), stages) if s.key != t.key} == \
+        {"demos", "tactile-ae", "cmp", "policy", "eval", "primitives"}
+    with pytest.raises(ExperimentConfigError, match=r"placement_scale: placement scale must be a number in \[0, 1\]"):
+        from_dict({**cfg.to_dict(), "placement_scale": 2})
+
+
 def test_policy_threads_change_only_the_thread_count(tmp_path, monkeypatch):
     """threads: 2 trains with the recipe train_policy would resolve itself, but two torch threads."""
     import dataclasses
