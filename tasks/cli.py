@@ -24,6 +24,9 @@ def register(subparsers) -> None:
     p.add_argument("--perturb", default="", help="comma list of grasp,target,height, drawn as `generate` draws them")
     p.add_argument("--dr", default="", help="comma list of visual,physics,tactile")
     p.add_argument("--spec", default=None, help="a randomization preset or YAML, as for generate")
+    p.add_argument("--placement-scale", type=float, default=1.0,
+                   help="spread of the initial placements (target pose, hand start) relative to the task's ranges, "
+                        "in [0, 1] (default 1)")
     p.set_defaults(func=_run)
 
 
@@ -58,6 +61,10 @@ def _run(args) -> int:
                         camera_size=args.camera_size, tactile_scale=args.tactile_scale, cameras=args.cameras,
                         max_steps=args.max_steps)
     prepare, task_kwargs = None, {}
+    if args.placement_scale != 1.0:
+        from tasks.base import check_placement_scale
+        check_placement_scale(args.placement_scale)
+        task_kwargs["placement_scale"] = args.placement_scale
     if args.perturb or args.dr or args.spec:
         from tasks.base import TASKS
         env_id = resolve_task(args.task)
