@@ -134,6 +134,13 @@ def spherical_cap_volume_mm3(radius_mm: float, depth_mm: float) -> float:
 # converges, ringing, up to m = 6; 0.5 made a held peg's corner contact ring (model force 92, 12,
 # 49, 25, 21 N at a constant 20 N grip).
 COMPLIANCE_GAIN = 1.0 / 3.0
+# A contact's first update takes the whole step, k <- k * F_model / F_engine: exact under a held
+# depth (F_engine goes with k) and for a flat face under a held load, and the later updates' 1/3
+# take back what it overshoots on a curved one (a sphere's cap, m = 2: the error flips once; the x2
+# cap bounds it). With 1/3 from the start a grasp settled at the config's stiffness took four reads
+# to converge, and those four frames were most of a held part's imprint noise (PegInHole seed 0
+# held in free space: force 17.1, 17.9, 18.5, 19.0, then 19.3 N; sd 0.57 N against 0.09 N).
+COMPLIANCE_FIRST_GAIN = 1.0
 # No update while the two forces agree within 5 %: at steady state k stays exactly constant (no
 # chatter from contact noise), and two runs whose renders differ in the last digits (another
 # tactile size) keep the same k and hence the same physics.
@@ -147,7 +154,7 @@ COMPLIANCE_MIN_FORCE_N = 0.05
 
 
 def compliance_update(stiffness_n_per_m: float, model_force_n: float, engine_force_n: float,
-                      stiffness_range_n_per_m: tuple[float, float]) -> float:
+                      stiffness_range_n_per_m: tuple[float, float], first: bool = False) -> float:
     """One feedback step of the gel link's PyBullet contact stiffness (N/m).
 
     Args:
@@ -155,6 +162,7 @@ def compliance_update(stiffness_n_per_m: float, model_force_n: float, engine_for
         model_force_n: the foundation's normal force at that frame's indentation.
         engine_force_n: PyBullet's summed normal force on the gel in the same frame.
         stiffness_range_n_per_m: (lowest, highest) stiffness allowed.
+        first: the contact's first update (COMPLIANCE_FIRST_GAIN instead of COMPLIANCE_GAIN).
 
     Returns:
         The stiffness for the next frame: unchanged within the dead band or without a usable force,
@@ -165,7 +173,8 @@ def compliance_update(stiffness_n_per_m: float, model_force_n: float, engine_for
     ratio = model_force_n / engine_force_n
     if abs(math.log(ratio)) <= math.log1p(COMPLIANCE_DEADBAND):
         return stiffness_n_per_m
-    step = min(max(ratio ** COMPLIANCE_GAIN, 1.0 / COMPLIANCE_MAX_STEP), COMPLIANCE_MAX_STEP)
+    gain = COMPLIANCE_FIRST_GAIN if first else COMPLIANCE_GAIN
+    step = min(max(ratio ** gain, 1.0 / COMPLIANCE_MAX_STEP), COMPLIANCE_MAX_STEP)
     g = math.log(COMPLIANCE_GRID)
     k = math.exp(round(math.log(stiffness_n_per_m * step) / g) * g)
     lo, hi = stiffness_range_n_per_m

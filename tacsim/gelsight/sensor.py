@@ -28,6 +28,24 @@ _CAMERA_IN_GEL = Pose.from_rotation(np.zeros(3), Rotation.from_matrix(
 # Reads to wait, after the gel's contact manifolds were rebuilt on a stiffness change, for PyBullet to
 # find as many contact points as before (it adds about one a step as the contact moves).
 REBUILD_WAIT_READS = 3
+# A rebuild restarts each of the gel's manifolds from the one point Bullet's narrowphase finds, and
+# Bullet adds the others only as the contact moves, so a held part that does not move stays on that
+# point: PegInHole seed 0's peg, its line contact on two points at the end of the grasp, sat on one
+# after the feedback's first rebuild, sank to 1.06 mm at that end (imprint 17 -> 53 N at the same
+# 20 N grip) and the feedback chased it for eight reads; seed 1's turned 0.9 deg onto a new support.
+# So a change rebuilds only when the stiffnesses the gel's present points may carry would otherwise
+# span more than this factor: below it, the points Bullet regenerates (the deepest, every step) and
+# new ones take the new k, the others keep one within x2, and the feedback on the summed force
+# absorbs the split. The press rig stays at 0.95-0.99 of the model (every change rebuilding:
+# 0.96-1.04). A tighter bound rebuilds more held contacts: the factory corpus of
+# tests/policy/test_claims_factory.py (two PegInHole episodes, randomized gel) had sigma in contact
+# 1.00x / 1.04x / 1.08x that in free space with 1.25 / 1.5 / 2 (its test asks 1.05x).
+REBUILD_SPREAD = 2.0
+# A contact's first read counts as settled (the feedback may act on it, see _follow_foundation) when
+# the other body moves against the gel by less than this (m/s) at every contact point: a grasp that
+# settled before the sensor was first read (TacsimEnv.reset's grasp_in_hand runs six control steps
+# unread) rather than one still arriving.
+SETTLED_SPEED_M_PER_S = 0.005
 
 
 class GelSightSensor:
@@ -89,31 +107,55 @@ class GelSightSensor:
 
     def reset_compliance(self) -> None:
         """Put PyBullet's gel back to the config's starting stiffness and damping (a new episode, a
-        new config, a contact that ended), so its physics does not depend on what touched it before."""
-        self._set_stiffness(self.config.gel.contact_stiffness_n_per_m)
+        new config, a contact that ended), so its physics does not depend on what touched it before.
+
+        No manifold rebuild: a contact that ended has none, and TacsimEnv.reset drops every manifold
+        right after this (`_flush_contacts`). A rebuild here would happen or not by where the last
+        episode left k, and a rebuild re-orders Bullet's contact pairs: the episode would depend on
+        the one before. A caller that keeps a live contact across this keeps its points' stiffness."""
+        k = self.config.gel.contact_stiffness_n_per_m
+        self._apply_stiffness(k)
         # A fresh start: nothing from the previous contact (or episode) to wait for.
         self._points = 0  # PyBullet's contact points on the gel at the previous read
         self._rebuild_wait = (0, 0)  # (points before the last manifold rebuild, reads left to wait for them)
+        self._carried = (k, k)  # lowest and highest stiffness the gel's present points may carry
+        self._updates = 0  # feedback updates since the contact began
 
-    def _set_stiffness(self, k: float) -> None:
-        g, pb = self.config.gel, self.world.pb
+    def _apply_stiffness(self, k: float) -> bool:
+        """Give PyBullet's gel link stiffness k and its damping; False (and no call) if it has them."""
+        g = self.config.gel
         damping = g.contact_damping_n_s_per_m * math.sqrt(k / g.contact_stiffness_n_per_m)
         if (float(k), damping) == getattr(self, "_applied", None):  # (stiffness, damping) PyBullet has
-            # Nothing changes: no manifold rebuild either. A rebuild re-orders Bullet's contact pairs,
-            # so an unneeded one at every reset made an episode depend on the episodes its env ran
-            # before (two eval workers gave other records than one; the penalty default never
+            # Nothing changes: no call, no manifold rebuild either (the penalty default never
             # changes k and must be the old physics exactly).
-            return
+            return False
         self._applied = (float(k), damping)
         # Damping with sqrt(k) keeps the damping ratio of a part resting on the gel that of the
         # configured pair, whatever the stiffness.
-        pb.changeDynamics(self.body.uid, self.link, contactStiffness=float(k), contactDamping=damping)
+        self.world.pb.changeDynamics(self.body.uid, self.link, contactStiffness=float(k), contactDamping=damping)
+        return True
+
+    def _set_stiffness(self, k: float) -> None:
+        """The feedback's new stiffness: applied, and the gel's manifolds rebuilt if their points'
+        stiffnesses would otherwise spread over more than REBUILD_SPREAD."""
+        if not self._apply_stiffness(k):
+            return
+        lo, hi = min(self._carried[0], k), max(self._carried[1], k)
+        if hi <= REBUILD_SPREAD * lo:
+            self._carried = (lo, hi)
+            return
+        self._carried = (k, k)
+        self._rebuild_manifolds()
+
+    def _rebuild_manifolds(self) -> None:
         # Bullet copies the stiffness into a contact point when the point is made and keeps it while
         # the point persists; a convex pair adds one point per step, so a held contact's older
         # points would keep the stiffness they were born with (a lying cylinder: three of four
         # points at 26 kN/m with the gel set to 1 kN/m). Dropping the gel's contact manifolds and
         # rebuilding them at once (Bullet regenerates a whole manifold for a new pair) puts every
-        # point on the new stiffness; only the solver's warm start of those points is lost.
+        # point on the new stiffness; the solver's warm start of those points is lost, and a contact
+        # that does not move keeps only the point the narrowphase finds (REBUILD_SPREAD).
+        pb = self.world.pb
         contacts = self.contacts()
         pairs = {(c[2], c[4]) for c in contacts}
         self._rebuild_wait = (len(contacts), REBUILD_WAIT_READS)
@@ -125,26 +167,56 @@ class GelSightSensor:
                 pb.setCollisionFilterPair(self.body.uid, other, self.link, link, 1)
             pb.performCollisionDetection()
 
-    def _follow_foundation(self, model_n: float, engine_n: float, points: int) -> None:
+    def _contact_speed(self, contacts: list) -> float:
+        """Largest speed (m/s) of the other body relative to the gel at a contact point."""
+        pb = self.world.pb
+
+        def motion(uid: int, link: int):  # centre of mass, its velocity, angular velocity
+            if link == -1:
+                return pb.getBasePositionAndOrientation(uid)[0], *pb.getBaseVelocity(uid)
+            s = pb.getLinkState(uid, link, computeLinkVelocity=1, computeForwardKinematics=1)
+            return s[0], s[6], s[7]
+
+        def velocity_at(m, p):
+            c, v, w = (np.asarray(x, np.float64) for x in m)
+            return v + np.cross(w, p - c)
+
+        gel = motion(self.body.uid, self.link)
+        speed = 0.0
+        for c in contacts:
+            p = np.asarray(c[6], np.float64)
+            rel = velocity_at(motion(c[2], c[4]), p) - velocity_at(gel, p)
+            speed = max(speed, float(np.linalg.norm(rel)))
+        return speed
+
+    def _follow_foundation(self, model_n: float, engine_n: float, contacts: list) -> None:
         """Move PyBullet's gel stiffness toward the value at which its summed normal force equals the
         foundation's (mechanics.compliance_update); nothing in "penalty" mode.
 
-        Only while PyBullet's contact is settled: as many points as at the previous read, and, after
-        a rebuild (`_set_stiffness`), as many as before it (for at most REBUILD_WAIT_READS reads). A
-        manifold still gaining points carries the load on too few of them; matching that frame's
-        force is undone when the rest arrive (a lying cylinder pressed 2 mm cycled between 1 and 2
-        points, 49 and 111 N, while the model said 73 N)."""
+        Only while PyBullet's contact is settled: as many points as at the previous read (or, at a
+        contact's first read, the other body still against the gel: SETTLED_SPEED_M_PER_S), and,
+        after a rebuild (`_rebuild_manifolds`), as many as before it (for at most
+        REBUILD_WAIT_READS reads). A manifold still gaining points carries the load on too few of
+        them; matching that frame's force is undone when the rest arrive (a lying cylinder pressed
+        2 mm cycled between 1 and 2 points, 49 and 111 N, while the model said 73 N)."""
         g = self.config.gel
-        settled, self._points = points == self._points, points
+        if g.compliance != "foundation":
+            self._points = len(contacts)
+            return
+        points, first = len(contacts), self._points == 0
+        settled = points == self._points or (first and self._contact_speed(contacts) < SETTLED_SPEED_M_PER_S)
+        self._points = points
         want, left = self._rebuild_wait
         if points < want and left > 0:
             self._rebuild_wait = (want, left - 1)
             return
         self._rebuild_wait = (0, 0)
-        if g.compliance != "foundation" or not settled:
+        if not settled:
             return
-        k = compliance_update(self.contact_stiffness_n_per_m, model_n, engine_n, g.compliance_range_n_per_m)
+        k = compliance_update(self.contact_stiffness_n_per_m, model_n, engine_n, g.compliance_range_n_per_m,
+                              first=self._updates == 0)
         if k != self.contact_stiffness_n_per_m:
+            self._updates += 1
             self._set_stiffness(k)
 
     def gel_pose(self) -> Pose:
@@ -187,11 +259,10 @@ class GelSightSensor:
         contacts = self.contacts()
         self.engine_normal_force_n = float(sum(c[9] for c in contacts))
         if not contacts:
-            self._anchor, self._points = None, 0
-            if self.contact_stiffness_n_per_m != self.config.gel.contact_stiffness_n_per_m:
-                # A contact that ended: the next one starts from the config's stiffness, not from
-                # what suited the last object.
-                self.reset_compliance()
+            # A contact that ended: the next one starts from the config's stiffness, not from what
+            # suited the last object (and, with no points left, none carries an older one).
+            self._anchor = None
+            self.reset_compliance()
             return reference_frame(self.const, noise_index)
         ind = self.capture_indentation(contacts)
         if not ind.any():  # touching PyBullet-wise but not penetrating visibly (sub-pixel contact)
@@ -221,7 +292,7 @@ class GelSightSensor:
         # has settled; docs/sensor.md, "Gel mechanics".)
         load_n = self.engine_normal_force_n
         # PyBullet's compliance follows the model: this frame's two forces set the next frames' stiffness.
-        self._follow_foundation(normal, load_n, len(contacts))
+        self._follow_foundation(normal, load_n, contacts)
         shear_mm, twist = self._shear_and_twist(other, to_gel, centre_gel, load_n, force_t, torque, patch, mu)
         # The tangential force the gel carries is its shear times its stiffness (equal to PyBullet's
         # friction load while that sticks and nothing else moved the contact).

@@ -252,6 +252,16 @@ def test_compliance_update_moves_toward_the_model_within_its_bounds():
     assert mech.compliance_update(90000.0, 100.0, 1.0, lo_hi) == 100000.0     # the ceiling
 
 
+def test_a_contacts_first_update_takes_the_whole_step():
+    """k <- k * model / engine at a contact's first update (exact under a held depth), still within
+    the dead band, the x2 cap and the grid; 1/3 of it in log after."""
+    lo_hi = (1000.0, 100000.0)
+    assert mech.compliance_update(20000.0, 17.09, 20.02, lo_hi, first=True) == pytest.approx(17073.0, rel=0.01)
+    assert mech.compliance_update(20000.0, 17.09, 20.02, lo_hi) == pytest.approx(18964.0, rel=0.01)
+    assert mech.compliance_update(20000.0, 10.0, 10.3, lo_hi, first=True) == 20000.0
+    assert mech.compliance_update(20000.0, 1.0, 20.0, lo_hi, first=True) == pytest.approx(10000.0, rel=0.01)
+
+
 @pytest.mark.parametrize("indenter,depth", [("sphere", 1.0), ("cylinder", 1.0), ("cylinder", 2.0), ("cube", 1.0)])
 def test_engine_force_is_the_models_in_the_press_rig(indenter, depth):
     """PyBullet's summed normal force on the gel equals the foundation's at the same frame within
@@ -320,6 +330,83 @@ def test_the_stiffness_settles_without_chatter(loaded_spheres):
         # k moves one way only (no overshoot), from the configured 20 kN/m down
         steps = np.diff(np.log(k))
         assert np.all(steps <= 1e-12) or np.all(steps >= -1e-12), k
+
+
+def _held_part_in_free_space(task: str, seed: int, tmp_path) -> dict:
+    """The task's expert holding its part before the part meets the world (phases approach and
+    pre-contact), touch at quarter size, compliance "foundation": per step the reported normal force,
+    PyBullet's force and points on the gel, and how far the part turned (deg) and slipped (mm) in
+    the hand since the first step."""
+    from tasks.base import MAX_STEPS
+    from tacsim.gelsight.config import load_sensor_config
+    from tasks.env import EnvConfig, TacsimEnv
+    shipped = load_sensor_config()  # the shipped sensor (calibrated optics), in the feedback mode
+    path = tmp_path / "sensor.yaml"
+    shipped.replace(gel=dataclasses.replace(shipped.gel, compliance="foundation")).save_yaml(path)
+    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
+    out = {k: [] for k in ("model_n", "engine_n", "points", "turn_deg", "slip_mm")}
+    try:
+        obs, info = env.reset(seed=seed)
+        expert, sensor, first = env.expert(), env.robot.sensor, None
+        for _ in range(MAX_STEPS[env.env_id]):
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            if info["phase"] not in ("approach", "pre-contact") or term or trunc:
+                break
+            rel = env.robot.tcp_pose().inv() * env.task.part_pose()
+            first = rel if first is None else first
+            d = first.inv() * rel
+            out["model_n"].append(info["tactile_normal_force_n"])
+            out["engine_n"].append(sensor.engine_normal_force_n)
+            out["points"].append(len(sensor.contacts()))
+            out["turn_deg"].append(float(np.degrees(np.linalg.norm(d.rotation.as_rotvec()))))
+            out["slip_mm"].append(float(np.linalg.norm(d.p) * 1000.0))
+    finally:
+        env.close()
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_held_peg_keeps_its_imprint_in_free_space(seed, tmp_path):
+    """The feedback must not shake a part the gripper holds still. PegInHole's peg lies on the gel as
+    a line contact on two PyBullet points at the end of the grasp; a manifold rebuild on each
+    stiffness change restarted it on one, and Bullet adds no point to a contact that does not move:
+    seed 0's peg sank to 1.06 mm at one end, the imprint read 53 N at the same 20 N grip and the
+    feedback chased it (free-space force 28.6 N, sd 13.6 N); seed 1's turned 0.95 deg in the hand
+    (sd 0.89 N). With the constant penalty: sd 0.10 / 0.12 N, 0.12 / 0.07 deg. Now: sd 0.09 / 0.12 N."""
+    r = _held_part_in_free_space("PegInHole", seed, tmp_path)
+    assert len(r["model_n"]) >= 10
+    assert np.std(r["model_n"]) < 0.3, r["model_n"]
+    assert min(r["points"]) == max(r["points"]) == 2, r["points"]
+    assert max(r["turn_deg"]) < 0.2 and max(r["slip_mm"]) < 0.15, (max(r["turn_deg"]), max(r["slip_mm"]))
+    # and consistent: the engine's force is the model's within the dead band (penalty: 17.0 vs 20.0 N)
+    assert r["engine_n"][-1] == pytest.approx(r["model_n"][-1], rel=0.06)
+
+
+def test_resetting_the_compliance_leaves_a_live_contact_alone():
+    """reset_compliance (every env reset, every config swap) puts k back without rebuilding the gel's
+    manifolds: a rebuild there would happen or not by where the last episode left k and re-orders
+    Bullet's contact pairs, so an episode would depend on the one before. The points stay exactly as
+    they were, forces included (a rebuilt manifold lists its points with zero force until the next
+    step)."""
+    with World(WorldConfig(physics_hz=480.0, control_hz=20.0)) as w:
+        t = G.thickness_mm / 1000
+        gel = w.add_primitive("gel", "box", (0.03, 0.03, t / 2), pose=Pose([0, 0, -t / 2]))
+        sensor = GelSightSensor(w, gel, -1, Pose([0, 0, -t / 2]), FOUNDATION)
+        ball = w.add_primitive("ball", "sphere", 0.004, mass=0.05, pose=Pose([0, 0, 0.004]))
+        for _ in range(8):
+            for _ in range(w.config.substeps):
+                w.pb.applyExternalForce(ball.uid, -1, [0, 0, -5.0], [0, 0, 0], w.pb.WORLD_FRAME)
+                w.pb.stepSimulation()
+            w.sync_render()
+            sensor.read()
+        assert sensor.contact_stiffness_n_per_m < 0.5 * G.contact_stiffness_n_per_m  # the feedback moved k
+        before = sensor.contacts()
+        sensor.reset_compliance()
+        assert sensor.contact_stiffness_n_per_m == G.contact_stiffness_n_per_m
+        assert w.pb.getDynamicsInfo(gel.uid, -1)[9] == G.contact_stiffness_n_per_m  # PyBullet has it
+        after = sensor.contacts()
+        assert len(after) == len(before) >= 1
+        assert [c[9] for c in after] == [c[9] for c in before] and before[0][9] > 1.0
 
 
 def test_penalty_mode_keeps_the_configured_stiffness():
