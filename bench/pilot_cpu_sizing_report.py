@@ -1,5 +1,6 @@
-"""The sizing pilot's evaluations as one Markdown table (bench/pilot_cpu_sizing.sh): success and alignment
-with 95 % Wilson intervals, the held part's closest approach to the hole's axis, and the gate by phase.
+"""The sizing pilots' evaluations as one Markdown table (bench/pilot_cpu_sizing.sh, bench/pilot_placement.sh):
+per evaluation folder and task, success and alignment with 95 % Wilson intervals, the held part's closest
+approach to the target's axis (insertion-type tasks), and the gate by phase.
 
     python bench/pilot_cpu_sizing_report.py RUN_DIR
 """
@@ -43,13 +44,19 @@ def main() -> None:
           "within 5 mm | gate free / contact |")
     print("|---|---|---|---|---|---|---|")
     for d in sorted(p.parent for p in root.glob("**/episodes.jsonl")):
-        recs = [json.loads(x) for x in (d / "episodes.jsonl").read_text().splitlines() if x.strip()]
-        n = len(recs)
-        close = np.array([min(r["lateral_error_mm_per_step"]) for r in recs if r.get("lateral_error_mm_per_step")])
-        q = np.percentile(close, [25, 50, 75]) if len(close) else [np.nan] * 3
-        print(f"| {d.relative_to(root)} | {n} | {_pct(sum(r['success'] for r in recs), n)} | "
-              f"{_pct(sum(r['aligned'] for r in recs), n)} | {q[0]:.1f} / {q[1]:.1f} / {q[2]:.1f} | "
-              f"{int((close < 5).sum())}/{len(close)} | {_gate_by_contact(recs)} |")
+        every = [json.loads(x) for x in (d / "episodes.jsonl").read_text().splitlines() if x.strip()]
+        tasks = sorted({r["task"] for r in every})
+        for task in tasks:
+            recs = [r for r in every if r["task"] == task]
+            n = len(recs)
+            close = np.array([min(v for v in r["lateral_error_mm_per_step"] if v is not None) for r in recs
+                              if any(v is not None for v in r.get("lateral_error_mm_per_step") or [])])
+            q = np.percentile(close, [25, 50, 75]) if len(close) else [np.nan] * 3
+            name = str(d.relative_to(root)) + (f" {task.split('/')[-1]}" if len(tasks) > 1 else "")
+            near = f"{int((close < 5).sum())}/{len(close)}" if len(close) else "-"
+            print(f"| {name} | {n} | {_pct(sum(r['success'] for r in recs), n)} | "
+                  f"{_pct(sum(r['aligned'] for r in recs), n)} | {q[0]:.1f} / {q[1]:.1f} / {q[2]:.1f} | "
+                  f"{near} | {_gate_by_contact(recs)} |")
 
 
 if __name__ == "__main__":

@@ -141,6 +141,34 @@ def test_placement_scale_reaches_every_corpus_and_evaluation_and_is_checked():
         from_dict({**cfg.to_dict(), "placement_scale": 2})
 
 
+def test_the_stage_runners_hand_the_placement_scale_to_the_factory_and_the_evaluation(tmp_path, monkeypatch):
+    import dataclasses
+
+    import policy.eval
+    import randomization.factory
+    from experiments import steps
+    from experiments.config import load_preset
+    from experiments.plan import Planner
+
+    seen = {}
+
+    def fake_generate(cfg, progress=True):
+        seen["generate"] = cfg
+        return {"episodes": 1, "frames": 1, "failed": 0}
+
+    def fake_eval(cfg, progress=True, pool=None):
+        seen["eval"] = cfg
+        return {"tasks": {cfg.tasks[0]: {"episodes": 1, "success": {"rate": 0.0}}}}
+
+    monkeypatch.setattr(randomization.factory, "generate", fake_generate)
+    monkeypatch.setattr(policy.eval, "run_eval", fake_eval)
+    monkeypatch.setattr(steps, "_per_task", lambda root: {})
+    pl = Planner(dataclasses.replace(load_preset("smoke"), placement_scale=0.3))
+    steps.run_corpus(pl.demos(), tmp_path, {})
+    steps.run_eval(pl.evaluation("vla", 0, "tacsim/PegInHole-v0", "nominal"), tmp_path, {"policy": "p.pt"})
+    assert seen["generate"].placement_scale == 0.3 and seen["eval"].placement_scale == 0.3
+
+
 def test_policy_threads_change_only_the_thread_count(tmp_path, monkeypatch):
     """threads: 2 trains with the recipe train_policy would resolve itself, but two torch threads."""
     import dataclasses
