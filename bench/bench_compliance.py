@@ -30,10 +30,11 @@ alternating per episode so that load drifts hit both alike, after one uncounted 
 wall seconds per control step (reset included), touch at quarter size, cameras off; the median of the
 per-episode ratios.
 
-Holding (`--only holding`): why the feedback is not the default. Over an expert episode's free-space
-steps (approach and pre-contact: the part held, touching nothing else), per mode: the sensor's
-reported normal force (mean, sd), the part's rotation and slip in the hand since the first such
-step, PyBullet's contact point counts on the gel and the stiffness range.
+Holding (`--only holding`): how steady a held part's imprint is under each mode (before the held-part
+fix of 2026-12-20 the feedback's fluctuated, docs/sensor.md "Gel mechanics"). Over an expert episode's free-space steps
+(approach and pre-contact: the part held, touching nothing else), per mode: the sensor's reported
+normal force (mean, sd), the part's rotation and slip in the hand since the first such step,
+PyBullet's contact point counts on the gel and the stiffness range.
 """
 
 from __future__ import annotations

@@ -35,8 +35,8 @@ def _nonneg(name: str, value: float) -> None:
 
 # How PyBullet's gel contact follows the sensor's model: "foundation" (the engine's summed normal
 # force is fed back to the foundation's, docs/sensor.md "Gel mechanics"), "penalty" (a constant
-# per-point stiffness: the default, because with the feedback a held part's imprint fluctuates in free
-# space, docs/sensor.md).
+# per-point stiffness: the default, because with the feedback the CMP's sigma claim on the factory
+# corpus fails, tests/policy/test_claims_factory.py, docs/sensor.md).
 COMPLIANCE_MODES = ("foundation", "penalty")
 
 

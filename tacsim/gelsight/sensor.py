@@ -39,7 +39,8 @@ REBUILD_WAIT_READS = 3
 # absorbs the split. The press rig stays at 0.95-0.99 of the model (every change rebuilding:
 # 0.96-1.04). A tighter bound rebuilds more held contacts: the factory corpus of
 # tests/policy/test_claims_factory.py (two PegInHole episodes, randomized gel) had sigma in contact
-# 1.00x / 1.04x / 1.08x that in free space with 1.25 / 1.5 / 2 (its test asks 1.05x).
+# 1.00x / 1.04x / 1.08x that in free space with 1.25 / 1.5 / 2 (its test asks 1.05x), before the
+# reset gave every gel pair its filter entry (`_normalize_filter_pairs`).
 REBUILD_SPREAD = 2.0
 # A contact's first read counts as settled (the feedback may act on it, see _follow_foundation) when
 # the other body moves against the gel by less than this (m/s) at every contact point: a grasp that
@@ -107,12 +108,19 @@ class GelSightSensor:
 
     def reset_compliance(self) -> None:
         """Put PyBullet's gel back to the config's starting stiffness and damping (a new episode, a
-        new config, a contact that ended), so its physics does not depend on what touched it before.
+        new config), so its physics does not depend on what touched it before.
 
-        No manifold rebuild: a contact that ended has none, and TacsimEnv.reset drops every manifold
-        right after this (`_flush_contacts`). A rebuild here would happen or not by where the last
-        episode left k, and a rebuild re-orders Bullet's contact pairs: the episode would depend on
-        the one before. A caller that keeps a live contact across this keeps its points' stiffness."""
+        It does the same whatever k was: the old rebuild of the gel's manifolds when the feedback
+        had moved k made what Bullet kept from a reset depend on the episode before. In the feedback
+        mode the gel gets an explicit, enabled collision-filter entry with every other body's links
+        (`_normalize_filter_pairs`), which drops its manifolds (TacsimEnv.reset drops every manifold
+        right after this anyway, `_flush_contacts`); PyBullet makes them again at the next step."""
+        self._restart_contact()
+        if self.config.gel.compliance == "foundation":
+            self._normalize_filter_pairs()
+
+    def _restart_contact(self) -> None:
+        """The config's stiffness and a fresh feedback state (a new episode, or a contact that ended)."""
         k = self.config.gel.contact_stiffness_n_per_m
         self._apply_stiffness(k)
         # A fresh start: nothing from the previous contact (or episode) to wait for.
@@ -120,6 +128,23 @@ class GelSightSensor:
         self._rebuild_wait = (0, 0)  # (points before the last manifold rebuild, reads left to wait for them)
         self._carried = (k, k)  # lowest and highest stiffness the gel's present points may carry
         self._updates = 0  # feedback updates since the contact began
+
+    def _normalize_filter_pairs(self) -> None:
+        # A manifold rebuild (`_rebuild_manifolds`) leaves PyBullet a collision-filter entry for the
+        # pair it toggled, and a pair with an entry is simulated in the last digits otherwise than one
+        # without: an episode then depended on which pairs the episodes before it had rebuilt
+        # (PegInHole expert, seeds 1000-1009 run in one env against one env each: 7 of 10 differed
+        # once rebuilds became rare, 1 of 10 when every change rebuilt). So at each reset every pair
+        # of the gel with another body's link gets its entry, enabled (the default: they collide;
+        # nothing in tacsim filters the gel). Setting an entry drops that pair's manifold. A body
+        # added after a reset gets its entry at the next one, or at its first rebuild.
+        pb, me = self.world.pb, self.body.uid
+        for i in range(pb.getNumBodies()):
+            uid = pb.getBodyUniqueId(i)
+            if uid == me:
+                continue
+            for link in range(-1, pb.getNumJoints(uid)):
+                pb.setCollisionFilterPair(me, uid, self.link, link, 1)
 
     def _apply_stiffness(self, k: float) -> bool:
         """Give PyBullet's gel link stiffness k and its damping; False (and no call) if it has them."""
@@ -262,7 +287,7 @@ class GelSightSensor:
             # A contact that ended: the next one starts from the config's stiffness, not from what
             # suited the last object (and, with no points left, none carries an older one).
             self._anchor = None
-            self.reset_compliance()
+            self._restart_contact()
             return reference_frame(self.const, noise_index)
         ind = self.capture_indentation(contacts)
         if not ind.any():  # touching PyBullet-wise but not penetrating visibly (sub-pixel contact)

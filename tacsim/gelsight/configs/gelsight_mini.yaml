@@ -19,9 +19,10 @@ gel:
   # 0.13 mm (0.08 N); 100 kN/m is twice what the whole window pressed flat on PyBullet's four corner
   # points needs (48 kN/m). "penalty": the stiffness stays fixed (tacsim before this change; a
   # sphere then sank 1 mm at 20 N where the model says 7.2 N). docs/sensor.md, "Gel mechanics".
-  # The default stays "penalty": with "foundation" the imprint of a part held in free space fluctuates
-  # (PegInHole seed 0: reported force sd 13.6 N against 0.10 N), which hides
-  # the contact cue the CMP learns (tests/policy/test_claims_factory.py fails with it).
+  # The default stays "penalty". With "foundation" a held part's imprint is now as steady (PegInHole
+  # expert in free space, seeds 0 / 1: reported force sd 0.09 / 0.12 N against 0.10 / 0.12 N), but
+  # on the factory corpus of tests/policy/test_claims_factory.py the CMP's sigma is only 1.00-1.01x
+  # higher in contact than in free space (the test asks 1.05x; 1.11-1.20x with "penalty").
   contact_stiffness_n_per_m: 20000.0
   contact_damping_n_s_per_m: 50.0
   compliance: penalty

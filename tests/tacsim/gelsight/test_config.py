@@ -71,7 +71,7 @@ def test_sensor_model_id_changes_with_what_changes_the_touch_images(tmp_path):
     stiffer = cfg.replace(gel=dataclasses.replace(cfg.gel, foundation_modulus_mpa=5.0))
     # The gel's PyBullet compliance changes the physics the touch is made in (a corpus made with the
     # feedback to the foundation model is another model's than one made with the default penalty).
-    assert cfg.gel.compliance == "penalty"
+    assert cfg.gel.compliance == SensorConfig().gel.compliance == "penalty"
     foundation = cfg.replace(gel=dataclasses.replace(cfg.gel, compliance="foundation"))
     assert len({sensor_model_id(c) for c in (cfg, analytic, stiffer, foundation)}) == 4
     # A calibration file counts by its content: rewriting it in place is another sensor model.

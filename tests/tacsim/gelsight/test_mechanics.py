@@ -19,8 +19,10 @@ from tests.tacsim.gelsight.helpers import sphere_indentation
 
 CFG = SensorConfig()
 G = CFG.gel
-# The feedback mode (opt-in: the shipped default keeps the constant penalty, docs/sensor.md "Gel mechanics").
+# The two compliance modes, named so each test keeps its mode whatever the shipped default (the
+# feedback, docs/sensor.md "Gel mechanics").
 FOUNDATION = CFG.replace(gel=dataclasses.replace(G, compliance="foundation"))
+PENALTY = CFG.replace(gel=dataclasses.replace(G, compliance="penalty"))
 K_F = mech.foundation_stiffness_n_per_mm3(G.foundation_modulus_mpa, G.thickness_mm)  # N / mm^3
 K_S = G.shear_stiffness_n_per_mm
 
@@ -50,7 +52,7 @@ def test_load_shear_is_load_over_stiffness_then_stops_at_the_friction_limit():
 
 @pytest.fixture(scope="module")
 def sphere_presses():
-    return {d: run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=d)) for d in (0.5, 1.0, 2.0)}
+    return {d: run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=d, sensor=PENALTY)) for d in (0.5, 1.0, 2.0)}
 
 
 def test_sphere_force_follows_the_cap_volume_not_a_linear_spring(sphere_presses):
@@ -64,7 +66,7 @@ def test_sphere_force_follows_the_cap_volume_not_a_linear_spring(sphere_presses)
     # pi d^2 (3R - d) / 3: doubling a shallow press nearly quadruples the force.
     assert force[1.0] / force[0.5] == pytest.approx(4 * 11 / 11.5, rel=0.03)
     assert force[2.0] / force[1.0] == pytest.approx(4 * 10 / 11, rel=0.03)
-    # The reported force does not come from PyBullet's: with the default per-point penalty the engine
+    # The reported force does not come from PyBullet's: with the constant per-point penalty the engine
     # pushes 20 kN/m x depth whatever the cap (test_engine_force_is_the_models_in_the_press_rig: the
     # feedback mode, where the engine follows the model).
     for d, r in sphere_presses.items():
@@ -382,35 +384,74 @@ def test_a_held_peg_keeps_its_imprint_in_free_space(seed, tmp_path):
     assert r["engine_n"][-1] == pytest.approx(r["model_n"][-1], rel=0.06)
 
 
-def test_resetting_the_compliance_leaves_a_live_contact_alone():
-    """reset_compliance (every env reset, every config swap) puts k back without rebuilding the gel's
-    manifolds: a rebuild there would happen or not by where the last episode left k and re-orders
-    Bullet's contact pairs, so an episode would depend on the one before. The points stay exactly as
-    they were, forces included (a rebuilt manifold lists its points with zero force until the next
-    step)."""
-    with World(WorldConfig(physics_hz=480.0, control_hz=20.0)) as w:
-        t = G.thickness_mm / 1000
-        gel = w.add_primitive("gel", "box", (0.03, 0.03, t / 2), pose=Pose([0, 0, -t / 2]))
-        sensor = GelSightSensor(w, gel, -1, Pose([0, 0, -t / 2]), FOUNDATION)
-        ball = w.add_primitive("ball", "sphere", 0.004, mass=0.05, pose=Pose([0, 0, 0.004]))
-        for _ in range(8):
-            for _ in range(w.config.substeps):
-                w.pb.applyExternalForce(ball.uid, -1, [0, 0, -5.0], [0, 0, 0], w.pb.WORLD_FRAME)
-                w.pb.stepSimulation()
-            w.sync_render()
-            sensor.read()
-        assert sensor.contact_stiffness_n_per_m < 0.5 * G.contact_stiffness_n_per_m  # the feedback moved k
-        before = sensor.contacts()
-        sensor.reset_compliance()
-        assert sensor.contact_stiffness_n_per_m == G.contact_stiffness_n_per_m
-        assert w.pb.getDynamicsInfo(gel.uid, -1)[9] == G.contact_stiffness_n_per_m  # PyBullet has it
-        after = sensor.contacts()
-        assert len(after) == len(before) >= 1
-        assert [c[9] for c in after] == [c[9] for c in before] and before[0][9] > 1.0
+def test_resetting_the_compliance_does_the_same_whatever_k_was():
+    """reset_compliance (every env reset, every config swap) puts k back and, in the feedback mode,
+    drops the gel's manifolds with every body whatever k was (it gives each pair its filter entry,
+    `_normalize_filter_pairs`). Before, it rebuilt them only if the feedback had moved k, so what
+    Bullet kept from a reset depended on the episode before. Two rigs with a ball on the gel: one
+    read (k moved), one not (k at the config's)."""
+    listed = []
+    for reads in (True, False):
+        with World(WorldConfig(physics_hz=480.0, control_hz=20.0)) as w:
+            t = G.thickness_mm / 1000
+            gel = w.add_primitive("gel", "box", (0.03, 0.03, t / 2), pose=Pose([0, 0, -t / 2]))
+            sensor = GelSightSensor(w, gel, -1, Pose([0, 0, -t / 2]), FOUNDATION)
+            ball = w.add_primitive("ball", "sphere", 0.004, mass=0.05, pose=Pose([0, 0, 0.004]))
+            for _ in range(8):
+                for _ in range(w.config.substeps):
+                    w.pb.applyExternalForce(ball.uid, -1, [0, 0, -5.0], [0, 0, 0], w.pb.WORLD_FRAME)
+                    w.pb.stepSimulation()
+                if reads:
+                    w.sync_render()
+                    sensor.read()
+            moved = sensor.contact_stiffness_n_per_m != G.contact_stiffness_n_per_m
+            assert moved == reads and len(sensor.contacts()) >= 1
+            sensor.reset_compliance()
+            assert w.pb.getDynamicsInfo(gel.uid, -1)[9] == G.contact_stiffness_n_per_m  # PyBullet has it
+            listed.append(len(sensor.contacts()))
+            w.pb.stepSimulation()
+            assert len(sensor.contacts()) >= 1  # the contact is back at the next step
+    assert listed == [0, 0]
+
+
+def test_an_episode_does_not_depend_on_the_one_before(tmp_path):
+    """With the feedback, PegInHole seed 1002 run after 1000 and 1001 in one env is the episode it is
+    in a fresh env, step for step. A manifold rebuild leaves PyBullet a collision-filter entry for the
+    pair, which changes the pair's numerics, so the episode depended on which pairs the earlier
+    episodes had rebuilt (before: 34 steps after them against 43 fresh; with rebuilds made rare and no
+    reset normalizing the entries, 7 of seeds 1000-1009 differed)."""
+    from tasks.base import MAX_STEPS
+    from tacsim.gelsight.config import load_sensor_config
+    from tasks.env import EnvConfig, TacsimEnv
+    shipped = load_sensor_config()
+    path = tmp_path / "sensor.yaml"
+    shipped.replace(gel=dataclasses.replace(shipped.gel, compliance="foundation")).save_yaml(path)
+
+    def episode(env, seed):
+        obs, info = env.reset(seed=seed)
+        expert, digests = env.expert(), []
+        for _ in range(MAX_STEPS[env.env_id]):
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            digests.append(env.world.state_digest())
+            if term or trunc:
+                break
+        return digests
+
+    runs = []
+    for before in ((1000, 1001), ()):
+        env = TacsimEnv("PegInHole", EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
+        try:
+            for seed in before:
+                episode(env, seed)
+            runs.append(episode(env, 1002))
+        finally:
+            env.close()
+    after, fresh = runs
+    assert len(after) == len(fresh) and after == fresh
 
 
 def test_penalty_mode_keeps_the_configured_stiffness():
     assert G.compliance == "penalty", "the shipped default (docs/sensor.md: why the feedback is opt-in)"
-    r = run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=1.0, sensor=CFG))
+    r = run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=1.0, sensor=PENALTY))
     assert r.engine_stiffness_n_per_m == G.contact_stiffness_n_per_m
     assert r.engine_normal_force_n == pytest.approx(G.contact_stiffness_n_per_m * r.measured_depth_mm / 1000, rel=0.03)
