@@ -63,7 +63,7 @@ def plot(roots: list[Path], out: Path) -> None:
     import matplotlib.pyplot as plt
 
     groups = [(n, r) for n, r in _groups(roots) if len(_closest(r))]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(13, 6))
     for name, recs in groups:
         c = np.sort(_closest(recs))
         a.step(c, np.arange(1, len(c) + 1) / len(c), where="post", label=f"{name} (n={len(c)})")
@@ -72,7 +72,7 @@ def plot(roots: list[Path], out: Path) -> None:
     a.set_xscale("log")
     a.set_xlabel("closest approach of the held part to the target's axis (mm, log)")
     a.set_ylabel("share of episodes")
-    a.legend(fontsize=7, loc="upper left")
+    a.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     x = np.arange(len(groups))
     for off, key, label in ((-0.2, "aligned", "aligned (A)"), (0.2, "success", "success (I)")):
         k = np.array([sum(r[key] for r in recs) for _, recs in groups])

@@ -16,26 +16,27 @@ cd "$(dirname "$0")/.."
 T="python -m tacsim.cli.main"
 stamp() { echo "== $(date -u +%H:%M:%S) $*"; }
 one=$R/peg; five=$R/five
+demos() {  # DIR TASK EPISODES SHARD_SIZE
+    $T generate --task "$2" --episodes "$3" --seed 0 --mode full --camera-size 80 --tactile-scale 0.5 \
+        --shard-size "$4" --workers 2 --placement-scale "$S" --out "$1/demos"
+}
+policy() {  # DIR METHOD TASK EVAL_EPISODES [train policy's extra arguments]
+    local d=$1 m=$2 task=$3 n=$4; shift 4
+    $T train policy --method "$m" --data "$d/demos" --out "$d/$m.pt" --preset cpu --steps 1500 --quiet "$@"
+    $T eval --policy "$d/$m.pt" --task "$task" --episodes "$n" --seed 1000 --workers 2 --placement-scale "$S" \
+        --out "$d/eval-$m" --no-progress
+}
 mkdir -p "$one" "$five"
 stamp one-task demos
-$T generate --task PegInHole --episodes 40 --seed 0 --mode full --camera-size 80 --tactile-scale 0.5 \
-    --shard-size 4 --workers 2 --placement-scale "$S" --out "$one/demos"
+demos "$one" PegInHole 40 4
 stamp one-task vla
-$T train policy --method vla --data "$one/demos" --out "$one/vla.pt" --preset cpu --steps 1500 --quiet
-$T eval --policy "$one/vla.pt" --task PegInHole --episodes 20 --seed 1000 --workers 2 --placement-scale "$S" \
-    --out "$one/eval-vla" --no-progress
+policy "$one" vla PegInHole 20
 stamp one-task restacvla
 $T train tactile-ae --data "$one/demos" --out "$one/ae.pt" --preset cpu --steps 600 --quiet
 $T train cmp --data "$one/demos" --out "$one/cmp.pt" --preset cpu --steps 600 --tactile-ae "$one/ae.pt" --quiet
-$T train policy --method restacvla --data "$one/demos" --out "$one/restacvla.pt" --cmp "$one/cmp.pt" --preset cpu \
-    --steps 1500 --quiet
-$T eval --policy "$one/restacvla.pt" --task PegInHole --episodes 20 --seed 1000 --workers 2 --placement-scale "$S" \
-    --out "$one/eval-restacvla" --no-progress
+policy "$one" restacvla PegInHole 20 --cmp "$one/cmp.pt"
 stamp five-task demos
-$T generate --task all --episodes 20 --seed 0 --mode full --camera-size 80 --tactile-scale 0.5 \
-    --shard-size 2 --workers 2 --placement-scale "$S" --out "$five/demos"
+demos "$five" all 20 2
 stamp five-task vla
-$T train policy --method vla --data "$five/demos" --out "$five/vla.pt" --preset cpu --steps 1500 --quiet
-$T eval --policy "$five/vla.pt" --task all --episodes 10 --seed 1000 --workers 2 --placement-scale "$S" \
-    --out "$five/eval-vla" --no-progress
+policy "$five" vla all 10
 stamp done
