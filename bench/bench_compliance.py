@@ -107,8 +107,11 @@ def grasp_episode(task: str, seed: int, compliance: str, tactile_scale: float = 
             "trace": {"model_n": model, "engine_n": engine, "stiffness_n_per_m": stiff}}
 
 
-def holding(task: str, seed: int, compliance: str) -> dict:
-    """One expert episode's free-space steps: how steady the held part and its imprint are."""
+def held_part_trace(task: str, seed: int, compliance: str) -> dict:
+    """The task's expert holding its part before the part meets the world (phases approach and
+    pre-contact), touch at quarter size: per step the reported normal force, PyBullet's force,
+    points and stiffness on the gel, and how far the part turned (deg) and slipped (mm) in the hand
+    since the first step. (tests/tacsim/gelsight/test_mechanics.py reads it too.)"""
     import tempfile
     from pathlib import Path
 
@@ -116,30 +119,41 @@ def holding(task: str, seed: int, compliance: str) -> dict:
     from tasks.env import EnvConfig, TacsimEnv
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "sensor.yaml"
-        cfg = load_sensor_config()
+        cfg = load_sensor_config()  # the shipped sensor (calibrated optics), in the asked mode
         cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance)).save_yaml(path)
         env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
-    sensor = env.robot.sensor
-    obs, info = env.reset(seed=seed)
-    expert = env.expert()
-    force, turn, slip, stiff, points, first = [], [], [], [], set(), None
-    for _ in range(MAX_STEPS[env.env_id]):
-        obs, _, term, trunc, info = env.step(expert.act(obs, info))
-        if info["phase"] not in ("approach", "pre-contact") or term or trunc:
-            break
-        rel = env.robot.tcp_pose().inv() * env.task.part_pose()
-        first = rel if first is None else first
-        d = first.inv() * rel
-        force.append(info["tactile_normal_force_n"])
-        turn.append(float(np.degrees(np.linalg.norm(d.rotation.as_rotvec()))))
-        slip.append(float(np.linalg.norm(d.p) * 1000.0))
-        stiff.append(sensor.contact_stiffness_n_per_m)
-        points.add(len(sensor.contacts()))
-    env.close()
-    return {"task": env.env_id, "seed": seed, "compliance": compliance, "free_steps": len(force),
-            "force_mean_n": float(np.mean(force)), "force_sd_n": float(np.std(force)),
-            "rotation_max_deg": max(turn), "slip_max_mm": max(slip), "points": sorted(points),
-            "stiffness_range_n_per_m": [min(stiff), max(stiff)]}
+    out = {k: [] for k in ("model_n", "engine_n", "points", "stiffness_n_per_m", "turn_deg", "slip_mm")}
+    try:
+        sensor = env.robot.sensor
+        obs, info = env.reset(seed=seed)
+        expert, first = env.expert(), None
+        for _ in range(MAX_STEPS[env.env_id]):
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            if info["phase"] not in ("approach", "pre-contact") or term or trunc:
+                break
+            rel = env.robot.tcp_pose().inv() * env.task.part_pose()
+            first = rel if first is None else first
+            d = first.inv() * rel
+            out["model_n"].append(info["tactile_normal_force_n"])
+            out["engine_n"].append(sensor.engine_normal_force_n)
+            out["points"].append(len(sensor.contacts()))
+            out["stiffness_n_per_m"].append(sensor.contact_stiffness_n_per_m)
+            out["turn_deg"].append(float(np.degrees(np.linalg.norm(d.rotation.as_rotvec()))))
+            out["slip_mm"].append(float(np.linalg.norm(d.p) * 1000.0))
+        out["task"] = env.env_id
+    finally:
+        env.close()
+    return out
+
+
+def holding(task: str, seed: int, compliance: str) -> dict:
+    """One expert episode's free-space steps: how steady the held part and its imprint are."""
+    r = held_part_trace(task, seed, compliance)
+    return {"task": r["task"], "seed": seed, "compliance": compliance, "free_steps": len(r["model_n"]),
+            "force_mean_n": float(np.mean(r["model_n"])), "force_sd_n": float(np.std(r["model_n"])),
+            "rotation_max_deg": max(r["turn_deg"]), "slip_max_mm": max(r["slip_mm"]),
+            "points": sorted(set(r["points"])),
+            "stiffness_range_n_per_m": [min(r["stiffness_n_per_m"]), max(r["stiffness_n_per_m"])]}
 
 
 def same_physics(task: str, seed: int) -> dict:

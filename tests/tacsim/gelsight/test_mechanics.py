@@ -334,48 +334,17 @@ def test_the_stiffness_settles_without_chatter(loaded_spheres):
         assert np.all(steps <= 1e-12) or np.all(steps >= -1e-12), k
 
 
-def _held_part_in_free_space(task: str, seed: int, tmp_path) -> dict:
-    """The task's expert holding its part before the part meets the world (phases approach and
-    pre-contact), touch at quarter size, compliance "foundation": per step the reported normal force,
-    PyBullet's force and points on the gel, and how far the part turned (deg) and slipped (mm) in
-    the hand since the first step."""
-    from tasks.base import MAX_STEPS
-    from tacsim.gelsight.config import load_sensor_config
-    from tasks.env import EnvConfig, TacsimEnv
-    shipped = load_sensor_config()  # the shipped sensor (calibrated optics), in the feedback mode
-    path = tmp_path / "sensor.yaml"
-    shipped.replace(gel=dataclasses.replace(shipped.gel, compliance="foundation")).save_yaml(path)
-    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
-    out = {k: [] for k in ("model_n", "engine_n", "points", "turn_deg", "slip_mm")}
-    try:
-        obs, info = env.reset(seed=seed)
-        expert, sensor, first = env.expert(), env.robot.sensor, None
-        for _ in range(MAX_STEPS[env.env_id]):
-            obs, _, term, trunc, info = env.step(expert.act(obs, info))
-            if info["phase"] not in ("approach", "pre-contact") or term or trunc:
-                break
-            rel = env.robot.tcp_pose().inv() * env.task.part_pose()
-            first = rel if first is None else first
-            d = first.inv() * rel
-            out["model_n"].append(info["tactile_normal_force_n"])
-            out["engine_n"].append(sensor.engine_normal_force_n)
-            out["points"].append(len(sensor.contacts()))
-            out["turn_deg"].append(float(np.degrees(np.linalg.norm(d.rotation.as_rotvec()))))
-            out["slip_mm"].append(float(np.linalg.norm(d.p) * 1000.0))
-    finally:
-        env.close()
-    return out
-
-
 @pytest.mark.parametrize("seed", [0, 1])
-def test_a_held_peg_keeps_its_imprint_in_free_space(seed, tmp_path):
+def test_a_held_peg_keeps_its_imprint_in_free_space(seed):
     """The feedback must not shake a part the gripper holds still. PegInHole's peg lies on the gel as
     a line contact on two PyBullet points at the end of the grasp; a manifold rebuild on each
     stiffness change restarted it on one, and Bullet adds no point to a contact that does not move:
     seed 0's peg sank to 1.06 mm at one end, the imprint read 53 N at the same 20 N grip and the
     feedback chased it (free-space force 28.6 N, sd 13.6 N); seed 1's turned 0.95 deg in the hand
     (sd 0.89 N). With the constant penalty: sd 0.10 / 0.12 N, 0.12 / 0.07 deg. Now: sd 0.09 / 0.12 N."""
-    r = _held_part_in_free_space("PegInHole", seed, tmp_path)
+    from bench.bench_compliance import held_part_trace  # the benchmark's measurement, asserted here
+
+    r = held_part_trace("PegInHole", seed, "foundation")
     assert len(r["model_n"]) >= 10
     assert np.std(r["model_n"]) < 0.3, r["model_n"]
     assert min(r["points"]) == max(r["points"]) == 2, r["points"]
