@@ -110,6 +110,8 @@ class TacsimEnv(gymnasium.Env):
         from tacsim.robot import ControllerConfig, PandaGelSight
         from tacsim.world import World, WorldConfig
         self.env_id = resolve_task(task)
+        # The task first: its options are checked before a PyBullet world exists to be left open.
+        self.task = TASKS[self.env_id](**task_kwargs)
         if isinstance(config, dict):
             config = EnvConfig.from_dict(config)
         self.config = cfg = config or EnvConfig()
@@ -125,7 +127,6 @@ class TacsimEnv(gymnasium.Env):
         self.sensor_config = _sensor_config(cfg.tactile_scale, cfg.sensor) if cfg.tactile else None
         self.robot = PandaGelSight(self.world, fingertip, assets.cache_root() / "robot", ControllerConfig(),
                                    sensor_config=self.sensor_config)
-        self.task = TASKS[self.env_id](**task_kwargs)
         self.task.world, self.task.robot = self.world, self.robot
         if getattr(self.task, "grip_force_n", None) is not None:
             self.robot.config = replace(self.robot.config, grip_force_n=float(self.task.grip_force_n))

@@ -66,5 +66,9 @@ def test_a_scale_outside_zero_one_is_refused_by_name():
         GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out="/tmp/x", placement_scale=1.5)
     with pytest.raises(ValueError, match=r"placement scale must be a number in \[0, 1\]"):
         EvalConfig(policy="expert", tasks=("PegInHole",), episodes=1, out="/tmp/x", placement_scale=-0.1)
+    import pybullet
+    before = [i for i in range(64) if pybullet.getConnectionInfo(i)["isConnected"]]
     with pytest.raises(ValueError, match="placement scale"):
         TacsimEnv("PegInHole", PHYSICS, placement_scale="narrow")
+    # refused before a physics world was opened, so none is left behind
+    assert [i for i in range(64) if pybullet.getConnectionInfo(i)["isConnected"]] == before
