@@ -62,9 +62,7 @@ def _run(args) -> int:
                         max_steps=args.max_steps)
     prepare, task_kwargs = None, {}
     if args.placement_scale != 1.0:
-        from tasks.base import check_placement_scale
-        check_placement_scale(args.placement_scale)
-        task_kwargs["placement_scale"] = args.placement_scale
+        task_kwargs["placement_scale"] = args.placement_scale  # the task checks it (before a world is made)
     if args.perturb or args.dr or args.spec:
         from tasks.base import TASKS
         env_id = resolve_task(args.task)
