@@ -29,8 +29,9 @@ from typing import Callable
 # results of the old code are not mistaken for the new one's.
 # demos / cmp-corpus 2: the default sensor renders the calibrated GelSight Mini optics (issue 17), and
 # datasets record their sensor model. 3: PyBullet's gel compliance follows the sensor's foundation model
-# (the experts' physics changed; the sensor model id changed with it).
-STAGE_VERSIONS = {"demos": 3, "cmp-corpus": 3, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 1, "primitives": 1}
+# (the experts' physics changed; the sensor model id changed with it). 4: that feedback became the
+# default again, now that it holds a grasp steady (issue 17; between 3 and 4 the default was the penalty).
+STAGE_VERSIONS = {"demos": 4, "cmp-corpus": 4, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 1, "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt",
            "policy": "policy.pt", "eval": "eval", "primitives": "primitives.npz"}

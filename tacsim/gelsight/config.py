@@ -33,10 +33,9 @@ def _nonneg(name: str, value: float) -> None:
         raise SensorConfigError(f"{name} must be a non-negative finite number, got {value!r}")
 
 
-# How PyBullet's gel contact follows the sensor's model: "foundation" (the engine's summed normal
-# force is fed back to the foundation's, docs/sensor.md "Gel mechanics"), "penalty" (a constant
-# per-point stiffness: the default, because with the feedback the CMP's sigma claim on the factory
-# corpus fails, tests/policy/test_claims_factory.py, docs/sensor.md).
+# How PyBullet's gel contact follows the sensor's model: "foundation" (the default: the engine's
+# summed normal force is fed back to the foundation's, docs/sensor.md "Gel mechanics"), "penalty" (a
+# constant per-point stiffness whatever the contact's area: tacsim's physics before issue 17).
 COMPLIANCE_MODES = ("foundation", "penalty")
 
 
@@ -51,7 +50,7 @@ class GelConfig:
     # force equals the foundation's below; with "penalty" they stay fixed (the engine ignores area).
     contact_stiffness_n_per_m: float = 20000.0
     contact_damping_n_s_per_m: float = 50.0
-    compliance: str = "penalty"
+    compliance: str = "foundation"
     compliance_range_n_per_m: tuple[float, float] = (1000.0, 100000.0)
     friction: float = 1.0
     shear_stiffness_n_per_mm: float = 2.0

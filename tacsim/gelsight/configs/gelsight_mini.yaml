@@ -19,13 +19,14 @@ gel:
   # 0.13 mm (0.08 N); 100 kN/m is twice what the whole window pressed flat on PyBullet's four corner
   # points needs (48 kN/m). "penalty": the stiffness stays fixed (tacsim before this change; a
   # sphere then sank 1 mm at 20 N where the model says 7.2 N). docs/sensor.md, "Gel mechanics".
-  # The default stays "penalty". With "foundation" a held part's imprint is now as steady (PegInHole
-  # expert in free space, seeds 0 / 1: reported force sd 0.09 / 0.12 N against 0.10 / 0.12 N), but
-  # on the factory corpus of tests/policy/test_claims_factory.py the CMP's sigma is only 1.00-1.01x
-  # higher in contact than in free space (the test asks 1.05x; 1.11-1.20x with "penalty").
+  # "foundation" is the default since 2026-12-20: a held part's imprint is as steady as with the
+  # penalty (PegInHole expert in free space, seeds 0 / 1: reported force sd 0.09 / 0.12 N against
+  # 0.10 / 0.12 N), the experts keep >= 90 %, and the CMP's contact claims hold on a 60-episode corpus
+  # in 3 of 3 training seeds (BENCHMARKS "The CMP claims on the larger corpus"); on the 2-episode
+  # corpus of tests/policy/test_claims_factory.py its sigma claim holds only with "penalty".
   contact_stiffness_n_per_m: 20000.0
   contact_damping_n_s_per_m: 50.0
-  compliance: penalty
+  compliance: foundation
   compliance_range_n_per_m: [1000.0, 100000.0]
   # The gel's friction coefficient; PyBullet multiplies it by the object's.
   friction: 1.0

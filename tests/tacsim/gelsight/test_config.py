@@ -70,10 +70,10 @@ def test_sensor_model_id_changes_with_what_changes_the_touch_images(tmp_path):
     analytic = cfg.replace(optics=dataclasses.replace(cfg.optics, calibration=None))
     stiffer = cfg.replace(gel=dataclasses.replace(cfg.gel, foundation_modulus_mpa=5.0))
     # The gel's PyBullet compliance changes the physics the touch is made in (a corpus made with the
-    # feedback to the foundation model is another model's than one made with the default penalty).
-    assert cfg.gel.compliance == SensorConfig().gel.compliance == "penalty"
-    foundation = cfg.replace(gel=dataclasses.replace(cfg.gel, compliance="foundation"))
-    assert len({sensor_model_id(c) for c in (cfg, analytic, stiffer, foundation)}) == 4
+    # default feedback to the foundation model is another model's than one made with the constant penalty).
+    assert cfg.gel.compliance == SensorConfig().gel.compliance == "foundation"
+    penalty = cfg.replace(gel=dataclasses.replace(cfg.gel, compliance="penalty"))
+    assert len({sensor_model_id(c) for c in (cfg, analytic, stiffer, penalty)}) == 4
     # A calibration file counts by its content: rewriting it in place is another sensor model.
     f = tmp_path / "mine.npz"
     f.write_bytes(b"one")

@@ -420,7 +420,7 @@ def test_an_episode_does_not_depend_on_the_one_before(tmp_path):
 
 
 def test_penalty_mode_keeps_the_configured_stiffness():
-    assert G.compliance == "penalty", "the shipped default (docs/sensor.md: why the feedback is opt-in)"
+    assert G.compliance == "foundation", "the shipped default (docs/sensor.md, \"Gel mechanics\")"
     r = run_press(PressConfig(indenter="sphere", radius_mm=4.0, depth_mm=1.0, sensor=PENALTY))
     assert r.engine_stiffness_n_per_m == G.contact_stiffness_n_per_m
     assert r.engine_normal_force_n == pytest.approx(G.contact_stiffness_n_per_m * r.measured_depth_mm / 1000, rel=0.03)
