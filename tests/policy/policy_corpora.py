@@ -61,8 +61,9 @@ def factory(tmp_path_factory, feature_cache):
     s = generate(GenerateConfig(tasks=("tacsim/PegInHole-v0", "tacsim/PlugInsertion-v0"), episodes=1, out=str(root),
                                 seed=0, mode="full", shard_size=1, camera_size=32, tactile_scale=0.25,
                                 spec=RandomizationSpec(dr=("tactile",))), progress=False)
-    # Failed expert episodes are dropped by the factory: the tests need both.
-    assert s["episodes"] == 2 and s["failed"] == 0, s
+    # Failed expert episodes are dropped and replaced by the factory's next draw: the tests need one episode of
+    # each task (with the foundation gel PlugInsertion's first draw times out, so its second is kept).
+    assert s["episodes"] == 2 and s["kept"] == {"tacsim/PegInHole-v0": 1, "tacsim/PlugInsertion-v0": 1}, s
     torch.set_num_threads(1)
     cmp, ae = _frozen(root, root.parent)
     return root, cmp, ae

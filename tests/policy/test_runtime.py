@@ -61,7 +61,8 @@ def test_every_method_trains_loads_and_acts(trained, factory, method):
     req = p.requirements
     assert req.views == ("base", "side", "wrist") and req.camera_size == 32
     assert req.tactile == (method in TACTILE) and req.tactile_scale == 0.25
-    assert p.training_draws == {(0, "tacsim/PegInHole-v0", 0), (0, "tacsim/PlugInsertion-v0", 0)}
+    # The corpus's draws (global seed, task, draw index): PlugInsertion's draw 0 fails with the expert, so 1 is kept.
+    assert p.training_draws == {(0, "tacsim/PegInHole-v0", 0), (0, "tacsim/PlugInsertion-v0", 1)}
     from tacsim.gelsight.config import sensor_model_id
     assert p.sensor_model == sensor_model_id(), "the checkpoint names the sensor model of its corpus"
     _, frames, _ = _frames(root)
