@@ -1,9 +1,14 @@
 """Benchmark: `tacsim eval` with 1 and 2 workers (episodes/hour, speed-up), and the records compared.
 
     .venv/bin/python bench/bench_eval.py [--task PegInHole] [--episodes 25] [--policy expert] [--workers 1,2]
+    .venv/bin/python bench/bench_eval.py --policy POLICY.pt --workers 1 --cameras every,skip,every,skip \
+        --episodes 2 --max-steps 100 --placement-scale 0.1
 
 `--workers 1,2,1,2` alternates configurations (each speed-up is against the 1-worker run just before it),
-which shows how much of a difference is the machine's load changing between runs.
+which shows how much of a difference is the machine's load changing between runs. `--cameras`: `skip`
+(the default: the evaluator renders the cameras only on the steps whose images the policy reads,
+`image_history`) or `every` (every step, as before 2026-12-20); `speedup_vs_every` is against the last
+`every` run, and the records must be equal.
 
 Each configuration evaluates into a fresh temporary folder and reports the wall time of the whole
 `run_eval` call as a user sees it: worker spawn, imports and each process's renderer start-up
@@ -29,6 +34,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
+def every_step():
+    """The --policy of this benchmark without its image_history: the evaluator renders every step."""
+    from policy.eval.policies import load_policy
+    p = load_policy(os.environ["BENCH_EVAL_POLICY"])
+    if hasattr(p, "image_history"):
+        p.image_history = None
+    return p
+
+
 def load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
@@ -41,14 +55,21 @@ def main() -> None:
     ap.add_argument("--workers", default="1,2")
     ap.add_argument("--max-steps", type=int, default=None)
     ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--cameras", default="skip", help="comma list of skip / every (see the module docstring)")
+    ap.add_argument("--placement-scale", type=float, default=1.0)
     args = ap.parse_args()
+    os.environ["BENCH_EVAL_POLICY"] = args.policy
     from policy.eval import EvalConfig, run_eval
     from policy.eval.records import read_records
     results, records = {}, {}  # by worker count: the latest run of each
-    for w in (int(x) for x in args.workers.split(",")):
+    every_wall = None
+    for w, cams in ((int(x), c) for x in args.workers.split(",") for c in args.cameras.split(",")):
+        if cams not in ("skip", "every"):
+            raise SystemExit(f"--cameras {cams!r}: use skip or every")
         tmp = Path(tempfile.mkdtemp(prefix="bench_eval_"))
-        cfg = EvalConfig(policy=args.policy, tasks=(args.task,), episodes=args.episodes, out=str(tmp / "ev"),
-                         seed=args.seed, workers=w, max_steps=args.max_steps)
+        spec = args.policy if cams == "skip" else "bench.bench_eval:every_step"
+        cfg = EvalConfig(policy=spec, tasks=(args.task,), episodes=args.episodes, out=str(tmp / "ev"),
+                         seed=args.seed, workers=w, max_steps=args.max_steps, placement_scale=args.placement_scale)
         before = load()
         t0 = time.perf_counter()
         summary = run_eval(cfg, progress=False)
@@ -57,7 +78,9 @@ def main() -> None:
         ep_wall = sum(r["wall_s"] for r in recs)
         steps = sum(r["steps"] for r in recs)
         results[w] = wall
-        records[w] = sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in recs), key=lambda r: r["episode"])
+        every_wall = wall if cams == "every" else every_wall
+        records[(w, cams)] = sorted(({k: v for k, v in r.items() if k not in ("wall_s", "policy")} for r in recs),
+                                    key=lambda r: r["episode"])
         print(json.dumps({
             "name": f"eval/{args.policy}/{summary['policy']}", "task": summary["identity"]["tasks"][0], "workers": w,
             "episodes": len(recs), "wall_s": round(wall, 1), "episodes_per_hour": round(3600 * len(recs) / wall, 1),
@@ -66,13 +89,14 @@ def main() -> None:
             # What is not spent inside episodes (spawn, imports, env builds, renderer start-up, idle tail):
             # the wall time minus the episodes' own time shared among the workers.
             "overhead_s": round(wall - ep_wall / w, 1), "mean_episode_s": round(ep_wall / len(recs), 2), "speedup_vs_1": round(results[1] / wall, 2) if 1 in results else None,
+            "cameras": cams, "speedup_vs_every": round(every_wall / wall, 2) if every_wall else None,
             "success": summary["tasks"][summary["identity"]["tasks"][0]]["success"]["rate"],
             "load_before": before, "load_after": load(),
             "machine": f"{platform.machine()} {os.cpu_count()} cpu", "date": time.strftime("%Y-%m-%d %H:%M"),
         }), flush=True)
         shutil.rmtree(tmp, ignore_errors=True)
-    ws = sorted(records)
-    print(json.dumps({"name": "eval/records-equal", "workers": ws,
+    ws = list(records)
+    print(json.dumps({"name": "eval/records-equal", "configurations": ws,
                       "equal": all(records[w] == records[ws[0]] for w in ws)}), flush=True)
 
 

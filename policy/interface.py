@@ -73,6 +73,11 @@ class Policy(Protocol):
     # (global seed, task env id, episode number) of every training episode's draw; the evaluator
     # refuses to evaluate on any of them. Empty for policies not trained on a dataset.
     training_draws: frozenset
+    # Optional: how many of the latest observations' camera images `act` reads (its own included; e.g.
+    # 1 for the VLA, 2 for Diffusion Policy's two observation steps, 0 for a policy that reads none).
+    # The evaluator renders the cameras only for those and shows zeros on the other steps of a chunk;
+    # a policy without the attribute gets every observation rendered.
+    #   image_history: int
 
     def reset(self, seed: int) -> None:
         """Start an episode: clear history; seed all sampling noise (same seed -> same actions)."""

@@ -151,6 +151,7 @@ class TacsimEnv(gymnasium.Env):
         })
         self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
         self._last_tactile = None
+        self._cameras_next = True  # whether the next step's observation renders the RGB cameras
         self._obs = None
 
     # -- cameras -------------------------------------------------------------------------------
@@ -170,15 +171,24 @@ class TacsimEnv(gymnasium.Env):
             mount=(self.robot.body, self.robot.hand_link, hand_T_cam))
         _ = Pose
 
-    def _images(self) -> dict[str, np.ndarray]:
+    def render_cameras_next(self, render: bool) -> None:
+        """Whether the next `step`'s observation renders the RGB cameras (default: yes; `reset` always
+        does). Off, its images are zeros, as for a view the env does not render. The cameras only read
+        the world, so the physics, the touch and the rest of the observation do not change; the
+        closed-loop evaluator turns them off on the steps inside a chunk whose images the policy never
+        reads, where the three pictures are most of a step's time on a CPU renderer (docs/evaluation.md)."""
+        self._cameras_next = bool(render)
+
+    def _images(self, render: bool = True) -> dict[str, np.ndarray]:
         cfg = self.config
         out = {}
-        if self.cameras:  # the poses were mirrored by _observe, the only caller
+        render = render and bool(self.cameras)
+        if render:  # the poses were mirrored by _observe, the only caller
             self.world.update_render()
         for key in IMAGE_KEYS:
             view = key.rsplit(".", 1)[-1]
             cam = self.cameras.get(view)
-            if cam is None or not cfg.cameras or view not in cfg.camera_views:
+            if not render or cam is None or not cfg.cameras or view not in cfg.camera_views:
                 out[key] = np.zeros((cfg.camera_height, cfg.camera_width, 3), np.uint8)
             else:
                 cam.take_picture()
@@ -204,6 +214,7 @@ class TacsimEnv(gymnasium.Env):
             # Per-episode sensor state: no shear anchor, noise choice seeded by the episode.
             self.robot.sensor._anchor = None
             self.robot.sensor._rng = np.random.default_rng(sensor_seed)
+        self._cameras_next = True
         obs, info = self._observe(unstable=False)
         return obs, info
 
@@ -231,12 +242,13 @@ class TacsimEnv(gymnasium.Env):
         v, _ = self.robot.tcp_velocity()
         state = self.robot.state()
         unstable = bool(not np.all(np.isfinite(state)) or np.linalg.norm(v) > self.config.max_tcp_speed_m_per_s)
-        obs, info = self._observe(unstable)
+        obs, info = self._observe(unstable, cameras=self._cameras_next)
+        self._cameras_next = True
         reward = 1.0 if info["success"] else 0.0
         terminated = bool(info["success"] or unstable)
         return obs, reward, terminated, False, info
 
-    def _observe(self, unstable: bool):
+    def _observe(self, unstable: bool, cameras: bool = True):
         self.world.sync_render()
         ev = self.task.evaluate()
         self.task.ever_aligned = self.task.ever_aligned or bool(ev["aligned"])
@@ -245,7 +257,7 @@ class TacsimEnv(gymnasium.Env):
         frame = self.robot.sensor.read() if self.robot.sensor is not None else self._reference
         self._last_tactile = frame
         state = np.nan_to_num(self.robot.state(), nan=0.0, posinf=1e3, neginf=-1e3).clip(-1e3, 1e3)
-        obs = {**self._images(),
+        obs = {**self._images(cameras),
                # Copies: without touch the frame is the cached reference, and observations must
                # not share arrays between calls (users keep them).
                TACTILE_IMAGE: np.array(frame.image, np.uint8, copy=True, order="C"),

@@ -30,6 +30,7 @@ class ScriptedExpert:
     name = "expert"
     requirements = ObsRequirements(views=(), tactile=False)
     n_action_steps = 1
+    image_history = 0
     training_draws = frozenset()
     needs_env = True
 
@@ -62,6 +63,7 @@ class RandomPolicy:
     name = "random"
     requirements = ObsRequirements(views=(), tactile=False)
     n_action_steps = 1
+    image_history = 0
     training_draws = frozenset()
 
     def __init__(self):

@@ -223,6 +223,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     policy_seed = derived_seed(seed, task, episode, POLICY_STREAM)
     policy.reset(policy_seed)
     needs_env = bool(getattr(policy, "needs_env", False))
+    history = getattr(policy, "image_history", None)  # None: every observation's images are read
     if needs_env:
         policy.attach(env)
     sc = env.sensor_config
@@ -263,6 +264,10 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 policy.observe(shown)
             if film is not None:
                 film.add(seen, info, steps - 1, last_chunk)
+            if film is None and history is not None:
+                # The observation this step returns is read with its images only if it is one of the last
+                # `history` before the next act; the others render no cameras (the physics is the same).
+                env.unwrapped.render_cameras_next(len(queue) - 1 < history)
             obs, _, terminated, truncated, info = env.step(queue.pop(0))
             phases.append(info["phase"])
             ft.append(_f(info.get("ft_force_n")))

@@ -86,3 +86,10 @@ class OpenHand(FixedChunkPolicy):
 
 def open_hand():
     return OpenHand()
+
+
+def recording_wrist_history(history):
+    """recording_wrist that declares it reads the images of only the last ``history`` observations."""
+    p = recording_wrist()
+    p.image_history = history
+    return p

@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from policy.eval import EvalConfig, run_eval
@@ -167,6 +168,39 @@ def test_chunks_executed_and_diagnostics_recorded(monkeypatch, tmp_path):
     run_eval(EvalConfig(policy="double", tasks=("PegInHole",), episodes=1, out=str(tmp_path / "k9"), max_steps=10,
                         execute=9), progress=False)
     assert [c["step"] for c in read_records(tmp_path / "k9" / "episodes.jsonl")[0]["chunks"]] == [0, 4, 8]
+
+
+@pytest.mark.parametrize("history", [1, 2])
+def test_cameras_render_only_where_the_policy_reads_them(monkeypatch, tmp_path, history):
+    """A policy that reads the images of its last `history` observations before each act gets rendered
+    cameras there and zeros elsewhere; the episode (physics, touch, record) is the one rendered every step."""
+    from policy.eval import policies
+    from tests.policy.eval.doubles import recording_wrist, recording_wrist_history
+    made = []
+
+    def fake_load(spec):
+        made.append(recording_wrist_history(history) if spec == "skip" else recording_wrist())
+        return made[-1]
+    monkeypatch.setattr(policies, "load_policy", fake_load)
+    recs = {}
+    for spec in ("skip", "every"):
+        out = tmp_path / spec
+        run_eval(EvalConfig(policy=spec, tasks=("PegInHole",), episodes=1, out=str(out), max_steps=10), progress=False)
+        recs[spec] = read_records(out / "episodes.jsonl")[0]
+    skip, every = made
+    wrist = "observation.images.wrist"
+    # n_action_steps 3: acts at observations 0, 3, 6, 9; observation i is read if i is within `history` of one.
+    read = [any(0 <= a - i < history for a in (0, 3, 6, 9)) for i in range(10)]
+    assert [bool(o[wrist].any()) for o in skip.seen] == read
+    assert all(o[wrist].any() for o in every.seen)
+    for i, (a, b) in enumerate(zip(skip.seen, every.seen)):
+        if read[i]:
+            assert np.array_equal(a[wrist], b[wrist]), i
+        for k in ("observation.tactile.image", "observation.state"):
+            assert np.array_equal(a[k], b[k]), (i, k)
+    drop = {"wall_s", "policy"}
+    assert {k: v for k, v in recs["skip"].items() if k not in drop} == {k: v for k, v in recs["every"].items()
+                                                                       if k not in drop}
 
 
 def test_overlapping_seed_refused(tmp_path):
