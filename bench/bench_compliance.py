@@ -54,6 +54,20 @@ def _sensor(compliance: str):
     return cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance))
 
 
+def mode_env(task: str, compliance: str, tactile_scale: float = 0.25):
+    """A TacsimEnv of `task` with the shipped sensor (calibrated optics) in compliance mode `compliance`,
+    touch on, cameras off. (bench/compare_gels.py builds its envs here too.)"""
+    import tempfile
+    from pathlib import Path
+
+    from tasks.env import EnvConfig, TacsimEnv
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "sensor.yaml"
+        # save_yaml writes the resolved calibration name; a preset stays a preset.
+        _sensor(compliance).save_yaml(path)
+        return TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale, sensor=str(path)))
+
+
 def press_rows(compliance: str) -> list[dict]:
     from tacsim.press import PressConfig, run_press
     rows = []
@@ -71,17 +85,8 @@ def press_rows(compliance: str) -> list[dict]:
 
 def grasp_episode(task: str, seed: int, compliance: str, tactile_scale: float = 0.25) -> dict:
     """One expert episode; per contact frame the engine's and the model's normal force on the gel."""
-    import tempfile
-    from pathlib import Path
-
     from tasks.base import MAX_STEPS
-    from tasks.env import EnvConfig, TacsimEnv
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "sensor.yaml"
-        cfg = load_sensor_config()
-        cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance)).save_yaml(path)
-        # save_yaml writes the resolved calibration name; a preset stays a preset.
-        env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale, sensor=str(path)))
+    env = mode_env(task, compliance, tactile_scale)
     sensor = env.robot.sensor
     t = time.perf_counter()
     obs, info = env.reset(seed=seed)
@@ -112,16 +117,8 @@ def held_part_trace(task: str, seed: int, compliance: str) -> dict:
     pre-contact), touch at quarter size: per step the reported normal force, PyBullet's force,
     points and stiffness on the gel, and how far the part turned (deg) and slipped (mm) in the hand
     since the first step. (tests/tacsim/gelsight/test_mechanics.py reads it too.)"""
-    import tempfile
-    from pathlib import Path
-
     from tasks.base import MAX_STEPS
-    from tasks.env import EnvConfig, TacsimEnv
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "sensor.yaml"
-        cfg = load_sensor_config()  # the shipped sensor (calibrated optics), in the asked mode
-        cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance)).save_yaml(path)
-        env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
+    env = mode_env(task, compliance)
     out = {k: [] for k in ("model_n", "engine_n", "points", "stiffness_n_per_m", "turn_deg", "slip_mm")}
     try:
         sensor = env.robot.sensor

@@ -61,7 +61,7 @@ def main() -> None:
     os.environ["BENCH_EVAL_POLICY"] = args.policy
     from policy.eval import EvalConfig, run_eval
     from policy.eval.records import read_records
-    results, records = {}, {}  # by worker count: the latest run of each
+    results, records = {}, {}  # wall by worker count (the latest run of each); records by (workers, cameras)
     every_wall = None
     for w, cams in ((int(x), c) for x in args.workers.split(",") for c in args.cameras.split(",")):
         if cams not in ("skip", "every"):

@@ -10,22 +10,19 @@ mechanics"): the same seed, the same expert, one env per gel (touch at quarter s
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import tempfile
+import sys
 from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-def episode(task: str, seed: int, compliance: str, folder: Path) -> list[dict]:
-    from tacsim.gelsight.config import load_sensor_config
+
+def episode(task: str, seed: int, compliance: str) -> list[dict]:
+    from bench.bench_compliance import mode_env
     from tasks.base import MAX_STEPS
-    from tasks.env import EnvConfig, TacsimEnv
 
-    path = folder / f"{compliance}.yaml"
-    s = load_sensor_config()
-    s.replace(gel=dataclasses.replace(s.gel, compliance=compliance)).save_yaml(path)
-    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=0.25, sensor=str(path)))
+    env = mode_env(task, compliance)
     try:
         obs, info = env.reset(seed=seed)
         expert, rows = env.expert(), []
@@ -48,19 +45,18 @@ def main() -> None:
     ap.add_argument("task")
     ap.add_argument("seed", type=int)
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        for mode in ("penalty", "foundation"):
-            rows = episode(args.task, args.seed, mode, Path(tmp))
-            last = rows[-1]
-            phases = [r["phase_index"] for r in rows]
-            scalars = {k: v for k, v in last.items() if isinstance(v, (bool, int, float, np.floating))}
-            print(f"{mode}: {len(rows)} steps, success {last.get('success')}, phase first steps "
-                  f"{ {p: phases.index(p) for p in sorted(set(phases))} }")
-            print(f"  last step: {scalars}")
-            for key, every in (("lateral_error_mm", 10), ("tool_tilt_deg", 5), ("ft_force_n", 5),
-                               ("tactile_normal_force_n", 5)):
-                if last.get(key) is not None:
-                    print(f"  {key} every {every} steps: {_series(rows, key, every)}")
+    for mode in ("penalty", "foundation"):
+        rows = episode(args.task, args.seed, mode)
+        last = rows[-1]
+        phases = [r["phase_index"] for r in rows]
+        scalars = {k: v for k, v in last.items() if isinstance(v, (bool, int, float, np.floating))}
+        print(f"{mode}: {len(rows)} steps, success {last.get('success')}, phase first steps "
+              f"{ {p: phases.index(p) for p in sorted(set(phases))} }")
+        print(f"  last step: {scalars}")
+        for key, every in (("lateral_error_mm", 10), ("tool_tilt_deg", 5), ("ft_force_n", 5),
+                           ("tactile_normal_force_n", 5)):
+            if last.get(key) is not None:
+                print(f"  {key} every {every} steps: {_series(rows, key, every)}")
 
 
 if __name__ == "__main__":
