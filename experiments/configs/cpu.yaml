@@ -1,4 +1,4 @@
-# cpu: `all` with one seed on the 2-core machine without GPU in about 2.6 hours, at a narrowed placement.
+# cpu: `all` with one seed on the 2-core machine without GPU in about 2.5 hours, at a narrowed placement.
 #
 # Why the placement is narrowed (placement_scale 0.1, docs/tasks.md; RESULTS.md "Placement pilot"): at the
 # tasks' own spread (targets over +-3-4 cm and +-20 deg, the hand starting +-4 cm off them) a policy trained
@@ -10,26 +10,25 @@
 # (bench/pilot_placement.sh): vla 3/20 success, 12/20 aligned, restacvla 4/20 and 10/20, median closest
 # approach 0.4-0.5 mm. The paper's numbers beside the cells come from its own (real) placements.
 #
-# Measured wall time of `all`, one seed, idle machine (2026-12-20, the 2-core AMD EPYC VM, foundation gel,
-# placement 0.1; a partial `experiment run` of this preset at 1500 policy steps, then the camera skip in
-# evaluation, BENCHMARKS.md "Evaluation"):
-#   demos      20 kept per task x 5 tasks, 2 workers  14.8 min (the first 8 min beside a test run)
-#   tactile AE 600 steps 4.0 min; CMP 600 steps 3.3 min
-#   8 policies x 800 steps, 2 threads                 ~56 min  (restacvla 0.56 s a step: 14.9 min at 1500;
-#              vla 0.45 s a step)
-#   46 evaluations, 10 episodes per cell, 2 workers   ~77 min  (at placement 0.1 the policies rarely fail
-#              early, so most episodes run to the step limit: 600-step LightbulbScrewing episodes took
-#              118-138 s each with every step's cameras rendered, 11.1 min for 10; the evaluator now renders
-#              them only where the policy reads them, 2.2x faster warm)
-#   primitives (CMP over the corpus, t-SNE of 1000)   ~2 min
-#   total                                             ~2.6 h (`tacsim experiment status` adds it up)
+# Measured wall time of `all`, one seed, end to end (2026-12-21, seed 0, the 2-core AMD EPYC VM, nothing
+# beside it, foundation gel, placement 0.1; RESULTS.md): 2.53 h for 58 stages.
+#   demos      20 kept per task x 5 tasks, 2 workers  11.8 min (102 draws: the plug expert failed 2)
+#   tactile AE 600 steps 3.2 min; CMP 600 steps 3.2 min
+#   8 policies x 800 steps, 2 threads                 64.4 min (0.55-0.65 s a step: restacvla 7.3 min,
+#              vla 8.3, dp 8.7)
+#   46 evaluations, 10 episodes per cell, 2 workers   67.1 min (LightbulbScrewing 3.1-4.8 min a cell,
+#              the others 0.5-1.7 min; the cameras are rendered only where the policy reads them)
+#   primitives (CMP over the corpus, t-SNE of 1000)   1.8 min
+# The first projection (2.6 h) came from a partial run at 1500 policy steps (2026-12-20): LightbulbScrewing
+# episodes took 118-138 s each with every step's cameras rendered, 11.1 min for 10.
 # Policy steps went from 1500 to 800 for this: at 1500 `all` comes to ~3.3 h and at 1000 to ~2.85 h, more
 # than a 3-hour session holds with set-up and write-up, and a session's stages do not outlive it (each
 # session is a fresh machine). What it costs the fit: restacvla's held-out action MSE in the 1500-step run
 # was 0.104 / 0.082 / 0.076 / 0.072 at steps 375 / 750 / 1125 / 1500 (always the mean action: 0.123).
-# --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else.
+# --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
+# a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
-description: this 2-core machine, one seed of `all` in about 2.6 hours, placements narrowed to a tenth
+description: this 2-core machine, one seed of `all` in about 2.5 hours (2.53 h measured), placements narrowed to a tenth
 seeds: 1
 placement_scale: 0.1         # every corpus and evaluation; see the header
 tasks: [tacsim/LightbulbScrewing-v0, tacsim/PlugInsertion-v0, tacsim/PegInHole-v0, tacsim/PegTransfer-v0,
@@ -61,14 +60,14 @@ figures: {tsne_points: 1000, tsne_iters: 500, tsne_seed: 0}
 # primitives: per t-SNE point), projected from the measurements above; `tacsim experiment status`
 # replaces them by the folder's own timings as stages finish.
 estimates:
-  demos: 8.9
-  tactile-ae: 0.4
-  cmp: 0.33
-  policy: {default: 0.52, vla: 0.45, restacvla: 0.56, restacvla-novq: 0.56, restacvla-nogate: 0.56}
+  demos: 6.9
+  tactile-ae: 0.32
+  cmp: 0.32
+  policy: {default: 0.63, vla: 0.62, restacvla: 0.55, restacvla-novq: 0.58, restacvla-nogate: 0.6}
   eval:                      # per episode with 2 workers, cameras rendered where the policy reads them
-    tacsim/LightbulbScrewing-v0: 29
-    tacsim/PlugInsertion-v0: 7.5
-    tacsim/PegInHole-v0: 7
-    tacsim/PegTransfer-v0: 7
+    tacsim/LightbulbScrewing-v0: 23
+    tacsim/PlugInsertion-v0: 7
+    tacsim/PegInHole-v0: 5
+    tacsim/PegTransfer-v0: 6
     tacsim/PlateWiping-v0: 7
-  primitives: 0.12
+  primitives: 0.11
