@@ -1,0 +1,100 @@
+"""The figures RESULTS.md quotes beside an experiment's generated write-ups, from its stored records.
+
+    python bench/cpu_run_details.py episodes RESULTS_DIR   # failures per task; PegInHole per episode; p-values
+    python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
+
+`episodes` reads the `episodes.jsonl` of an exported (or run) experiment folder's nominal evaluations (of
+Table I's six methods unless --methods says otherwise; one seed's folder): how the episodes of each task
+ended; per PegInHole episode its first interaction step, its length (the success step where it succeeded),
+its first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and
+the unadjusted Fisher p-values of the PegInHole comparisons RESULTS.md names. `gate` runs the checkpoint's
+own gate (policy.tactile_tokens.ResTacToken.gate) on the log-variance at -3..+3 standard deviations of its
+training frames', the range its input spans.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+TABLE1 = "vla,dp,vla-tresnet,vla-tunit,dp-restac,restacvla"
+
+
+def _evals(root: Path, methods: set[str], task: str | None = None):
+    """(method, records) per nominal evaluation stage under root of the given methods, sorted by path."""
+    out = []
+    for f in sorted(root.glob("stages/eval/*-nominal-*/eval/episodes.jsonl")):
+        recs = sorted((json.loads(line) for line in f.open()), key=lambda r: r["episode"])
+        if recs and recs[0]["policy"] in methods and (task is None or recs[0]["task"] == task):
+            out.append((recs[0]["policy"], recs))
+    return out
+
+
+def episodes(args) -> None:
+    from experiments.stats import fisher_exact
+    root, methods = Path(args.dir), set(args.methods.split(","))
+    ends = collections.defaultdict(collections.Counter)
+    for _, recs in _evals(root, methods):
+        for r in recs:
+            ends[r["task"].split("/")[-1]][r["failure"] or "success"] += 1
+    for task, c in sorted(ends.items()):
+        print(f"{task}: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
+    peg = dict(_evals(root, methods, "tacsim/PegInHole-v0"))
+    for method, recs in sorted(peg.items()):
+        print(f"\nPegInHole, {method}: episode success aligned failure steps interaction-step first-no-gel-force "
+              "median-F/T-force-last-50-steps-N")
+        for r in recs:
+            g = r["gel_force_per_step"]
+            print(f"  {r['episode']} {r['success']} {r['aligned']} {r['failure']} {r['steps']} "
+                  f"{r['phases_reached'].get('interaction')} {next((i for i, x in enumerate(g) if x == 0), None)} "
+                  f"{float(np.median(r['ft_force_per_step'][-50:])):.1f}")
+    done = {m: sum(r["success"] for r in recs) for m, recs in peg.items()}
+    n = {m: len(recs) for m, recs in peg.items()}
+    print("\nPeg-I, Fisher exact against vla (unadjusted):")
+    for m in ("vla-tunit", "vla-tresnet", "restacvla"):
+        if m in done and "vla" in done:
+            print(f"  {m} {done[m]}/{n[m]} vs vla {done['vla']}/{n['vla']}: p = "
+                  f"{fisher_exact(done[m], n[m], done['vla'], n['vla']):.3f}")
+    touch = [m for m in ("vla-tunit", "vla-tresnet", "restacvla") if m in done]
+    if touch and "vla" in done:
+        k, nn = sum(done[m] for m in touch), sum(n[m] for m in touch)
+        print(f"  pooled {'+'.join(touch)} {k}/{nn} vs vla {done['vla']}/{n['vla']}: p = "
+              f"{fisher_exact(k, nn, done['vla'], n['vla']):.3f}")
+
+
+def gate(args) -> None:
+    import torch
+    from policy.eval.policies import load_policy
+    token = load_policy(args.ckpt).model.tactile
+    if not getattr(token, "gated", False):
+        raise SystemExit(f"{args.ckpt} has no surprise-aware gate (method without one, or gate = 1)")
+    s = torch.arange(-3.0, 3.5, 1.0)
+    with torch.no_grad():
+        g = token.gate(token.logvar_mean + s * token.logvar_std)
+    print(json.dumps({"ckpt": args.ckpt, "std_from_mean": s.tolist(), "gate": [round(float(x), 3) for x in g]}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(required=True)
+    e = sub.add_parser("episodes")
+    e.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
+    e.add_argument("--methods", default=TABLE1, help="comma-separated policies (default: Table I's six)")
+    e.set_defaults(func=episodes)
+    g = sub.add_parser("gate")
+    g.add_argument("ckpt", help="a restacvla policy checkpoint (its experiment's stages/policy/*/policy.pt)")
+    g.set_defaults(func=gate)
+    args = ap.parse_args()
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
