@@ -4,8 +4,8 @@
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
 
 `episodes` reads the `episodes.jsonl` of an exported (or run) experiment folder's nominal evaluations (of
-Table I's six methods unless --methods says otherwise; one seed's folder): how the episodes of each task
-ended; per PegInHole episode its first interaction step, its length (the success step where it succeeded),
+Table I's six methods unless --methods says otherwise; the seeds an export gathered are pooled): how the
+episodes of each task ended; per PegInHole episode and seed its first interaction step, its length (the success step where it succeeded),
 its first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and
 the unadjusted Fisher p-values of the PegInHole comparisons RESULTS.md names. `gate` runs the checkpoint's
 own gate (policy.tactile_tokens.ResTacToken.gate) on the log-variance at -3..+3 standard deviations of its
@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import collections
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -29,12 +30,14 @@ TABLE1 = "vla,dp,vla-tresnet,vla-tunit,dp-restac,restacvla"
 
 
 def _evals(root: Path, methods: set[str], task: str | None = None):
-    """(method, records) per nominal evaluation stage under root of the given methods, sorted by path."""
+    """(method, training seed, records) per nominal evaluation stage under root of the given methods, sorted
+    by path; the seed is the stage label's `-s<seed>-` (plan.Planner.evaluation names them so)."""
     out = []
     for f in sorted(root.glob("stages/eval/*-nominal-*/eval/episodes.jsonl")):
         recs = sorted((json.loads(line) for line in f.open()), key=lambda r: r["episode"])
         if recs and recs[0]["policy"] in methods and (task is None or recs[0]["task"] == task):
-            out.append((recs[0]["policy"], recs))
+            seed = int(re.search(r"-s(\d+)-", f.parts[-3][len(recs[0]["policy"]):]).group(1))
+            out.append((recs[0]["policy"], seed, recs))
     return out
 
 
@@ -42,15 +45,16 @@ def episodes(args) -> None:
     from experiments.stats import fisher_exact
     root, methods = Path(args.dir), set(args.methods.split(","))
     ends = collections.defaultdict(collections.Counter)
-    for _, recs in _evals(root, methods):
+    for _, _, recs in _evals(root, methods):
         for r in recs:
             ends[r["task"].split("/")[-1]][r["failure"] or "success"] += 1
     for task, c in sorted(ends.items()):
         print(f"{task}: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
-    peg = dict(_evals(root, methods, "tacsim/PegInHole-v0"))
-    for method, recs in sorted(peg.items()):
-        print(f"\nPegInHole, {method}: episode success aligned failure steps interaction-step first-no-gel-force "
-              "median-F/T-force-last-50-steps-N")
+    peg = collections.defaultdict(list)
+    for method, seed, recs in _evals(root, methods, "tacsim/PegInHole-v0"):
+        peg[method] += recs
+        print(f"\nPegInHole, {method} seed {seed}: episode success aligned failure steps interaction-step "
+              "first-no-gel-force median-F/T-force-last-50-steps-N")
         for r in recs:
             g = r["gel_force_per_step"]
             print(f"  {r['episode']} {r['success']} {r['aligned']} {r['failure']} {r['steps']} "
@@ -58,7 +62,7 @@ def episodes(args) -> None:
                   f"{float(np.median(r['ft_force_per_step'][-50:])):.1f}")
     done = {m: sum(r["success"] for r in recs) for m, recs in peg.items()}
     n = {m: len(recs) for m, recs in peg.items()}
-    print("\nPeg-I, Fisher exact against vla (unadjusted):")
+    print("\nPeg-I, Fisher exact against vla (unadjusted; seeds pooled):")
     for m in ("vla-tunit", "vla-tresnet", "restacvla"):
         if m in done and "vla" in done:
             print(f"  {m} {done[m]}/{n[m]} vs vla {done['vla']}/{n['vla']}: p = "
