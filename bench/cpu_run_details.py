@@ -1,6 +1,7 @@
 """The figures RESULTS.md quotes beside an experiment's generated write-ups, from its stored records.
 
     python bench/cpu_run_details.py episodes RESULTS_DIR   # failures per task; PegInHole per episode; p-values
+    python bench/cpu_run_details.py seeds RESULTS_DIR      # Table I's counts per training seed
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
 
 `episodes` reads the `episodes.jsonl` of an exported (or run) experiment folder's nominal evaluations (of
@@ -74,6 +75,27 @@ def episodes(args) -> None:
               f"{fisher_exact(k, nn, done['vla'], n['vla']):.3f}")
 
 
+def seeds(args) -> None:
+    """Each Table I cell as its count per training seed (the write-ups pool the seeds), and the average per seed."""
+    from experiments.paper import TABLE1 as T
+    counts = collections.defaultdict(lambda: [0, 0])      # (method, seed, column) -> [hits, episodes]
+    for method, seed, recs in _evals(Path(args.dir), set(T.methods)):
+        for cell in T.cells:
+            if recs[0]["task"] == cell.task and recs[0]["suite"] == cell.suite:
+                c = counts[method, seed, cell.name]
+                c[0] += sum(bool(r[cell.outcome]) for r in recs)
+                c[1] += len(recs)
+    all_seeds = sorted({s for _, s, _ in counts})
+    print(f"Table I per seed ({', '.join(map(str, all_seeds))}): successes/episodes; Avg per seed in %")
+    print("| Method | " + " | ".join(c.name for c in T.cells) + " | Avg per seed |")
+    print("|---" * (len(T.cells) + 2) + "|")
+    for m in T.methods:
+        cells = [", ".join(f"{counts[m, s, c.name][0]}/{counts[m, s, c.name][1]}" for s in all_seeds) for c in T.cells]
+        avg = [100 * float(np.mean([counts[m, s, c.name][0] / max(counts[m, s, c.name][1], 1) for c in T.cells]))
+               for s in all_seeds]
+        print(f"| `{m}` | " + " | ".join(cells) + " | " + ", ".join(f"{a:.1f}" for a in avg) + " |")
+
+
 def gate(args) -> None:
     import torch
     from policy.eval.policies import load_policy
@@ -93,6 +115,9 @@ def main() -> None:
     e.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
     e.add_argument("--methods", default=TABLE1, help="comma-separated policies (default: Table I's six)")
     e.set_defaults(func=episodes)
+    t = sub.add_parser("seeds")
+    t.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
+    t.set_defaults(func=seeds)
     g = sub.add_parser("gate")
     g.add_argument("ckpt", help="a restacvla policy checkpoint (its experiment's stages/policy/*/policy.pt)")
     g.set_defaults(func=gate)
