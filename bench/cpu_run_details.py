@@ -78,7 +78,7 @@ def episodes(args) -> None:
 def seeds(args) -> None:
     """Each Table I cell as its count per training seed (the write-ups pool the seeds), and the average per seed."""
     from experiments.paper import TABLE1 as T
-    counts = collections.defaultdict(lambda: [0, 0])      # (method, seed, column) -> [hits, episodes]
+    counts = collections.defaultdict(lambda: [0, 0])      # (method, seed, column) -> [hits, episodes]; "-" not run
     for method, seed, recs in _evals(Path(args.dir), set(T.methods)):
         for cell in T.cells:
             if recs[0]["task"] == cell.task and recs[0]["suite"] == cell.suite:
@@ -90,10 +90,12 @@ def seeds(args) -> None:
     print("| Method | " + " | ".join(c.name for c in T.cells) + " | Avg per seed |")
     print("|---" * (len(T.cells) + 2) + "|")
     for m in T.methods:
-        cells = [", ".join(f"{counts[m, s, c.name][0]}/{counts[m, s, c.name][1]}" for s in all_seeds) for c in T.cells]
-        avg = [100 * float(np.mean([counts[m, s, c.name][0] / max(counts[m, s, c.name][1], 1) for c in T.cells]))
-               for s in all_seeds]
-        print(f"| `{m}` | " + " | ".join(cells) + " | " + ", ".join(f"{a:.1f}" for a in avg) + " |")
+        done = [s for s in all_seeds if all(counts[m, s, c.name][1] for c in T.cells)]   # seeds with every cell
+        cells = [", ".join(f"{counts[m, s, c.name][0]}/{counts[m, s, c.name][1]}" if counts[m, s, c.name][1] else "-"
+                           for s in all_seeds) for c in T.cells]
+        avg = [f"{100 * np.mean([counts[m, s, c.name][0] / counts[m, s, c.name][1] for c in T.cells]):.1f}"
+               if s in done else "-" for s in all_seeds]
+        print(f"| `{m}` | " + " | ".join(cells) + " | " + ", ".join(avg) + " |")
 
 
 def gate(args) -> None:
