@@ -4,21 +4,20 @@
     python bench/cpu_run_details.py seeds RESULTS_DIR      # Table I's counts per training seed
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
 
-`episodes` reads the `episodes.jsonl` of an exported (or run) experiment folder's nominal evaluations (of
-Table I's six methods unless --methods says otherwise; the seeds an export gathered are pooled): how the
-episodes of each task ended; per PegInHole episode and seed its first interaction step, its length (the success step where it succeeded),
-its first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and
-the unadjusted Fisher p-values of the PegInHole comparisons RESULTS.md names. `gate` runs the checkpoint's
-own gate (policy.tactile_tokens.ResTacToken.gate) on the log-variance at -3..+3 standard deviations of its
-training frames', the range its input spans.
-"""
+`episodes` reads the nominal evaluations of an exported (or run) experiment folder (Table I's six methods
+unless --methods says otherwise, every seed the folder holds): how the episodes of each task ended; per
+PegInHole episode and seed its first interaction step, its length (the success step where it succeeded), its
+first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and the
+unadjusted Fisher p-values, seeds pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I
+cell by cell per seed (the write-ups pool them). `gate` runs the checkpoint's own gate
+(policy.tactile_tokens.ResTacToken.gate) on the log-variance at -3..+3 standard deviations of its training
+frames', the range its input spans. The stages are found as the report finds them (experiments.plan.Planner)."""
 
 from __future__ import annotations
 
 import argparse
 import collections
 import json
-import re
 import sys
 from pathlib import Path
 
@@ -26,33 +25,41 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from experiments import plan as P  # noqa: E402
+from experiments.paper import TABLE1  # noqa: E402
+from experiments.report import episode_records, table_data  # noqa: E402
+from experiments.runner import folder_state, folder_versions, requested  # noqa: E402
+from experiments.stages import StageStore  # noqa: E402
 
-TABLE1 = "vla,dp,vla-tresnet,vla-tunit,dp-restac,restacvla"
+
+def _folder(path: str):
+    """(store, planner, Table I's seeds) of an experiment folder, read as `tacsim experiment report` reads it."""
+    root, marker, cfg = folder_state(path)
+    return StageStore(root), P.Planner(cfg, folder_versions(marker)), P.seed_list(requested(marker).get("table1", ()))
 
 
-def _evals(root: Path, methods: set[str], task: str | None = None):
-    """(method, training seed, records) per nominal evaluation stage under root of the given methods, sorted
-    by path; the seed is the stage label's `-s<seed>-` (plan.Planner.evaluation names them so)."""
-    out = []
-    for f in sorted(root.glob("stages/eval/*-nominal-*/eval/episodes.jsonl")):
-        recs = sorted((json.loads(line) for line in f.open()), key=lambda r: r["episode"])
-        if recs and recs[0]["policy"] in methods and (task is None or recs[0]["task"] == task):
-            seed = int(re.search(r"-s(\d+)-", f.parts[-3][len(recs[0]["policy"]):]).group(1))
-            out.append((recs[0]["policy"], seed, recs))
-    return out
+def _evals(path: str, methods, task: str | None = None):
+    """(method, training seed, records sorted by episode) per finished nominal evaluation of the methods."""
+    store, planner, seeds = _folder(path)
+    for m in methods:
+        for s in seeds:
+            for t in ([task] if task else planner.cfg.tasks):
+                recs = episode_records(store, planner.evaluation(m, s, t, "nominal"))
+                if recs:
+                    yield m, s, sorted(recs, key=lambda r: r["episode"])
 
 
 def episodes(args) -> None:
     from experiments.stats import fisher_exact
-    root, methods = Path(args.dir), set(args.methods.split(","))
+    methods = args.methods.split(",")
     ends = collections.defaultdict(collections.Counter)
-    for _, _, recs in _evals(root, methods):
+    for _, _, recs in _evals(args.dir, methods):
         for r in recs:
             ends[r["task"].split("/")[-1]][r["failure"] or "success"] += 1
     for task, c in sorted(ends.items()):
         print(f"{task}: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
     peg = collections.defaultdict(list)
-    for method, seed, recs in _evals(root, methods, "tacsim/PegInHole-v0"):
+    for method, seed, recs in _evals(args.dir, methods, "tacsim/PegInHole-v0"):
         peg[method] += recs
         print(f"\nPegInHole, {method} seed {seed}: episode success aligned failure steps interaction-step "
               "first-no-gel-force median-F/T-force-last-50-steps-N")
@@ -77,24 +84,18 @@ def episodes(args) -> None:
 
 def seeds(args) -> None:
     """Each Table I cell as its count per training seed (the write-ups pool the seeds), and the average per seed."""
-    from experiments.paper import TABLE1 as T
-    counts = collections.defaultdict(lambda: [0, 0])      # (method, seed, column) -> [hits, episodes]; "-" not run
-    for method, seed, recs in _evals(Path(args.dir), set(T.methods)):
-        for cell in T.cells:
-            if recs[0]["task"] == cell.task and recs[0]["suite"] == cell.suite:
-                c = counts[method, seed, cell.name]
-                c[0] += sum(bool(r[cell.outcome]) for r in recs)
-                c[1] += len(recs)
-    all_seeds = sorted({s for _, s, _ in counts})
+    store, planner, all_seeds = _folder(args.dir)
+    per_seed = {s: table_data(store, planner, TABLE1, (s,)) for s in all_seeds}   # a cell: [] or [0/1 array]
+    names = [c.name for c in TABLE1.cells]
     print(f"Table I per seed ({', '.join(map(str, all_seeds))}): successes/episodes; Avg per seed in %")
-    print("| Method | " + " | ".join(c.name for c in T.cells) + " | Avg per seed |")
-    print("|---" * (len(T.cells) + 2) + "|")
-    for m in T.methods:
-        done = [s for s in all_seeds if all(counts[m, s, c.name][1] for c in T.cells)]   # seeds with every cell
-        cells = [", ".join(f"{counts[m, s, c.name][0]}/{counts[m, s, c.name][1]}" if counts[m, s, c.name][1] else "-"
-                           for s in all_seeds) for c in T.cells]
-        avg = [f"{100 * np.mean([counts[m, s, c.name][0] / counts[m, s, c.name][1] for c in T.cells]):.1f}"
-               if s in done else "-" for s in all_seeds]
+    print("| Method | " + " | ".join(names) + " | Avg per seed |")
+    print("|---" * (len(names) + 2) + "|")
+    for m in TABLE1.methods:
+        got = {s: {c: per_seed[s][m]["cells"][c] for c in names} for s in all_seeds}
+        cells = [", ".join(f"{got[s][c][0].sum()}/{got[s][c][0].size}" if got[s][c] else "-" for s in all_seeds)
+                 for c in names]
+        avg = [f"{100 * np.mean([got[s][c][0].mean() for c in names]):.1f}" if all(got[s].values()) else "-"
+               for s in all_seeds]
         print(f"| `{m}` | " + " | ".join(cells) + " | " + ", ".join(avg) + " |")
 
 
@@ -115,7 +116,7 @@ def main() -> None:
     sub = ap.add_subparsers(required=True)
     e = sub.add_parser("episodes")
     e.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
-    e.add_argument("--methods", default=TABLE1, help="comma-separated policies (default: Table I's six)")
+    e.add_argument("--methods", default=",".join(TABLE1.methods), help="comma-separated policies (default: Table I's six)")
     e.set_defaults(func=episodes)
     t = sub.add_parser("seeds")
     t.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
