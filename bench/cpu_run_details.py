@@ -2,6 +2,7 @@
 
     python bench/cpu_run_details.py episodes RESULTS_DIR   # failures per task; PegInHole per episode; p-values
     python bench/cpu_run_details.py seeds RESULTS_DIR      # Table I's counts per training seed
+    python bench/cpu_run_details.py times DIR [--seed S]   # wall time by stage kind, from the stage records
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
 
 `episodes` reads the nominal evaluations of an exported (or run) experiment folder (Table I's six methods
@@ -11,7 +12,9 @@ first step with no gel force (the part let go) and its median wrist force over t
 unadjusted Fisher p-values, seeds pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I
 cell by cell per seed (the write-ups pool them). `gate` runs the checkpoint's own gate
 (policy.tactile_tokens.ResTacToken.gate) on the log-variance at -3..+3 standard deviations of its training
-frames', the range its input spans. The stages are found as the report finds them (experiments.plan.Planner)."""
+frames', the range its input spans. `times` sums the finished stages' recorded seconds by kind, of one seed's plan
+with --seed (an export keeps the first record of a stage that several seeds share, so a later seed's shared
+stages are timed in its own run folder). The stages are found as the report finds them (experiments.plan.Planner)."""
 
 from __future__ import annotations
 
@@ -99,6 +102,25 @@ def seeds(args) -> None:
         print(f"| `{m}` | " + " | ".join(cells) + " | " + ", ".join(avg) + " |")
 
 
+def times(args) -> None:
+    """Stage count and wall time by stage kind over the folder's planned stages (`all`'s, of --seed or of every
+    seed it holds)."""
+    root, marker, cfg = folder_state(args.dir)
+    store = StageStore(root)
+    seeds = (args.seed,) if args.seed is not None else P.seed_list(requested(marker).get("table1", ()))
+    stages = {st.key: st for st in P.plan("all", cfg, seeds, folder_versions(marker))}.values()
+    count, seconds = collections.Counter(), collections.Counter()
+    for st in stages:
+        rec = store.record(st)
+        if rec is not None:
+            count[st.kind] += 1
+            seconds[st.kind] += rec["seconds"]
+    for kind in count:
+        print(f"{kind}: {count[kind]} stages, {seconds[kind] / 60:.1f} min")
+    total = sum(seconds.values())
+    print(f"all: {sum(count.values())} stages, {total:.0f} s = {total / 3600:.2f} h")
+
+
 def gate(args) -> None:
     import torch
     from policy.eval.policies import load_policy
@@ -121,6 +143,10 @@ def main() -> None:
     t = sub.add_parser("seeds")
     t.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
     t.set_defaults(func=seeds)
+    w = sub.add_parser("times")
+    w.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
+    w.add_argument("--seed", type=int, default=None, help="one training seed's stages (default: all the folder's)")
+    w.set_defaults(func=times)
     g = sub.add_parser("gate")
     g.add_argument("ckpt", help="a restacvla policy checkpoint (its experiment's stages/policy/*/policy.pt)")
     g.set_defaults(func=gate)
