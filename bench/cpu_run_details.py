@@ -6,7 +6,8 @@
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
 
 `episodes` reads the nominal evaluations of an exported (or run) experiment folder (Table I's six methods
-unless --methods says otherwise, every seed the folder holds): how the episodes of each task ended; per
+unless --methods says otherwise, every seed the folder holds): how the episodes of each task ended, and how
+many successes had no gel force left at the success step (let go before it); per
 PegInHole episode and seed its first interaction step, its length (the success step where it succeeded), its
 first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and the
 unadjusted Fisher p-values, seeds pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I
@@ -61,6 +62,16 @@ def episodes(args) -> None:
             ends[r["task"].split("/")[-1]][r["failure"] or "success"] += 1
     for task, c in sorted(ends.items()):
         print(f"{task}: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
+    # A success whose gel reads no force at the success step was let go before it (the part fell the rest of the
+    # way); the task's success test counts it, so this says how much of each task's count rests on such drops.
+    loose = collections.Counter()
+    for _, _, recs in _evals(args.dir, methods):
+        for r in recs:
+            if r["success"]:
+                loose[r["task"].split("/")[-1], r["gel_force_per_step"][r["steps"]] == 0] += 1
+    for task in sorted({t for t, _ in loose}):
+        print(f"{task} successes with no gel force at the success step: {loose[task, True]} of "
+              f"{loose[task, True] + loose[task, False]}")
     peg = collections.defaultdict(list)
     for method, seed, recs in _evals(args.dir, methods, "tacsim/PegInHole-v0"):
         peg[method] += recs
