@@ -7,8 +7,8 @@
 
 `episodes` reads the nominal evaluations of an exported (or run) experiment folder (Table I's six methods
 unless --methods says otherwise, every seed the folder holds): how the episodes of each task ended, and how
-many successes had no gel force left at the success step (let go before it); per
-PegInHole episode and seed its first interaction step, its length (the success step where it succeeded), its
+many successes had no gel force left at the success step (let go before it), per method; the steps the
+evaluations ran per seed, and how many of them in contact (gel force); per PegInHole episode and seed its first interaction step, its length (the success step where it succeeded), its
 first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and the
 unadjusted Fisher p-values, seeds pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I
 cell by cell per seed (the write-ups pool them). `gate` runs the checkpoint's own gate
@@ -57,21 +57,28 @@ def episodes(args) -> None:
     from experiments.stats import fisher_exact
     methods = args.methods.split(",")
     ends = collections.defaultdict(collections.Counter)
-    for _, _, recs in _evals(args.dir, methods):
+    # A success whose gel reads no force at the success step was let go before it (the part fell the rest of the
+    # way); the task's success test counts it, so this says how much of each count rests on such drops.
+    held = collections.defaultdict(lambda: [0, 0])           # (task, method) -> [held at success, successes]
+    work = collections.defaultdict(lambda: [0, 0])           # seed -> [steps, steps with gel force]
+    for method, seed, recs in _evals(args.dir, methods):
         for r in recs:
-            ends[r["task"].split("/")[-1]][r["failure"] or "success"] += 1
+            task = r["task"].split("/")[-1]
+            ends[task][r["failure"] or "success"] += 1
+            if r["success"]:
+                held[task, method][0] += r["gel_force_per_step"][r["steps"]] > 0
+                held[task, method][1] += 1
+            work[seed][0] += r["steps"]
+            work[seed][1] += sum(x > 0 for x in r["gel_force_per_step"])
     for task, c in sorted(ends.items()):
         print(f"{task}: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
-    # A success whose gel reads no force at the success step was let go before it (the part fell the rest of the
-    # way); the task's success test counts it, so this says how much of each task's count rests on such drops.
-    loose = collections.Counter()
-    for _, _, recs in _evals(args.dir, methods):
-        for r in recs:
-            if r["success"]:
-                loose[r["task"].split("/")[-1], r["gel_force_per_step"][r["steps"]] == 0] += 1
-    for task in sorted({t for t, _ in loose}):
-        print(f"{task} successes with no gel force at the success step: {loose[task, True]} of "
-              f"{loose[task, True] + loose[task, False]}")
+    for task in sorted({t for t, _ in held}):
+        got = {m: held[task, m] for m in methods if (task, m) in held}
+        print(f"{task} successes with no gel force at the success step: "
+              f"{sum(n - h for h, n in got.values())} of {sum(n for _, n in got.values())}; held per method: "
+              + ", ".join(f"{m} {h}/{n}" for m, (h, n) in got.items()))
+    print("evaluation steps per seed (all, with gel force): "
+          + ", ".join(f"seed {s} {a}, {c}" for s, (a, c) in sorted(work.items())))
     peg = collections.defaultdict(list)
     for method, seed, recs in _evals(args.dir, methods, "tacsim/PegInHole-v0"):
         peg[method] += recs
