@@ -1,21 +1,22 @@
 """The figures RESULTS.md quotes beside an experiment's generated write-ups, from its stored records.
 
-    python bench/cpu_run_details.py episodes RESULTS_DIR   # failures per task; PegInHole per episode; p-values
+    python bench/cpu_run_details.py episodes RESULTS_DIR [--seeds 1,2]   # failures; PegInHole episodes; p-values
     python bench/cpu_run_details.py seeds RESULTS_DIR      # Table I's counts per training seed
     python bench/cpu_run_details.py times DIR [--seed S]   # wall time by stage kind, from the stage records
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
 
-`episodes` reads the nominal evaluations of an exported (or run) experiment folder (Table I's six methods
-unless --methods says otherwise, every seed the folder holds): how the episodes of each task ended, and how
-many successes had no gel force left at the success step (let go before it), per method; the steps the
-evaluations ran per seed, and how many of them in contact (gel force); per PegInHole episode and seed its first interaction step, its length (the success step where it succeeded), its
-first step with no gel force (the part let go) and its median wrist force over the last 50 steps; and the
-unadjusted Fisher p-values, seeds pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I
-cell by cell per seed (the write-ups pool them). `gate` runs the checkpoint's own gate
-(policy.tactile_tokens.ResTacToken.gate) on the log-variance at -3..+3 standard deviations of its training
-frames', the range its input spans. `times` sums the finished stages' recorded seconds by kind, of one seed's plan
-with --seed (an export keeps the first record of a stage that several seeds share, so a later seed's shared
-stages are timed in its own run folder). The stages are found as the report finds them (experiments.plan.Planner)."""
+`episodes` reads the nominal evaluations of an exported (or run) experiment folder (Table I's six methods unless
+--methods says otherwise, every seed the folder holds unless --seeds names some): how the episodes of each task
+ended, and how many successes had no gel force left at the success step (let go before it), per method; the
+steps the evaluations ran per seed, and how many of them in contact (gel force); per PegInHole episode and seed
+its first interaction step, its length (the success step where it succeeded), its first step with no gel force
+(the part let go) and its median wrist force over the last 50 steps; and the unadjusted Fisher p-values, seeds
+pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I cell by cell per seed (the write-ups
+pool them). `gate` runs the checkpoint's own gate (policy.tactile_tokens.ResTacToken.gate) on the log-variance
+at -3..+3 standard deviations of its training frames', the range its input spans. `times` sums the finished
+stages' recorded seconds by kind, of one seed's plan with --seed (an export keeps the first record of a stage
+that several seeds share, so a later seed's shared stages are timed in its own run folder). The stages are found
+as the report finds them (experiments.plan.Planner)."""
 
 from __future__ import annotations
 
@@ -42,11 +43,12 @@ def _folder(path: str):
     return StageStore(root), P.Planner(cfg, folder_versions(marker)), P.seed_list(requested(marker).get("table1", ()))
 
 
-def _evals(path: str, methods, task: str | None = None):
-    """(method, training seed, records sorted by episode) per finished nominal evaluation of the methods."""
+def _evals(path: str, methods, task: str | None = None, only_seeds=None):
+    """(method, training seed, records sorted by episode) per finished nominal evaluation of the methods (of
+    only_seeds' training seeds where given)."""
     store, planner, seeds = _folder(path)
     for m in methods:
-        for s in seeds:
+        for s in [s for s in seeds if only_seeds is None or s in only_seeds]:
             for t in ([task] if task else planner.cfg.tasks):
                 recs = episode_records(store, planner.evaluation(m, s, t, "nominal"))
                 if recs:
@@ -56,12 +58,13 @@ def _evals(path: str, methods, task: str | None = None):
 def episodes(args) -> None:
     from experiments.stats import fisher_exact
     methods = args.methods.split(",")
+    only = {int(x) for x in args.seeds.split(",")} if args.seeds else None
     ends = collections.defaultdict(collections.Counter)
     # A success whose gel reads no force at the success step was let go before it (the part fell the rest of the
     # way); the task's success test counts it, so this says how much of each count rests on such drops.
     held = collections.defaultdict(lambda: [0, 0])           # (task, method) -> [held at success, successes]
     work = collections.defaultdict(lambda: [0, 0])           # seed -> [steps, steps with gel force]
-    for method, seed, recs in _evals(args.dir, methods):
+    for method, seed, recs in _evals(args.dir, methods, only_seeds=only):
         for r in recs:
             task = r["task"].split("/")[-1]
             ends[task][r["failure"] or "success"] += 1
@@ -80,7 +83,7 @@ def episodes(args) -> None:
     print("evaluation steps per seed (all, with gel force): "
           + ", ".join(f"seed {s} {a}, {c}" for s, (a, c) in sorted(work.items())))
     peg = collections.defaultdict(list)
-    for method, seed, recs in _evals(args.dir, methods, "tacsim/PegInHole-v0"):
+    for method, seed, recs in _evals(args.dir, methods, "tacsim/PegInHole-v0", only):
         peg[method] += recs
         print(f"\nPegInHole, {method} seed {seed}: episode success aligned failure steps interaction-step "
               "first-no-gel-force median-F/T-force-last-50-steps-N")
@@ -157,6 +160,8 @@ def main() -> None:
     e = sub.add_parser("episodes")
     e.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
     e.add_argument("--methods", default=",".join(TABLE1.methods), help="comma-separated policies (default: Table I's six)")
+    e.add_argument("--seeds", default=None, help="comma-separated training seeds to read (e.g. 1,2; "
+                   "default: all the folder's), to test a comparison on seeds that did not suggest it")
     e.set_defaults(func=episodes)
     t = sub.add_parser("seeds")
     t.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
