@@ -79,6 +79,7 @@ class Camera:
             self.component.set_fovy(np.deg2rad(c.fovy_deg), compute_x=True)
             self.component.near, self.component.far = c.near, c.far
         self.mount = None  # (world, body, link, local Pose) when mounted
+        self._unread = False  # a picture was taken and not read back yet (see finish_picture)
 
     def set_pose(self, pose: Pose) -> None:
         import sapien
@@ -89,15 +90,31 @@ class Camera:
         return np.asarray(self.component.get_intrinsic_matrix())
 
     def take_picture(self) -> None:
+        self._unread = True  # before the call: a Ctrl-C lands when it returns, before the next line
         self.component.take_picture()
+
+    def _read(self, texture: str) -> np.ndarray:
+        out = self.component.get_picture(texture)
+        self._unread = False
+        return out
+
+    def finish_picture(self) -> None:
+        """Read back a picture that was taken and not read yet (a no-op otherwise).
+
+        SAPIEN 3.0 segfaults when an entity leaves the scene while a camera's picture is unread, which
+        is what a Ctrl-C between `take_picture` and its read did (the first picture of a process takes
+        ~10-25 s of lavapipe shader work, so a Ctrl-C in a command's first seconds landed there).
+        `World.close` calls this before it empties the scene."""
+        if self._unread:
+            self._read("Position")
 
     def position(self) -> np.ndarray:
         """Camera-space positions (H, W, 4) of the last picture: OpenGL axes, z < 0 in front; w = 1
         where nothing was hit."""
-        return self.component.get_picture("Position")
+        return self._read("Position")
 
     def rgb(self) -> np.ndarray:
-        col = self.component.get_picture("Color")
+        col = self._read("Color")
         return (np.clip(col[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
 
     def depth(self) -> np.ndarray:

@@ -139,6 +139,10 @@ class World:
             self.pb.disconnect()
             self.pb = None
         if self.scene is not None:
+            # A picture still unread (an exception or Ctrl-C between taking and reading it) is read
+            # first: removing entities under it crashes SAPIEN (Camera.finish_picture).
+            for cam in self._cameras.values():
+                cam.finish_picture()
             # Empty the render system (bodies, cameras, lights, anything a task added) and hand it
             # back for the next World of this process.
             for entity in list(self.scene.entities):

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
 
 # Module names of the verb providers, in the order `tacsim --help` lists them.
@@ -87,24 +89,62 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _CtrlC:
+    """SIGINT from the moment `main` starts: the first raises KeyboardInterrupt (the verb unwinds, closes
+    what it opened and main prints one line); a second one while that runs exits at once, with one line
+    too, instead of interrupting the clean-up half way. An ignored SIGINT (a background job) stays ignored."""
+
+    def __init__(self, restore: bool = True):
+        self.count = 0
+        self.previous = None
+        self.restore = restore  # in-process callers (tests) get their handler back
+
+    def __enter__(self):
+        import threading
+        if threading.current_thread() is threading.main_thread() \
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.count += 1
+        if self.count > 1:
+            sys.stderr.flush()
+            os.write(2, b"\ntacsim: interrupted again while stopping; exiting now\n")
+            os._exit(130)
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        if self.previous is None:
+            return
+        if self.restore:
+            signal.signal(signal.SIGINT, self.previous)
+        else:  # the console script: a Ctrl-C while the interpreter shuts down just ends it
+            signal.signal(signal.SIGINT, lambda *_: os._exit(130))
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    try:
-        return int(args.func(args) or 0)
-    except (CLIError, ValueError, FileNotFoundError) as exc:
-        print(f"tacsim {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        import shlex
-        kept = RESUMABLE.get(args.command)
-        words = shlex.join(["tacsim", *(sys.argv[1:] if argv is None else argv)])
-        tail = f"{kept}; resume with the same command: {words}" if kept else "nothing was kept"
-        print(f"\ntacsim {args.command}: interrupted; {tail}", file=sys.stderr)
-        return 130
+    with _CtrlC(restore=argv is not None):
+        command = None
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            command = args.command
+            if not getattr(args, "func", None):
+                parser.print_help()
+                return 2
+            try:
+                return int(args.func(args) or 0)
+            except (CLIError, ValueError, FileNotFoundError) as exc:
+                print(f"tacsim {args.command}: error: {exc}", file=sys.stderr)
+                return 2
+        except KeyboardInterrupt:
+            import shlex
+            kept = RESUMABLE.get(command)
+            words = shlex.join(["tacsim", *(sys.argv[1:] if argv is None else argv)])
+            tail = f"{kept}; resume with the same command: {words}" if kept else "nothing was kept"
+            print(f"\ntacsim{' ' + command if command else ''}: interrupted; {tail}", file=sys.stderr)
+            return 130
 
 
 if __name__ == "__main__":

@@ -162,3 +162,32 @@ def test_a_closed_worlds_render_system_is_reused_empty_and_never_shared():
             assert not depth(b).any() and depth(c).max() > 0
     finally:
         b.close()
+
+
+UNREAD_PICTURE = textwrap.dedent("""
+    import os, signal, threading
+    from tacsim.camera import CameraConfig, look_at
+    from tacsim.world import World
+    w = World()
+    w.add_primitive("ball", "sphere", 0.05)
+    cam = w.add_camera(CameraConfig("c", width=32, height=32), pose=look_at((0.5, 0, 0), (0, 0, 0)))
+    w.update_render()
+    # A Ctrl-C during the process's first picture (seconds of lavapipe shader work): KeyboardInterrupt
+    # is raised when take_picture returns, before the picture is read.
+    threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
+    try:
+        cam.take_picture()
+        cam.depth()
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+    finally:
+        w.close()
+    print("closed", flush=True)
+""")
+
+
+@pytest.mark.slow
+def test_closing_a_world_with_an_unread_picture_does_not_crash():
+    """Issue 33 item 2: Ctrl-C in a command's first seconds segfaulted (exit 139) in World.close."""
+    r = subprocess.run([sys.executable, "-c", UNREAD_PICTURE], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.split() == ["interrupted", "closed"], (r.returncode, r.stdout, r.stderr)
