@@ -114,9 +114,12 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
+    from tacsim.outputs import check_out_file
+
     from .api import build_asset
     from .show import render_png
 
+    check_out_file(args.out, (".png",))  # before the build: a refused name costs nothing
     params = _params_for(args.name, _overrides(args.set), args.cache_dir)
     built = build_asset(args.name, params, cache_dir=args.cache_dir,
                         progress=lambda stage: print(f"{args.name}: {stage}", file=sys.stderr))

@@ -40,13 +40,21 @@ def _read_marker(root: Path) -> dict | None:
     return d
 
 
+def _check_foreign(root: Path, flag: str, what: str) -> None:
+    """A folder without the marker must be new or empty (tacsim.outputs.check_out_dir, the check every verb makes)."""
+    from tacsim.outputs import check_out_dir
+    try:
+        check_out_dir(root, writer=f"tacsim did not write there (it is not {what})", flag=flag)
+    except ValueError as exc:
+        raise ExperimentFolderError(str(exc)) from None
+
+
 def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
     """Create or reopen the experiment folder for `cfg`; returns its marker."""
     root = Path(out)
     marker = _read_marker(root) if root.exists() else None
     if marker is None:
-        if root.exists() and any(root.iterdir()):
-            raise ExperimentFolderError(f"{root} is not empty and is not an experiment folder; use a new --out")
+        _check_foreign(root, "--out", "an experiment folder")
         root.mkdir(parents=True, exist_ok=True)
         marker = {"format": FORMAT, "preset": cfg.preset, "config": cfg.to_dict(), "experiments": {},
                   "commands": [], "created": time.time(), "stage_versions": dict(STAGE_VERSIONS)}
@@ -287,8 +295,7 @@ def export(src: str | Path, into: str | Path) -> dict:
     dest = Path(into)
     dmarker = _read_marker(dest) if dest.is_dir() else None
     if dmarker is None:
-        if dest.exists() and (not dest.is_dir() or any(dest.iterdir())):
-            raise ExperimentFolderError(f"{dest} is not empty and is not an experiment results folder; use a new --into")
+        _check_foreign(dest, "--into", "an experiment results folder")
         dest.mkdir(parents=True, exist_ok=True)
         dmarker = {"format": FORMAT, "preset": marker["preset"], "config": marker["config"], "experiments": {},
                    "commands": [], "created": time.time(), "results_only": True, "sources": [],

@@ -51,9 +51,11 @@ def register(sub) -> None:
     i = dsub.add_parser("info", help="episodes, tasks, success and the perturbations drawn")
     i.add_argument("dir")
     i.set_defaults(func=run_info)
-    m = dsub.add_parser("merge", help="merge datasets into a new one")
-    m.add_argument("out")
-    m.add_argument("dirs", nargs="+")
+    m = dsub.add_parser("merge", help="merge datasets into a new one",
+                        description="Merge DIR... into a new dataset --out OUT (renumbered, validated first). The "
+                                    "older spelling `merge OUT DIR...` still works, with a note.")
+    m.add_argument("dirs", nargs="+", metavar="DIR", help="datasets to merge")
+    m.add_argument("--out", default=None, help="the merged dataset: a new or empty folder")
     m.set_defaults(func=run_merge)
     u = dsub.add_parser("upgrade", help="rewrite an older tacsim dataset's metadata in the current format (LeRobot-"
                                         "loadable), in place; frame data is not touched")
@@ -111,8 +113,17 @@ def run_info(args) -> int:
 
 
 def run_merge(args) -> int:
+    import sys
+
     from randomization.dataset.merge import merge
-    print(json.dumps(merge(args.out, args.dirs)))
+    out, dirs = args.out, list(args.dirs)
+    if out is None:  # the older spelling, `merge OUT DIR...`
+        if len(dirs) < 2:
+            raise ValueError("name the merged dataset with --out OUT (tacsim dataset merge DIR... --out OUT)")
+        out, dirs = dirs[0], dirs[1:]
+        print(f"tacsim dataset merge: note: `merge OUT DIR...` is deprecated; use `merge {' '.join(dirs)} --out {out}`",
+              file=sys.stderr)
+    print(json.dumps(merge(out, dirs)))
     return 0
 
 

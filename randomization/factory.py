@@ -401,16 +401,12 @@ def _claim_out_dir(cfg: GenerateConfig) -> None:
     factory's own shards (or its marker), may be written into. Nothing else is ever overwritten: a
     LeRobot dataset uses the same file names as ours."""
     import json
+
+    from tacsim.outputs import check_out_dir
     root = Path(cfg.out)
-    if root.exists() and not root.is_dir():
-        raise ValueError(f"--out {root} is a file, not a folder; name a new or empty folder")
     ours = root.is_dir() and ((root / OWNER_MARKER).is_file() or bool(list_manifests(root)))
-    if root.is_dir() and not ours:
-        found = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file())
-        if found:
-            shown = ", ".join(found[:5]) + (f" and {len(found) - 5} more" if len(found) > 5 else "")
-            raise ValueError(f"--out {root} is not empty and holds no tacsim dataset ({len(found)} file(s): {shown}); "
-                             "name a new or empty folder (tacsim never overwrites files it did not write)")
+    if not ours:
+        check_out_dir(root, writer="of no tacsim dataset")
     try:
         root.mkdir(parents=True, exist_ok=True)
         if not (root / OWNER_MARKER).is_file():

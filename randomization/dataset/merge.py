@@ -1,4 +1,4 @@
-"""`tacsim dataset merge OUT DIR...`: copy shards of several datasets into one, renumbered."""
+"""`tacsim dataset merge DIR... --out OUT`: copy shards of several datasets into one, renumbered."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ from randomization.dataset.writer import finalize, list_manifests
 
 def merge(out: str | Path, dirs: list[str | Path]) -> dict:
     """Episode indices and task indices are renumbered; each source must validate first."""
+    from tacsim.outputs import check_out_dir
     out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        raise ValueError(f"{out} exists and is not empty; merge writes a new dataset")
+    check_out_dir(out)  # merge writes a new dataset
     seen: dict[Path, str] = {}
     for d in dirs:
         real = Path(d).resolve()

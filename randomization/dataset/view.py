@@ -30,25 +30,29 @@ def _tiles(ep: dict, t: int, keys: list[str], height: int) -> np.ndarray:
 
 
 def view_episode(root: str | Path, episode: int, out: str | Path, height: int = 160) -> Path:
+    """Write episode `episode` of dataset `root` to `out`: an MP4 of every frame or a PNG contact sheet of six.
+
+    Raises:
+        ValueError: `out` is not .mp4/.png, is a folder or a file tacsim did not write, or the episode is
+            not in the dataset.
+    """
+    from tacsim.outputs import check_out_file, write_png
+    out = check_out_file(out, (".mp4", ".png"))
     r = DatasetReader(root)
     if episode not in r.episodes:
         raise ValueError(f"episode {episode} is not in {root}; it has {sorted(r.episodes)[:10]}...")
     ep = r.episode(episode)
     keys = [k for k in r.video_keys]
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     n = len(ep["frame_index"])
     if out.suffix.lower() == ".mp4":
         first = _tiles(ep, 0, keys, height)
         h, w = first.shape[:2]
-        vw = VideoWriter(out, r.fps, h - h % 2, w - w % 2, lossless=False)
+        vw = VideoWriter(out, r.fps, h - h % 2, w - w % 2, lossless=False, mark=True)
         for t in range(n):
             vw.add(_tiles(ep, t, keys, height)[: h - h % 2, : w - w % 2])
         vw.close()
-    elif out.suffix.lower() == ".png":
-        picks = np.linspace(0, n - 1, min(n, 6)).astype(int)
-        sheet = np.concatenate([_tiles(ep, t, keys, height) for t in picks], axis=0)
-        cv2.imwrite(str(out), sheet[..., ::-1])
     else:
-        raise ValueError(f"--out must end in .mp4 or .png, got {out.name}")
+        picks = np.linspace(0, n - 1, min(n, 6)).astype(int)
+        write_png(out, np.concatenate([_tiles(ep, t, keys, height) for t in picks], axis=0))
     return out

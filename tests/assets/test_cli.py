@@ -73,6 +73,13 @@ def test_build_list_show(tmp_path, capsys):
 
     # the visual is one colour (shaded), the 37 parts are drawn in many distinct colours
     assert hues(right) > 3 * max(hues(left), 1)
+    from tacsim.outputs import is_tacsim_file
+    assert is_tacsim_file(png)  # marked: a re-run may replace it
+    mine = tmp_path / "mine.png"
+    mine.write_bytes(b"the user's own picture")
+    with pytest.raises(ValueError, match="exists and tacsim did not write it"):  # issue 33 item 1
+        run(["assets", "show", "hole_board", "--out", str(mine), "--cache-dir", cache])
+    assert mine.read_bytes() == b"the user's own picture"
 
 
 def test_build_with_parameter_override(tmp_path, capsys):

@@ -115,8 +115,7 @@ def test_a_folder_tacsim_did_not_write_is_never_written_into(tmp_path):
     (foreign / "data" / "chunk-000" / "file-000.parquet").write_bytes(b"their data")
     (foreign / "meta").mkdir()
     (foreign / "meta" / "info.json").write_text("{}")
-    with pytest.raises(ValueError, match=r"not empty and holds no tacsim dataset \(2 file\(s\): "
-                                         r"data/chunk-000/file-000.parquet, meta/info.json\)"):
+    with pytest.raises(ValueError, match=r"holds files of no tacsim dataset \(data, meta\)"):
         generate(_config(foreign), progress=False)
     assert (foreign / "data" / "chunk-000" / "file-000.parquet").read_bytes() == b"their data"
     assert sorted(p.name for p in foreign.rglob("*") if p.is_file()) == ["file-000.parquet", "info.json"]

@@ -45,3 +45,18 @@ def test_a_dataset_is_not_merged_with_itself(sources, tmp_path):
     with pytest.raises(ValueError, match="given twice .*merging a dataset with itself"):
         merge(tmp_path / "m", [a, str(a) + "/"])
     assert not (tmp_path / "m").exists()
+
+
+def test_merge_takes_out_like_every_verb_and_the_old_spelling_with_a_note(sources, tmp_path, capsys):
+    from tacsim.cli.main import main
+    a, b = sources
+    assert main(["dataset", "merge", str(a), str(b), "--out", str(tmp_path / "new")]) == 0
+    assert validate(tmp_path / "new") == [] and "deprecated" not in capsys.readouterr().err
+    assert main(["dataset", "merge", str(tmp_path / "old"), str(a)]) == 0  # issue 33 item 8: still works
+    assert "`merge OUT DIR...` is deprecated; use `merge" in capsys.readouterr().err
+    assert validate(tmp_path / "old") == []
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    assert main(["dataset", "merge", str(a), "--out", str(foreign)]) == 2
+    assert "holds files tacsim did not write there (notes.txt)" in capsys.readouterr().err
