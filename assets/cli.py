@@ -37,16 +37,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     sh = sub.add_parser("show", help="render the visual mesh beside its convex parts to a PNG")
     sh.add_argument("name", metavar="NAME")
-    sh.add_argument("--out", required=True, metavar="FILE.png")
+    sh.add_argument("--out", required=True, metavar="FILE.png", help="the picture: new, or one tacsim wrote")
     sh.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     common(sh)
     sh.set_defaults(func=_show)
 
     ad = sub.add_parser("add", help="decompose a mesh of your own and cache it under a name")
     ad.add_argument("path", metavar="PATH")
-    ad.add_argument("--name", required=True)
-    ad.add_argument("--units", default="m", choices=["m", "cm", "mm", "in"],
-                    help="units of the file's coordinates (default m)")
+    ad.add_argument("--name", required=True, help="the name to cache it under (then usable like a shipped asset)")
+    ad.add_argument("--units", default="m", choices=["m", "cm", "mm", "in"], help="units of the file's coordinates")
     ad.add_argument("--mass-g", type=float, default=100.0)
     ad.add_argument("--threshold", type=float, default=0.05, help="CoACD concavity threshold")
     ad.add_argument("--max-hulls", type=int, default=16, help="CoACD's cap on the part count")

@@ -10,11 +10,13 @@ def register(sub) -> None:
     g.add_argument("--task", required=True, help="a task id or short name, a comma list, or 'all'")
     g.add_argument("--episodes", type=int, required=True,
                    help="demonstrations kept per task (failed draws are replaced, see --max-draws)")
-    g.add_argument("--perturb", default="", help="comma list of grasp,target,height")
-    g.add_argument("--dr", default="", help="comma list of visual,physics,tactile")
+    g.add_argument("--perturb", default="",
+                   help="comma list of grasp,target,height (default: the --spec's groups; none without one)")
+    g.add_argument("--dr", default="",
+                   help="comma list of visual,physics,tactile (default: the --spec's groups; none without one)")
     g.add_argument("--spec", default=None,
                    help="a preset (none, dr, paper-grasp, paper-target, paper-height, full) or a randomization YAML "
-                        "(ranges); --perturb/--dr, when given, pick the groups")
+                        "(ranges); --perturb/--dr, when given, pick the groups (default: none, the nominal tasks)")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--workers", type=int, default=1)
     g.add_argument("--backend", choices=("local", "ray"), default="local")
@@ -38,8 +40,9 @@ def register(sub) -> None:
                    help="a sensor YAML (default: the shipped GelSight Mini, tacsim/gelsight/configs/gelsight_mini.yaml)")
     g.add_argument("--placement-scale", type=float, default=1.0,
                    help="spread of the tasks' initial placements (target pose, hand start) relative to their own "
-                        "ranges, in [0, 1]; the grasp offsets still vary (default 1)")
-    g.add_argument("--out", required=True)
+                        "ranges, in [0, 1]; the grasp offsets still vary")
+    g.add_argument("--out", required=True,
+                   help="dataset folder: new, empty, or this command's earlier folder (resumed)")
     g.set_defaults(func=run_generate)
 
     d = sub.add_parser("dataset", help="validate, inspect, merge, upgrade or view a dataset")
@@ -55,7 +58,7 @@ def register(sub) -> None:
                         description="Merge DIR... into a new dataset --out OUT (renumbered, validated first). The "
                                     "older spelling `merge OUT DIR...` still works, with a note.")
     m.add_argument("dirs", nargs="+", metavar="DIR", help="datasets to merge")
-    m.add_argument("--out", default=None, help="the merged dataset: a new or empty folder")
+    m.add_argument("--out", default=None, help="the merged dataset: a new or empty folder (required)")
     m.set_defaults(func=run_merge)
     u = dsub.add_parser("upgrade", help="rewrite an older tacsim dataset's metadata in the current format (LeRobot-"
                                         "loadable), in place; frame data is not touched")
@@ -63,17 +66,28 @@ def register(sub) -> None:
     u.set_defaults(func=run_upgrade)
     w = dsub.add_parser("view", help="one episode's streams side by side, as MP4 or a PNG contact sheet")
     w.add_argument("dir")
-    w.add_argument("--episode", type=int, required=True)
-    w.add_argument("--out", required=True)
+    w.add_argument("--episode", type=int, required=True, help="episode index (`dataset info` lists them)")
+    w.add_argument("--out", required=True,
+                   help="FILE.mp4 (every frame) or FILE.png (six frames); new, or one tacsim wrote")
     w.set_defaults(func=run_view)
 
 
-def resolve_tasks(text: str) -> tuple[str, ...]:
+def resolve_tasks(text: str, flag: str = "--task") -> tuple[str, ...]:
+    """A --task value as task ids, in order: 'all', or a comma list of ids or short names. A task named twice
+    (`PegInHole,tacsim/PegInHole-v0`) is kept once, with a note: twice would store the same draws twice."""
+    import sys
+
     import tasks  # noqa: F401
     from tasks.base import TASKS, resolve_task
     if text == "all":
         return tuple(TASKS)
-    return tuple(resolve_task(t.strip()) for t in text.split(",") if t.strip())
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    ids = [resolve_task(t) for t in names]
+    once = tuple(dict.fromkeys(ids))
+    if len(once) < len(ids):
+        twice = [i for i in once if ids.count(i) > 1]
+        print(f"tacsim: note: {flag} names {', '.join(twice)} more than once; each task is kept once", file=sys.stderr)
+    return once
 
 
 def run_generate(args) -> int:

@@ -62,6 +62,9 @@ class GenerateConfig:
             object.__setattr__(self, "sensor", _resolve_sensor(self.sensor))
         if not self.tasks:
             raise ValueError("name at least one task (--task NAME or --task all)")
+        twice = sorted({t for t in self.tasks if self.tasks.count(t) > 1})
+        if twice:  # the same draws twice: byte-identical episodes that could sit on both sides of a split
+            raise ValueError(f"--task names {', '.join(twice)} twice; name each task once")
         if not isinstance(self.episodes, int) or self.episodes < 1:
             raise ValueError(f"--episodes must be a positive integer, got {self.episodes!r}")
         if self.mode not in MODES:
@@ -83,6 +86,18 @@ class GenerateConfig:
             raise ValueError(f"--max-steps must be a positive integer, got {self.max_steps!r}")
         if self.max_draws is not None and (not isinstance(self.max_draws, int) or self.max_draws < self.episodes):
             raise ValueError(f"--max-draws must be an integer >= --episodes ({self.episodes}), got {self.max_draws!r}")
+        try:  # the env's own checks (sizes), here, before a folder is made: not in the first shard
+            self.env_config()
+        except ValueError as exc:
+            raise ValueError(str(exc).replace("EnvConfig.tactile_scale", "--tactile-scale")
+                             .replace("EnvConfig.camera_height", "--camera-size")) from None
+
+    def env_config(self):
+        """The tasks.env.EnvConfig every shard's env is built with."""
+        from tasks.env import EnvConfig
+        views = ("base", "side", "wrist") if self.mode == "full" else self.cmp_views
+        return EnvConfig(camera_height=self.camera_size, camera_width=self.camera_size, cameras=True,
+                         camera_views=views, tactile=True, tactile_scale=self.tactile_scale, sensor=self.sensor)
 
     def sensor_config(self):
         """The nominal (unscaled, unrandomized) sensor config every episode starts from."""
@@ -211,16 +226,13 @@ def _package_versions(cfg: GenerateConfig | None = None) -> dict:
 def make_env(cfg: GenerateConfig, task: str):
     import tasks  # noqa: F401  (registers the ids)
     from tasks.base import TASKS
-    from tasks.env import EnvConfig, TacsimEnv
-    views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
+    from tasks.env import TacsimEnv
     # Tasks that can vary their clearance load their counterpart's clearance levels only when the
     # physics group is drawn (the parked copies cost a little per physics step).
     kw = {"clearance_levels": True} if "physics" in cfg.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
     if cfg.placement_scale != 1.0:
         kw["placement_scale"] = cfg.placement_scale
-    return TacsimEnv(task, EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size, cameras=True,
-                                     camera_views=views, tactile=True, tactile_scale=cfg.tactile_scale,
-                                     sensor=cfg.sensor), **kw)
+    return TacsimEnv(task, cfg.env_config(), **kw)
 
 
 def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
@@ -370,12 +382,14 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
     versions = json.loads(json.dumps(_package_versions(cfg)))
     marker = Path(cfg.out) / OWNER_MARKER
     started = [{"config": json.loads(marker.read_text())["tacsim_generate"]}] if marker.is_file() else []
-    for m in started + list_manifests(Path(cfg.out)):
+    manifests = list_manifests(Path(cfg.out))
+    for m in started + manifests:
         stored = m.get("config")
         if stored and _identity(stored) != want:
             stored = _identity(stored)
             diff = sorted(k for k in stored.keys() | want.keys() if stored.get(k) != want.get(k))
-            raise ValueError(f"{cfg.out} holds shards of a different generate command (differs in {', '.join(diff)}); "
+            what = "holds shards of" if manifests else "was started by (no shard finished: a run killed early)"
+            raise ValueError(f"{cfg.out} {what} a different generate command (differs in {', '.join(diff)}); "
                              "use another --out, or the same arguments to resume")
         if stored and _budget(stored) > cfg.draw_budget:
             # A larger budget only adds later draws; a smaller one would leave shards the plan no longer has.
@@ -442,18 +456,53 @@ def generate(cfg: GenerateConfig, progress: bool = True) -> dict:
     over draws 0..N-1, each later one over as many further draws as a task is still short (failed
     expert episodes are logged in the manifests, not stored), up to `cfg.draw_budget` draws.
 
+    A run that stops (an error, Ctrl-C) before its first shard is finished takes back what it wrote
+    into a new or empty folder: a refused command leaves nothing behind.
+
     Raises:
         NotEnoughDemonstrations: a task still short after its budget (the dataset is finalized with
             what was kept first, so it is valid and resumable with a larger --max-draws).
     """
+    root = Path(cfg.out)
+    if root.is_dir():
+        _check_out_dir(cfg)  # another tacsim command's folder: refused by what differs
+    # What this run may take back: the folders it creates, or the entries it adds to an empty folder
+    # (one with only empty sub-folders; _claim_out_dir refuses anything else that is not its own).
+    created, before = None, None
+    if not root.exists():
+        created = root.absolute()
+        while not created.parent.exists():
+            created = created.parent
+    elif root.is_dir() and not (root / OWNER_MARKER).is_file() and not list_manifests(root):
+        before = set(root.rglob("*"))
+    _claim_out_dir(cfg)
+    try:
+        return _generate(cfg, root, progress)
+    except BaseException:
+        if (created or before is not None) and not list_manifests(root):
+            _take_back(root, created, before)
+        raise
+
+
+def _take_back(root: Path, created: Path | None, before: set[Path] | None) -> None:
+    """Remove what a run that finished no shard wrote: the folder it created (and any parents it made),
+    or what it added to a folder that held only `before`."""
+    import shutil
+    if created is not None:
+        shutil.rmtree(created, ignore_errors=True)
+        return
+    for p in sorted(set(root.rglob("*")) - before, key=lambda q: len(q.parts), reverse=True):
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+
+
+def _generate(cfg: GenerateConfig, root: Path, progress: bool) -> dict:
     from tqdm import tqdm
 
     from randomization.dataset.info import failures_by_task
     from randomization.dataset.manifest import load_manifest
-    root = Path(cfg.out)
-    if root.is_dir():
-        _check_out_dir(cfg)  # another tacsim command's folder: refused by what differs
-    _claim_out_dir(cfg)
     clean_partial(root)
     t0 = time.perf_counter()
     bar = tqdm(total=cfg.episodes * len(cfg.tasks), unit="ep", disable=not progress, desc="generating")

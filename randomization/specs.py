@@ -243,4 +243,6 @@ def parse_groups(text: str | None, allowed: tuple[str, ...], what: str) -> tuple
     for t in out:
         if t not in allowed:
             raise SpecError(f"unknown {what} {t!r}; choose from {', '.join(allowed)}")
+        if out.count(t) > 1:
+            raise SpecError(f"{what} {t!r} is named twice in {text!r}; name each once")
     return out

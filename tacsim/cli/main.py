@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import signal
 import sys
 
@@ -49,21 +50,42 @@ class _DefaultsFormatter(argparse.HelpFormatter):
     def _get_help_string(self, action):
         text = action.help or ""
         d = action.default
-        # `is`, not `in`: 0 == False, and a default of 0 is worth showing.
-        if "%(default)" in text or d is None or d is False or d == "" or d is argparse.SUPPRESS \
-                or not action.option_strings:
+        # `is`, not `in`: 0 == False, and a default of 0 is worth showing. A help that states its default
+        # itself ("(default 1; 0 = ...)") keeps its words: shown once, not twice.
+        if "%(default)" in text or re.search(r"\(default\b", text) or d is None or d is False or d == "" \
+                or d is argparse.SUPPRESS or not action.option_strings:
             return text
         if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
             return text
         return f"{text} (default: %(default)s)"
 
 
+class _StoreOnce(argparse._StoreAction):
+    """An option that takes a value may be given once: `--task A --task B` kept B and dropped A silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_tacsim_given", {})
+        if self.dest in given:
+            parser.error(f"{option_string} given twice ({given[self.dest]!r}, then {values!r}); give it once"
+                         + (" (a comma list names several)" if self.dest in ("task", "perturb", "dr", "views") else ""))
+        given[self.dest] = values
+        super().__call__(parser, namespace, values, option_string)
+
+
 class _Parser(argparse.ArgumentParser):
-    """Every parser of the CLI, verbs and sub-verbs alike (they inherit the class), shows defaults."""
+    """Every parser of the CLI, verbs and sub-verbs alike (they inherit the class), shows defaults and
+    refuses an option given twice."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", _DefaultsFormatter)
         super().__init__(*args, **kwargs)
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, rest = super().parse_known_args(args, namespace)
+        ns.__dict__.pop("_tacsim_given", None)
+        return ns, rest
 
     def add_argument(self, *args, **kwargs):
         # argparse prints no line at all for an option without help, so its default would stay hidden.
