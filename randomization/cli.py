@@ -51,7 +51,8 @@ def register(sub) -> None:
     v.add_argument("dir")
     v.add_argument("--fast", action="store_true", help="sizes only, no sha256")
     v.set_defaults(func=run_validate)
-    i = dsub.add_parser("info", help="episodes, tasks, success and the perturbations drawn")
+    i = dsub.add_parser("info", help="episodes, tasks, success and the perturbations drawn; exit 1 if a quick "
+                                     "check (validate --fast) finds a problem")
     i.add_argument("dir")
     i.set_defaults(func=run_info)
     m = dsub.add_parser("merge", help="merge datasets into a new one",
@@ -123,7 +124,7 @@ def run_info(args) -> int:
     for line in info.pop("lines"):
         print(line)
     print(json.dumps(info))
-    return 0
+    return 0 if info["valid"] else 1
 
 
 def run_merge(args) -> int:

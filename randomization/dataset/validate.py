@@ -22,6 +22,8 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
     an intact current one is also checked against the LeRobot contract (randomization.dataset.lerobot)."""
     root = Path(root)
     problems: list[str] = []
+    if not root.is_dir():
+        return [f"{root}: {'is a file, not a dataset folder' if root.exists() else 'no such folder'}"]
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
         return ["meta/info.json: missing (not a finalized dataset; run the same generate command to resume)"]

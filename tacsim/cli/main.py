@@ -156,10 +156,17 @@ def main(argv: list[str] | None = None) -> int:
                 parser.print_help()
                 return 2
             try:
-                return int(args.func(args) or 0)
+                code = int(args.func(args) or 0)
+                sys.stdout.flush()  # here, not at exit: a closed pipe is then caught below
+                return code
             except (CLIError, ValueError, FileNotFoundError) as exc:
                 print(f"tacsim {args.command}: error: {exc}", file=sys.stderr)
                 return 2
+            except BrokenPipeError:
+                # The reader went away (`tacsim dataset info DIR | head -1`): stop quietly, as other tools do.
+                # Python's own flush at exit would raise again, so stdout now points at /dev/null.
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+                return 128 + signal.SIGPIPE
         except KeyboardInterrupt:
             import shlex
             kept = RESUMABLE.get(command)

@@ -273,3 +273,10 @@ def test_finalize_is_idempotent(dataset, tmp_path):
     finalize(copy)
     assert validate(copy) == []
     assert (copy / layout.data_path(1)).read_bytes() == (root / layout.data_path(1)).read_bytes()
+
+
+def test_validate_names_a_missing_folder_as_such(tmp_path):
+    # Issue 33 item 7: was "meta/info.json: missing (... run the same generate command to resume)".
+    assert validate(tmp_path / "nope") == [f"{tmp_path / 'nope'}: no such folder"]
+    (tmp_path / "f").write_text("x")
+    assert validate(tmp_path / "f") == [f"{tmp_path / 'f'}: is a file, not a dataset folder"]
