@@ -10,9 +10,12 @@
 #
 #   LEROBOT_VENV    where the client's virtualenv lives (default ~/.cache/tacsim/lerobot-venv)
 #   LEROBOT_PYTHON  a Python >= 3.12 to build it with (LeRobot 0.6.1 requires >= 3.12). Default: the first
-#                   of python3.12, python3.13 on PATH, else CPython 3.13 built from Debian's source package
+#                   of python3.12, python3.13, python3.14, python3 on PATH, then pyenv's installed versions
+#                   (newest first), that runs and is >= 3.12 (a pyenv shim of a version not installed is
+#                   skipped), else CPython 3.13 built from Debian's source package
 #                   (scripts/build_python_debian.sh; ~5 min once on 2 cores), as on tacsim's Debian 12
 #                   machines, whose only Python is 3.11.
+#   --print-python  print the Python it would build the virtualenv with, and stop.
 #   CHECK_DIR       where the datasets, references and training output go (default out/check-lerobot)
 #   --setup-only    build the virtualenv and stop.
 #
@@ -28,18 +31,34 @@ PINS=("lerobot[dataset,training]==0.6.1" "torch==2.11.0" "torchvision==0.26.0")
 
 case "$LEROBOT_VENV" in "$REPO"/*) echo "LEROBOT_VENV must be outside the repository ($REPO)" >&2; exit 2 ;; esac
 
+new_enough() {  # PYTHON: runs, and is >= 3.12 (a pyenv shim for a version not installed does not run)
+    "$1" -c 'import sys; assert sys.version_info >= (3, 12)' >/dev/null 2>&1
+}
+
 find_python() {
-    if [ -n "${LEROBOT_PYTHON:-}" ]; then echo "$LEROBOT_PYTHON"; return; fi
-    for p in python3.12 python3.13; do
-        if command -v "$p" >/dev/null 2>&1; then command -v "$p"; return; fi
+    if [ -n "${LEROBOT_PYTHON:-}" ]; then
+        new_enough "$LEROBOT_PYTHON" \
+            || { echo "LEROBOT_PYTHON=$LEROBOT_PYTHON does not run or is older than 3.12; LeRobot 0.6.1 needs >= 3.12" >&2; exit 2; }
+        echo "$LEROBOT_PYTHON"; return
+    fi
+    # Each candidate is tried, not just found: PATH may hold a pyenv shim whose version is not installed.
+    local p
+    for p in python3.12 python3.13 python3.14 python3; do
+        if command -v "$p" >/dev/null 2>&1 && new_enough "$(command -v "$p")"; then command -v "$p"; return; fi
+    done
+    for p in $(ls -d "${PYENV_ROOT:-$HOME/.pyenv}"/versions/3.*/bin/python3 2>/dev/null | sort -V -r); do
+        if new_enough "$p"; then echo "$p"; return; fi
     done
     local built="$HOME/.cache/tacsim/python3.13/bin/python3.13"
+    if [ "${PRINT_ONLY:-}" = 1 ]; then echo "none (would build $built)"; return; fi
     if [ ! -x "$built" ]; then
-        echo "no Python >= 3.12 on PATH: building CPython 3.13 from Debian's source package (once)" >&2
+        echo "no Python >= 3.12 on PATH or in pyenv: building CPython 3.13 from Debian's source package (once)" >&2
         nice -n 19 bash "$REPO/scripts/build_python_debian.sh" "$HOME/.cache/tacsim/python3.13" >&2
     fi
     echo "$built"
 }
+
+if [ "${1:-}" = "--print-python" ]; then PRINT_ONLY=1 find_python; exit 0; fi
 
 setup_venv() {
     if [ -x "$LEROBOT_VENV/bin/lerobot-train" ] && [ -f "$LEROBOT_VENV/.tacsim-pins" ] \
@@ -48,8 +67,7 @@ setup_venv() {
     fi
     local py
     py="$(find_python)"
-    "$py" -c 'import sys; assert sys.version_info >= (3, 12), sys.version' \
-        || { echo "$py is older than 3.12; LeRobot 0.6.1 needs >= 3.12 (set LEROBOT_PYTHON)" >&2; exit 2; }
+    new_enough "$py" || { echo "$py does not run or is older than 3.12; LeRobot 0.6.1 needs >= 3.12 (set LEROBOT_PYTHON)" >&2; exit 2; }
     echo "building the LeRobot virtualenv in $LEROBOT_VENV with $("$py" --version) (~5 GB, once)"
     "$py" -m venv "$LEROBOT_VENV"
     nice -n 19 "$LEROBOT_VENV/bin/python" -m pip install -q --upgrade pip
