@@ -24,8 +24,8 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench._common import timeit  # noqa: E402
-from policy import config as C  # noqa: E402
-from policy.cmp import CrossModalPredictor  # noqa: E402
+from policy.pretrain import config as C  # noqa: E402
+from policy.pretrain.cmp import CrossModalPredictor  # noqa: E402
 
 
 def speed(args) -> None:
@@ -78,9 +78,9 @@ def time_to_error(args) -> None:
 def sim2real(args) -> None:
     """Fine-tune the sim-pretrained CMP and a from-scratch CMP on the same few 'real' episodes for the
     same number of steps; evaluate both on the remaining (held-out) real episodes."""
-    from policy.data import CMPFrames
-    from policy.metrics import run_cmp, summarize
-    from policy.trainer import load_checkpoint, load_cmp, train_cmp
+    from policy.pretrain.data import CMPFrames
+    from policy.pretrain.metrics import run_cmp, summarize
+    from policy.pretrain.trainer import load_checkpoint, load_cmp, train_cmp
     from randomization.dataset.reader import DatasetReader
 
     ft_eps = [int(e) for e in args.ft_episodes.split(",")]
@@ -145,8 +145,8 @@ def bounds(args) -> None:
       nn_oracle   the nearest training frame of the same task, for every k-th contact frame: what any
                   decoder of prototypes could reach (a data bound, independent of the model).
     Also the prediction MSE of vision's mu against the mean mu's (vision generalises where it is lower)."""
-    from policy.data import CMPFrames, split_episodes
-    from policy.trainer import load_checkpoint, load_cmp
+    from policy.pretrain.data import CMPFrames, split_episodes
+    from policy.pretrain.trainer import load_checkpoint, load_cmp
 
     torch.set_num_threads(1)
     ck = load_checkpoint(args.ckpt, "cmp")
@@ -213,13 +213,13 @@ def _median_seconds(fn, n: int, warmup: int = 2) -> float:
 
 def _bench_policy(method: str, preset: str, camera: int, tactile_hw: tuple[int, int]):
     """A LoadedPolicy of `method` with random weights (a random CMP / AE at the same preset) and a fake observation."""
-    from policy import policy_config as PC
-    from policy.cmp import CrossModalPredictor
-    from policy.data import PREV_ACTION_KEY
-    from policy.policy_trainer import build_model
-    from policy.runtime import LoadedPolicy
-    from policy.tactile_ae import TactileAutoencoder
-    from policy.tactile_tokens import FrozenTactile
+    from policy.family import config as PC
+    from policy.family.runtime import LoadedPolicy
+    from policy.family.tactile_tokens import FrozenTactile
+    from policy.family.trainer import build_model
+    from policy.pretrain.cmp import CrossModalPredictor
+    from policy.pretrain.data import PREV_ACTION_KEY
+    from policy.pretrain.tactile_ae import TactileAutoencoder
 
     cfg = PC.method_config(method, preset)
     frozen, info = None, None
@@ -247,7 +247,7 @@ def _bench_policy(method: str, preset: str, camera: int, tactile_hw: tuple[int, 
 
 def _train_step_seconds(pol, batch_size: int, n: int) -> float:
     """Seconds of one optimiser step (forward, backward, AdamW) on a random batch at the method's input sizes."""
-    from policy.instruction import encode_instructions
+    from policy.family.instruction import encode_instructions
 
     m, cfg = pol.model, pol.cfg
     s, v = cfg.obs.image_size, len(cfg.obs.views)
@@ -286,7 +286,7 @@ def latency(args) -> None:
     import platform
 
     from policy import METHODS
-    from policy.policy_model import count_parameters
+    from policy.family.model import count_parameters
 
     torch.set_num_threads(1)
     if hasattr(os, "sched_setaffinity"):
@@ -320,12 +320,12 @@ def feature_cache(args) -> None:
     import os
     import tempfile
 
-    from policy import policy_config as PC
-    from policy.config import TactileNormConfig
-    from policy.cmp import CrossModalPredictor
-    from policy.policy_data import PolicyData
-    from policy.synthetic import make_synthetic_corpus
-    from policy.tactile_tokens import FrozenTactile
+    from policy.family import config as PC
+    from policy.family.data import PolicyData
+    from policy.family.tactile_tokens import FrozenTactile
+    from policy.pretrain.cmp import CrossModalPredictor
+    from policy.pretrain.config import TactileNormConfig
+    from policy.pretrain.synthetic import make_synthetic_corpus
 
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as d:

@@ -9,7 +9,7 @@ Two cmp-mode corpora from identical `generate` commands except the sensor YAML:
 both with tactile randomization on (`RandomizationSpec(dr=("tactile",))`). The same tactile AE
 (preset, steps, seed) is trained on each, then both reconstruct, zero-shot, the 24 real ball
 presses of the PyPI package `taxim` normalised as a real sensor's frames are in the policy stack
-(`policy/realdata.py`: frames are stored as recorded and normalised by `policy.data` like sim
+(`policy/pretrain/realdata.py`: frames are stored as recorded and normalised by `policy.pretrain.data` like sim
 frames): resized (bilinear, antialiased) from 480 x 640 to the AE's input size, the episode's
 no-contact frame (here the real no-contact frame, resized the same way) subtracted, / 255 x gain,
 clipped to [-1, 1]. Per-frame MSE in that space (the AE's reconstruction error, its frames
@@ -75,12 +75,12 @@ def make_corpus(args, work: Path, sensor: str) -> tuple[Path, dict]:
 
 def real_inputs(norm) -> torch.Tensor:
     """The 24 real presses as the AE sees a real recording: resized, the no-contact frame subtracted."""
-    from policy.data import normalize_tactile, resize_frames
+    from policy.pretrain.data import normalize_tactile, resize_frames
     from tacsim.gelsight.real_frames import load_real_presses
     real = load_real_presses()
     presses = resize_frames(real.presses, norm.height, norm.width)
     # A real episode's background is the median of its first frames showing the untouched gel
-    # (policy.data.tactile_background); the set has one such frame.
+    # (policy.pretrain.data.tactile_background); the set has one such frame.
     background = resize_frames(real.background[None], norm.height, norm.width).float()
     return normalize_tactile(presses, background, norm)
 
@@ -100,8 +100,8 @@ def per_frame_mse(model, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
 
 def held_out_inputs(data: Path, model_cfg, seed: int) -> torch.Tensor:
     """The frames of the episodes the trainer held out (its split and normalisation)."""
-    from policy.config import CMPConfig
-    from policy.data import CMPFrames, normalize_tactile, split_episodes
+    from policy.pretrain.config import CMPConfig
+    from policy.pretrain.data import CMPFrames, normalize_tactile, split_episodes
     frames = CMPFrames(data, CMPConfig(tactile=model_cfg), with_images=False)
     tr, va = split_episodes(frames.episode, 0.2, seed)
     va = torch.as_tensor(va if len(va) else tr)  # as the trainer: a corpus too small to split is its own
@@ -131,8 +131,8 @@ def main() -> None:
     args = p.parse_args()
     args.ae_seed = args.seed if args.ae_seed is None else args.ae_seed
 
-    from policy.config import replace, tactile_preset, train_preset
-    from policy.trainer import load_tactile_ae, train_tactile_ae
+    from policy.pretrain.config import replace, tactile_preset, train_preset
+    from policy.pretrain.trainer import load_tactile_ae, train_tactile_ae
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(args.ae_seed)

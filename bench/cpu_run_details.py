@@ -12,7 +12,7 @@ steps the evaluations ran per seed, and how many of them in contact (gel force);
 its first interaction step, its length (the success step where it succeeded), its first step with no gel force
 (the part let go) and its median wrist force over the last 50 steps; and the unadjusted Fisher p-values, seeds
 pooled, of the PegInHole comparisons RESULTS.md names. `seeds` is Table I cell by cell per seed (the write-ups
-pool them). `gate` runs the checkpoint's own gate (policy.tactile_tokens.ResTacToken.gate) on the log-variance
+pool them). `gate` runs the checkpoint's own gate (policy.family.tactile_tokens.ResTacToken.gate) on the log-variance
 at -3..+3 standard deviations of its training frames', the range its input spans. `times` sums the finished
 stages' recorded seconds by kind, of one seed's plan with --seed (an export keeps the first record of a stage
 that several seeds share, so a later seed's shared stages are timed in its own run folder). The stages are found

@@ -33,7 +33,7 @@ stamp vla-noshift
 python - "$R" <<'PY'
 import sys
 import policy
-from policy import policy_config as PC
+from policy.family import config as PC
 t = PC.replace(PC.train_preset("cpu"), steps=3000, image_shift_px=0)
 print(policy.train_policy(f"{sys.argv[1]}/demos", f"{sys.argv[1]}/vla-noshift.pt", "vla", "cpu", train_cfg=t,
                           progress=False))

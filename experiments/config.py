@@ -68,7 +68,7 @@ class CMPCorpusConfig:
 
 @dataclass(frozen=True)
 class PretrainConfig:
-    """A tactile-AE or CMP training (policy.config presets); steps None = the preset's."""
+    """A tactile-AE or CMP training (policy.pretrain.config presets); steps None = the preset's."""
 
     preset: str
     steps: int | None = None

@@ -44,7 +44,7 @@ def _corpus_inputs(c: CorpusConfig, tasks, mode: str, placement_scale: float = 1
 
 
 def _train_inputs(kind: str, preset: str, steps: int | None, seed: int) -> dict:
-    from policy import config as C
+    from policy.pretrain import config as C
 
     model = C.tactile_preset(preset) if kind == "tactile-ae" else C.cmp_preset(preset)
     train = C.train_preset(preset)
@@ -55,7 +55,7 @@ def _train_inputs(kind: str, preset: str, steps: int | None, seed: int) -> dict:
 
 def _policy_inputs(method: str, preset: str, steps: int | None, seed: int, task: str | None) -> dict:
     # The resolved model and training configs, so a changed preset default is a new policy stage.
-    from policy import policy_config as PC
+    from policy.family import config as PC
 
     model = PC.method_config(method, preset)
     train = PC.replace(PC.train_preset(preset), seed=seed)

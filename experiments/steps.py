@@ -48,7 +48,7 @@ def _per_task(root: Path) -> dict:
 
 
 def _train_cfg(i: dict):
-    from policy import config as C
+    from policy.pretrain import config as C
 
     t = C.from_dict(C.TrainConfig, i["train"])
     # As `tacsim train --steps`: evaluate and save a few times in the run, whatever its length.
@@ -56,8 +56,8 @@ def _train_cfg(i: dict):
 
 
 def run_tactile_ae(st: Stage, work: Path, deps: dict) -> dict:
-    from policy import config as C
-    from policy.trainer import train_tactile_ae
+    from policy.pretrain import config as C
+    from policy.pretrain.trainer import train_tactile_ae
 
     m = train_tactile_ae(deps["data"], work / OUTPUTS[st.kind], C.from_dict(C.TactileAEConfig, st.inputs["model"]),
                          _train_cfg(st.inputs), progress=PROGRESS["on"])
@@ -65,8 +65,8 @@ def run_tactile_ae(st: Stage, work: Path, deps: dict) -> dict:
 
 
 def run_cmp(st: Stage, work: Path, deps: dict) -> dict:
-    from policy import config as C
-    from policy.trainer import train_cmp
+    from policy.pretrain import config as C
+    from policy.pretrain.trainer import train_cmp
 
     m = train_cmp(deps["data"], work / OUTPUTS[st.kind], C.from_dict(C.CMPConfig, st.inputs["model"]),
                   _train_cfg(st.inputs), tactile_ae=deps.get("tactile_ae"), progress=PROGRESS["on"])
@@ -80,8 +80,8 @@ def run_policy(st: Stage, work: Path, deps: dict) -> dict:
     kw = {}
     threads = st.params.get("threads", 1)
     if threads != 1:  # the recipe train_policy resolves itself, with another thread count only
-        from policy import policy_config as PC
-        from policy.policy_trainer import resolve_train_config
+        from policy.family import config as PC
+        from policy.family.trainer import resolve_train_config
 
         kw["train_cfg"] = PC.replace(resolve_train_config(i["preset"], i["steps"], i["seed"]), num_threads=threads)
     m = policy.train_policy(deps["data"], work / OUTPUTS[st.kind], i["method"], preset=i["preset"],
@@ -122,14 +122,14 @@ def run_eval(st: Stage, work: Path, deps: dict) -> dict:
 
 
 def run_primitives(st: Stage, work: Path, deps: dict) -> dict:
-    """The CMP over every frame of its corpus (policy.metrics.run_cmp, as `tacsim cmp inspect`), and a
-    seeded t-SNE (policy.tsne) of the event features h of a subset, stored for the figure."""
+    """The CMP over every frame of its corpus (policy.pretrain.metrics.run_cmp, as `tacsim cmp inspect`), and a
+    seeded t-SNE (policy.pretrain.tsne) of the event features h of a subset, stored for the figure."""
     import numpy as np
 
-    from policy.data import CMPFrames
-    from policy.metrics import run_cmp as cmp_frames, summarize
-    from policy.trainer import load_checkpoint, load_cmp
-    from policy.tsne import tsne
+    from policy.pretrain.data import CMPFrames
+    from policy.pretrain.metrics import run_cmp as cmp_frames, summarize
+    from policy.pretrain.trainer import load_checkpoint, load_cmp
+    from policy.pretrain.tsne import tsne
 
     i = st.inputs
     ck = load_checkpoint(deps["cmp"], "cmp")

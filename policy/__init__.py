@@ -4,20 +4,20 @@
 the trainer / runtime on first use.
 """
 
-from policy.policy_config import METHODS
+from policy.family.config import METHODS
 
 __all__ = ["METHODS", "train_policy", "load"]
 
 
 def train_policy(*args, **kwargs):
-    """See policy.policy_trainer.train_policy."""
-    from policy.policy_trainer import train_policy as _train
+    """See policy.family.trainer.train_policy."""
+    from policy.family.trainer import train_policy as _train
 
     return _train(*args, **kwargs)
 
 
 def load(path):
-    """See policy.runtime.load: a trained policy implementing policy.interface.Policy."""
-    from policy.runtime import load as _load
+    """See policy.family.runtime.load: a trained policy implementing policy.interface.Policy."""
+    from policy.family.runtime import load as _load
 
     return _load(path)

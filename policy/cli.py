@@ -99,7 +99,7 @@ def _check_steps(args) -> None:
 
 
 def _train_cfg(args):
-    from policy import config as C
+    from policy.pretrain import config as C
 
     _check_steps(args)
     t = C.train_preset(args.preset)
@@ -118,8 +118,8 @@ def _print(metrics: dict) -> None:
 
 
 def run_train_ae(args) -> int:
-    from policy import config as C
-    from policy.trainer import train_tactile_ae
+    from policy.pretrain import config as C
+    from policy.pretrain.trainer import train_tactile_ae
 
     cfg = C.tactile_preset(args.preset)
     if args.feature_norm:
@@ -131,8 +131,8 @@ def run_train_ae(args) -> int:
 
 
 def run_train_cmp(args) -> int:
-    from policy import config as C
-    from policy.trainer import train_cmp
+    from policy.pretrain import config as C
+    from policy.pretrain.trainer import train_cmp
 
     cfg = C.cmp_preset(args.preset)
     if args.views:
@@ -147,7 +147,7 @@ def run_train_cmp(args) -> int:
 
 
 def run_inspect(args) -> int:
-    from policy.inspect_cmp import inspect_cmp
+    from policy.pretrain.inspect_cmp import inspect_cmp
 
     s = inspect_cmp(args.ckpt, args.data, args.out, tsne_points=args.tsne_points)
     _print(s)
@@ -156,7 +156,7 @@ def run_inspect(args) -> int:
 
 
 def run_import(args) -> int:
-    from policy.realdata import import_plain_folder
+    from policy.pretrain.realdata import import_plain_folder
 
     info = import_plain_folder(args.src, args.out, fps=args.fps)
     print(f"{args.out}: {info['total_episodes']} episodes, {info['total_frames']} frames")
@@ -164,8 +164,8 @@ def run_import(args) -> int:
 
 
 def run_train_policy(args) -> int:
-    from policy import policy_config as PC
-    from policy.policy_trainer import train_policy
+    from policy.family import config as PC
+    from policy.family.trainer import train_policy
 
     PC.check_method(args.method)
     _check_steps(args)
@@ -185,8 +185,8 @@ def policy_info(path) -> dict:
     """A trained policy's summary: method, sizes, parameter counts, data, normalisation stats, last metrics."""
     from pathlib import Path
 
-    from policy.policy_model import count_parameters
-    from policy.runtime import load
+    from policy.family.model import count_parameters
+    from policy.family.runtime import load
 
     p = load(path)
     run, cfg = p.run, p.cfg

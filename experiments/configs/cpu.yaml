@@ -38,7 +38,7 @@ demos:
   seed: 0
   perturb: []                # the perturbations are Table III's tests, not training data
   dr: []
-  camera_size: 80            # the cpu policies' image size (policy_config.obs_preset("cpu"))
+  camera_size: 80            # the cpu policies' image size (policy.family.config.obs_preset("cpu"))
   tactile_scale: 0.5         # 120 x 160 touch frames, resized to the cpu tactile AE's 64 x 80
   shard_size: 2
   workers: 2

@@ -1,6 +1,6 @@
 # paper: the paper's sizes, for a GPU machine (hours). 100 demonstrations per task; trials per
 # task as the paper: lightbulb 25, plug 25, peg-in-hole 15, peg transfer 15, plate wiping 15 (the same
-# counts for the Table III cell of each task). Model sizes: the `paper` presets of policy/config.py
+# counts for the Table III cell of each task). Model sizes: the `paper` presets of policy/pretrain/config.py
 # (tactile AE at 128 x 160, CMP over the three views at 224 px) and of the policies.
 preset: paper
 description: the paper's sizes (GPU)

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow, pytest.mark.render]
 # The policies (policy.train_policy / policy.load) land beside this runner; until then there is nothing
 # real to run end to end (the runner itself is tested with stage doubles in test_runner.py).
-pytest.importorskip("policy.policy_trainer", reason="policy.train_policy is not in this checkout yet")
+pytest.importorskip("policy.family.trainer", reason="policy.train_policy is not in this checkout yet")
 pytest.importorskip("policy.eval", reason="policy.eval is not in this checkout yet")
 
 

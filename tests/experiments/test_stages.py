@@ -177,7 +177,7 @@ def test_policy_threads_change_only_the_thread_count(tmp_path, monkeypatch):
     from experiments import steps
     from experiments.config import load_preset
     from experiments.plan import Planner
-    from policy.policy_trainer import resolve_train_config
+    from policy.family.trainer import resolve_train_config
 
     seen = {}
     monkeypatch.setattr(policy, "train_policy", lambda *a, **kw: seen.update(kw) or {"val_action_mse": 1.0})

@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from policy import config as C
-from policy.synthetic import make_synthetic_corpus
+from policy.pretrain import config as C
+from policy.pretrain.synthetic import make_synthetic_corpus
 
 torch.set_num_threads(1)
 

@@ -7,7 +7,7 @@ import sys
 import pytest
 import torch
 
-from policy.trainer import CheckpointError, load_checkpoint
+from policy.pretrain.trainer import CheckpointError, load_checkpoint
 
 
 def _bad(tmp_path, kind):
@@ -45,8 +45,8 @@ def test_cli_prints_one_line_and_creates_nothing(tmp_path, argv):
 
 
 def test_episodes_outside_the_dataset_are_named_with_what_it_holds(corpus):
-    from policy import config as C
-    from policy.data import CMPFrames, StreamMismatchError
+    from policy.pretrain import config as C
+    from policy.pretrain.data import CMPFrames, StreamMismatchError
     with pytest.raises(StreamMismatchError, match=r"has no episode\(s\) 50-52, 60; it holds 6 episode\(s\), 0-5"):
         CMPFrames(corpus, C.cmp_preset("smoke"), episodes=[0, 50, 51, 52, 60])
 
@@ -62,7 +62,7 @@ def test_a_training_with_its_progress_bar_prints_no_warning(corpus, tmp_path):
 
 
 def test_inspect_refuses_a_folder_with_files_it_did_not_write(tmp_path):
-    from policy.inspect_cmp import inspect_cmp
+    from policy.pretrain.inspect_cmp import inspect_cmp
     out = tmp_path / "mine"
     out.mkdir()
     (out / "notes.txt").write_text("keep me")
@@ -72,8 +72,8 @@ def test_inspect_refuses_a_folder_with_files_it_did_not_write(tmp_path):
 
 
 def test_training_never_overwrites_a_file_it_did_not_write_even_with_fresh(corpus, tmp_path):
-    from policy import config as C
-    from policy.trainer import train_tactile_ae
+    from policy.pretrain import config as C
+    from policy.pretrain.trainer import train_tactile_ae
     out = tmp_path / "notes.pt"
     out.write_text("someone's file")
     for fresh in (False, True):
@@ -94,9 +94,9 @@ def test_zero_steps_is_refused_in_one_line(tmp_path, capsys, verb):
 
 def test_behaviour_cloning_leaves_out_failed_episodes_stored_flagged(tmp_path, monkeypatch):
     """A --keep-failures corpus holds failed expert episodes flagged: they are not demonstrations."""
-    from policy import policy_config as PC
-    from policy.data import StreamMismatchError
-    from policy.policy_data import PolicyData
+    from policy.family import config as PC
+    from policy.family.data import PolicyData
+    from policy.pretrain.data import StreamMismatchError
     from randomization.dataset.reader import DatasetReader
     from randomization.factory import GenerateConfig, generate
     from tests.randomization.fake_factory import fake_shards

@@ -6,7 +6,7 @@ import pytest
 import policy
 from policy.eval import EvalConfig, run_eval
 from policy.eval.records import read_records
-from tests.policy.policy_corpora import factory, feature_cache, smoke_train  # noqa: F401
+from tests.policy.family.corpora import factory, feature_cache, smoke_train  # noqa: F401
 
 PEG = "tacsim/PegInHole-v0"
 

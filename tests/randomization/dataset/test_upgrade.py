@@ -87,9 +87,9 @@ def test_readers_read_the_old_and_the_upgraded_form_alike(old, tmp_path):
         assert fa.keys() == fb.keys() and all(np.array_equal(fa[k], fb[k]) for k in fa), i
     ca, cb = ActionChunkDataset(old, horizon=3), ActionChunkDataset(upgraded, horizon=3)
     assert all(np.array_equal(ca[i]["action"], cb[i]["action"]) for i in range(len(ca)))
-    from policy.policy_data import task_names
+    from policy.family.data import task_names
     assert task_names(a) == task_names(b) == {0: "task 0", 1: "task 1"}
-    from policy.data import _task_names
+    from policy.pretrain.data import _task_names
     assert _task_names(a) == _task_names(b) == {0: "task 0", 1: "task 1"}
 
 

@@ -1,0 +1,154 @@
+"""A policy as one module: observation encoder + instruction + state + tactile pathway + trunk (VLA or DP).
+
+Batches are dicts of tensors (built by policy.family.data in training, policy.family.runtime online):
+
+    images        (B, V, 3, S, S) float in [0, 1] (VLA), (B, n_obs_steps, V, 3, S, S) (DP)
+    state         (B, 7) (VLA), (B, n_obs_steps, 7) (DP): normalised with the q01/q99 stats
+    instr_ids, instr_valid   (B, L) UTF-8 byte ids and their mask (policy.family.instruction)
+    tactile       the pathway's features (policy.family.tactile_tokens):
+                  {"tactile"} | {"z"} | {"logvar", "q", "h", "code"}
+    actions       (B, H, 7) normalised action chunk (training only)
+
+The state enters the VLA as one token in the prefix (a linear embedding of the normalised 7-d state),
+not pi0.5's 256-bin discretised text tokens: one token instead of seven, no shared text vocabulary
+to keep, and no resolution lost to the bins; with a byte-level instruction encoder pi0.5's reason for
+text-like state (reusing the VLM's tokenizer) does not apply.
+
+Action and state normalisation: x -> 2 (x - q01) / (q99 - q01) - 1 per dimension (openpi's quantile
+normalisation), with q01 / q99 of the training frames kept as buffers, so they travel with the weights.
+Normalised values are clipped to [-NORM_CLIP, NORM_CLIP]: expert corpora have rare spikes far outside
+the 1-99 % range (a rotation delta of -1.0 where q01 is -0.03 gives -55), and one such target would
+dominate a batch's loss (openpi does not clip; Diffusion Policy's clip_sample bounds its samples to
+[-1, 1] anyway).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from policy.family.config import PolicyConfig
+from policy.family.diffusion_policy import DiffusionHead
+from policy.family.flow_matching import euler_sample, flow_matching_loss
+from policy.family.instruction import InstructionEmbedding
+from policy.family.obs_encoder import ObservationEncoder
+from policy.family.tactile_tokens import FrozenTactile, make_pathway
+from policy.family.vla import VLATransformer
+
+NORM_CLIP = 2.0
+
+
+class PolicyModel(nn.Module):
+    """Every method's network. `frozen` is the CMP / tactile AE the pathway reads (None for the others)."""
+
+    def __init__(self, cfg: PolicyConfig, frozen: FrozenTactile | None = None, *, latent_shape=None,
+                 primitive_dim=None):
+        super().__init__()
+        self.cfg = cfg
+        self.is_vla = cfg.trunk == "vla"
+        w = cfg.token_width
+        self.obs = ObservationEncoder(cfg.obs, w if self.is_vla else None)
+        self.tactile = make_pathway(cfg.tactile, w, latent_shape=latent_shape, primitive_dim=primitive_dim)
+        self.frozen = frozen
+        a, s = cfg.action_dim, cfg.state_dim
+        for name, dim in (("action_lo", a), ("action_hi", a), ("state_lo", s), ("state_hi", s)):
+            self.register_buffer(name, torch.full((dim,), -1.0 if name.endswith("lo") else 1.0))
+        if self.is_vla:
+            self.instruction = InstructionEmbedding(w, cfg.vla.max_instruction_bytes)
+            self.state_proj = nn.Linear(s, w)
+            self.vla = VLATransformer(cfg.vla, cfg.horizon, a, extra_suffix_tokens=int(self.tactile.has_token))
+        else:
+            self.instruction = InstructionEmbedding(cfg.dp.step_embed_dim, 64)
+            cond = (cfg.dp.n_obs_steps * (self.obs.pooled_dim + s) + cfg.dp.step_embed_dim
+                    + (w if self.tactile.has_token else 0))
+            self.dp = DiffusionHead(cfg.dp, a, cfg.horizon, cond)
+
+    # ------------------------------------------------------------ normalisation
+
+    def set_stats(self, stats: dict) -> None:
+        """Copy q01 / q99 of actions and state (numpy or tensors) into the buffers."""
+        for key in ("action_lo", "action_hi", "state_lo", "state_hi"):
+            getattr(self, key).copy_(torch.as_tensor(stats[key], dtype=torch.float32))
+
+    @staticmethod
+    def _norm(x, lo, hi):
+        return (2.0 * (x - lo) / (hi - lo).clamp(min=1e-6) - 1.0).clamp(-NORM_CLIP, NORM_CLIP)
+
+    @staticmethod
+    def _unnorm(x, lo, hi):
+        return (x + 1.0) / 2.0 * (hi - lo).clamp(min=1e-6) + lo
+
+    def normalize_actions(self, a):
+        return self._norm(a, self.action_lo, self.action_hi)
+
+    def unnormalize_actions(self, a):
+        return self._unnorm(a, self.action_lo, self.action_hi)
+
+    def normalize_state(self, s):
+        return self._norm(s, self.state_lo, self.state_hi)
+
+    # ------------------------------------------------------------ conditioning
+
+    def tactile_token(self, batch: dict) -> tuple[torch.Tensor | None, dict]:
+        return self.tactile(batch["tactile"]) if self.tactile.has_token else (None, {})
+
+    def prefix(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        """VLA prefix tokens (B, P, W) and their validity (B, P): images, instruction bytes, state."""
+        img = self.obs.tokens(batch["images"])
+        txt = self.instruction(batch["instr_ids"])
+        st = self.state_proj(batch["state"])[:, None]
+        b = img.shape[0]
+        valid = torch.cat([torch.ones((b, img.shape[1]), dtype=torch.bool), batch["instr_valid"],
+                           torch.ones((b, 1), dtype=torch.bool)], dim=1)
+        return torch.cat([img, txt, st], dim=1), valid
+
+    def dp_condition(self, batch: dict, token: torch.Tensor | None) -> torch.Tensor:
+        """DP's global conditioning: per observation step [pooled views, state], the instruction, the token."""
+        imgs = batch["images"]  # B T V 3 S S
+        b, t = imgs.shape[:2]
+        feats = self.obs.pooled(imgs.flatten(0, 1)).view(b, t, -1)
+        obs = torch.cat([feats, batch["state"]], dim=-1).flatten(1)
+        e = self.instruction(batch["instr_ids"])
+        m = batch["instr_valid"][..., None].float()
+        text = (e * m).sum(1) / m.sum(1).clamp(min=1.0)
+        parts = [obs, text] + ([token] if token is not None else [])
+        return torch.cat(parts, dim=-1)
+
+    # ------------------------------------------------------------ training and sampling
+
+    def loss(self, batch: dict) -> dict:
+        """{"loss": flow-matching (VLA) or epsilon-prediction (DP) MSE} on normalised actions."""
+        token, _ = self.tactile_token(batch)
+        actions = batch["actions"]
+        if self.is_vla:
+            prefix, valid = self.prefix(batch)
+            extra = None if token is None else token[:, None]
+
+            def velocity(x_t, t):
+                return self.vla.forward_joint(prefix, valid, x_t, t, extra)[0]
+
+            return {"loss": flow_matching_loss(velocity, actions)}
+        return {"loss": self.dp.loss(actions, self.dp_condition(batch, token))}
+
+    @torch.no_grad()
+    def sample(self, batch: dict, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
+        """A normalised action chunk (B, H, 7) and the pathway's diagnostics {name: (B,) tensor}.
+
+        VLA: the prefix is encoded once (cached keys / values), then `euler_steps` Euler steps from
+        Gaussian noise drawn from `generator`. DP: DDIM from noise drawn from `generator`.
+        """
+        token, diag = self.tactile_token(batch)
+        b = len(batch["state"])
+        if self.is_vla:
+            prefix, valid = self.prefix(batch)
+            cache = self.vla.encode_prefix(prefix, valid)
+            extra = None if token is None else token[:, None]
+            noise = torch.randn((b, self.cfg.horizon, self.cfg.action_dim), generator=generator)
+            out = euler_sample(lambda x, t: self.vla.velocity(cache, x, t, extra), noise, self.cfg.vla.euler_steps)
+        else:
+            out = self.dp.sample(self.dp_condition(batch, token), generator)
+        return out, diag
+
+
+def count_parameters(model: nn.Module, trainable_only: bool = True) -> int:
+    return sum(p.numel() for p in model.parameters() if p.requires_grad or not trainable_only)

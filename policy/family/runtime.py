@@ -1,0 +1,181 @@
+"""A trained policy as policy.interface.Policy: `policy.load(path)` -> reset / observe / act.
+
+The loaded policy rebuilds the method from the checkpoint's resolved config, loads the EMA weights
+(with the frozen CMP / tactile AE inside), and keeps the history a chunk needs since `reset`:
+
+- the previous observation's images and state (Diffusion Policy's two observation steps; at an
+  episode's first step the current one is repeated, as the training rows are clamped);
+- the episode's first K tactile frames (the online no-contact background, policy.family.data);
+- the CMP's previous action: the action executed before this observation, i.e. the planned chunk's
+  entry for this step (zeros at the episode's start, as the factory records
+  `observation.previous_action`); for a CMP trained on state differences, state_t - state_{t-1}.
+  This assumes the evaluator executes the chunk's actions in order, one per `observe` / `act`.
+
+All sampling noise comes from a generator seeded by `reset(seed)`: the same seed and observations
+give the same actions.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from policy.family import config as PC
+from policy.family.instruction import encode_instructions
+from policy.interface import ObsRequirements, PolicyOutput
+from policy.pretrain.config import TactileNormConfig
+from policy.pretrain.data import PREV_ACTION_KEY, normalize_tactile, resize_frames
+from policy.pretrain.trainer import CheckpointError, _load_weights, load_checkpoint
+
+TACTILE_KEY = "observation.tactile.image"
+STATE_KEY = "observation.state"
+
+
+class LoadedPolicy:
+    """A trained method behind the evaluator's interface (see policy.interface.Policy)."""
+
+    def __init__(self, model, cfg: PC.PolicyConfig, run: dict, path: str | Path):
+        self.model, self.cfg, self.run, self.path = model.eval(), cfg, run, Path(path)
+        self.name = cfg.method
+        tact = cfg.tactile.kind != "none"
+        hw = run.get("tactile_hw")
+        self.requirements = ObsRequirements(views=tuple(run["views"]), camera_size=int(run["camera_size"]),
+                                            tactile=tact, tactile_scale=(hw[0] / 240.0) if hw else 1.0)
+        self.n_action_steps = cfg.n_action_steps
+        # act() reads the current observation's images, and Diffusion Policy the one before (_batch);
+        # observe() only keeps them as that "previous" (policy.interface.Policy.image_history).
+        self.image_history = 2 if cfg.trunk == "dp" else 1
+        self.training_draws = frozenset(tuple(d) for d in run["dataset"]["draws"])
+        # The sensor model its corpus was made with (tacsim.gelsight.config.sensor_model_id; None for
+        # checkpoints from before it was recorded): touch from another model is another input.
+        self.sensor_model = run["dataset"].get("sensor_model")
+        fr = run.get("frozen")
+        self._frozen_norm = PC.from_dict(TactileNormConfig, fr["norm"]) if fr else None
+        self._frozen_images = (tuple(fr["views"]), fr["image_size"]) if fr and fr["kind"] == "cmp" else None
+        self._tres_norm = TactileNormConfig(height=cfg.tactile.tresnet_height, width=cfg.tactile.tresnet_width_px)
+        self.reset(0)
+
+    # ------------------------------------------------------------ interface
+
+    def reset(self, seed: int) -> None:
+        self._gen = torch.Generator().manual_seed(int(seed))
+        self._prev_obs = None
+        self._chunk, self._since = None, 0
+        self._prev_action = np.zeros(self.cfg.action_dim, np.float32)
+        self._tactile_first: dict[tuple, list] = {}
+        self._n = 0
+
+    def observe(self, obs: dict) -> None:
+        self._see(obs)
+
+    def act(self, obs: dict) -> PolicyOutput:
+        cur = self._see(obs)
+        batch = self._batch(cur)
+        with torch.no_grad():
+            pred, diag = self.model.sample(batch, self._gen)
+            actions = self.model.unnormalize_actions(pred)[0].clamp(-1.0, 1.0).numpy().astype(np.float32)
+        self._chunk, self._since = actions, 0
+        info = {}
+        for k, v in diag.items():
+            info[k] = int(v[0]) if k == "code" else float(v[0])
+        return PolicyOutput(actions=actions, info=info)
+
+    # ------------------------------------------------------------ history
+
+    def _see(self, obs: dict) -> dict:
+        """Record one observation; returns its network-ready pieces (images, state, tactile, prev action)."""
+        state = np.asarray(obs[STATE_KEY], np.float32).reshape(-1)
+        if self._n > 0:
+            if self.run.get("prev_action_source") == PREV_ACTION_KEY:
+                if self._chunk is not None:
+                    self._prev_action = self._chunk[min(self._since, len(self._chunk) - 1)]
+                    self._since += 1
+            else:
+                self._prev_action = state - self._prev_obs["state_raw"]
+        s = self.cfg.obs.image_size
+        images = torch.stack([resize_frames(np.asarray(obs[f"observation.images.{v}"])[None], s, s)[0]
+                              for v in self.cfg.obs.views])
+        cur = {"images": images, "state_raw": state, "prev_action": self._prev_action.copy(), "obs": obs}
+        if self.cfg.tactile.kind != "none":
+            # Every observation (observe or act) counts towards the episode's first-K background frames.
+            cur["tactile"] = {norm: self._normalized_tactile(np.asarray(obs[TACTILE_KEY]), norm)
+                              for norm in self._tactile_norms()}
+        cur["prev"] = self._prev_obs if self._prev_obs is not None else cur
+        self._prev_obs = {k: v for k, v in cur.items() if k not in ("prev", "tactile")}
+        self._n += 1
+        return cur
+
+    def _tactile_norms(self) -> tuple[TactileNormConfig, ...]:
+        return (self._tres_norm,) if self.cfg.tactile.kind == "tresnet" else (self._frozen_norm,)
+
+    def _normalized_tactile(self, frame: np.ndarray, norm: TactileNormConfig) -> torch.Tensor:
+        """(1, 3, h, w) normalised with the mean of the episode's first K frames seen so far."""
+        key = (norm.height, norm.width)
+        t = resize_frames(frame[None], norm.height, norm.width)
+        first = self._tactile_first.setdefault(key, [])
+        if len(first) < self.cfg.tactile.background_frames:
+            first.append(t[0].float())
+        return normalize_tactile(t, torch.stack(first).mean(0, keepdim=True), norm)
+
+    def _batch(self, cur: dict) -> dict:
+        m, cfg = self.model, self.cfg
+        if cfg.trunk == "dp":
+            images = torch.stack([cur["prev"]["images"], cur["images"]])[None].float() / 255.0
+            state = m.normalize_state(torch.as_tensor(np.stack([cur["prev"]["state_raw"], cur["state_raw"]]))[None])
+        else:
+            images = cur["images"][None].float() / 255.0
+            state = m.normalize_state(torch.as_tensor(cur["state_raw"])[None])
+        ids, valid = encode_instructions([str(cur["obs"].get("task", ""))], m.instruction.max_bytes)
+        tactile = {}
+        kind = cfg.tactile.kind
+        if kind == "tresnet":
+            tactile = {"tactile": cur["tactile"][self._tres_norm]}
+        elif kind in ("tunit", "restac"):
+            x = cur["tactile"][self._frozen_norm]
+            cams = None
+            if self._frozen_images is not None:
+                views, size = self._frozen_images
+                frames = [np.asarray(cur["obs"][f"observation.images.{v}"])[None] for v in views]
+                cams = torch.stack([resize_frames(f, size, size)[0] for f in frames])[None].float() / 255.0
+            tactile = m.frozen(cams, torch.as_tensor(cur["prev_action"])[None], x)
+        return {"images": images, "state": state, "instr_ids": ids, "instr_valid": valid, "tactile": tactile}
+
+
+def load(path: str | Path) -> LoadedPolicy:
+    """A trained policy (`tacsim train policy`) ready for closed loop.
+
+    Raises:
+        CheckpointError: no checkpoint there, or one of another kind (a CMP, a tactile AE).
+    """
+    from policy.family.trainer import KIND, build_model
+
+    ck = load_checkpoint(path)
+    if ck["kind"] != KIND:
+        raise CheckpointError(f"{path} holds a {ck['kind']} checkpoint, not a policy: pass a `tacsim train policy` "
+                              "checkpoint")
+    cfg = PC.from_dict(PC.PolicyConfig, ck["config"]["model"])
+    run = ck["config"]["run"]
+    frozen = _frozen_from_state(cfg, run, ck["inference_model"])
+    model = build_model(cfg, frozen, run.get("frozen"))
+    _load_weights(model, ck["inference_model"], path)
+    pol = LoadedPolicy(model, cfg, run, path)
+    pol.step = int(ck["step"])
+    return pol
+
+
+def _frozen_from_state(cfg: PC.PolicyConfig, run: dict, state: dict):
+    """Rebuild the frozen CMP / AE module (its weights come with the policy's state dict)."""
+    from policy.family.tactile_tokens import FrozenTactile
+    from policy.pretrain import config as C
+    from policy.pretrain.cmp import CrossModalPredictor
+    from policy.pretrain.tactile_ae import TactileAutoencoder
+
+    fr = run.get("frozen")
+    if fr is None:
+        return None
+    if fr["kind"] == "cmp":
+        return FrozenTactile("restac", CrossModalPredictor(C.from_dict(C.CMPConfig, fr["model_config"]),
+                                                           freeze_ae=True))
+    return FrozenTactile("tunit", TactileAutoencoder(C.from_dict(C.TactileAEConfig, fr["model_config"])))

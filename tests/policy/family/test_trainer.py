@@ -1,0 +1,180 @@
+"""Training the policies on the synthetic corpus: frozen CMP, resume, feature cache, online normalisation, bad input."""
+
+import numpy as np
+import pytest
+import torch
+
+import policy
+from policy.family import config as PC
+from policy.family.data import PolicyData
+from policy.family.trainer import MissingCheckpointError, PolicyWorkspace, load_frozen, train_policy
+from policy.pretrain.data import StreamMismatchError
+from policy.pretrain.synthetic import make_synthetic_corpus
+from policy.pretrain.trainer import CheckpointError, load_checkpoint, load_cmp
+from tests.policy.family.corpora import feature_cache, smoke_train, syn, wrist_config  # noqa: F401
+
+
+def _train(syn, method, out, steps=8, **kw):
+    root, cmp, ae = syn
+    return train_policy(root, out, method, "smoke", cmp=cmp, tactile_ae=ae, model_cfg=wrist_config(method),
+                        train_cfg=smoke_train(steps), progress=False, **kw)
+
+
+def test_cmp_is_unchanged_by_policy_training(syn, tmp_path):
+    _, cmp, _ = syn
+    before = {k: v.clone() for k, v in load_cmp(cmp).state_dict().items()}
+    out = tmp_path / "p.pt"
+    _train(syn, "restacvla", out)
+    ck = load_checkpoint(out)
+    for name in ("model", "inference_model"):
+        frozen = {k[len("frozen.net."):]: v for k, v in ck[name].items() if k.startswith("frozen.net.")}
+        assert frozen.keys() == before.keys()
+        assert all(torch.equal(frozen[k], before[k]) for k in before), name
+    assert not any(k.startswith("frozen.") for k in ck["ema"])  # never optimised, never averaged
+
+
+def test_resumed_run_equals_uninterrupted(syn, tmp_path, monkeypatch):
+    full, part = tmp_path / "full.pt", tmp_path / "part.pt"
+    _train(syn, "restacvla", full)
+    save = PolicyWorkspace.save
+
+    def crash_after_step_4(self, path):
+        save(self, path)
+        if self.step == 4:
+            raise KeyboardInterrupt("simulated kill")
+
+    monkeypatch.setattr(PolicyWorkspace, "save", crash_after_step_4)
+    with pytest.raises(KeyboardInterrupt):
+        _train(syn, "restacvla", part)
+    monkeypatch.setattr(PolicyWorkspace, "save", save)
+    assert load_checkpoint(part)["step"] == 4
+    m = _train(syn, "restacvla", part)
+    assert m["step"] == 8
+    a, b = load_checkpoint(full), load_checkpoint(part)
+    for key in ("model", "ema", "inference_model"):
+        assert all(torch.equal(a[key][k], b[key][k]) for k in a[key]), key
+
+
+def test_feature_cache_is_hit_and_equals_recomputed(syn, tmp_path):
+    root, cmp, _ = syn
+    cfg = wrist_config("restacvla")
+    frozen, info = load_frozen(cfg, cmp, None)
+    from policy.pretrain.config import TactileNormConfig
+
+    kw = dict(frozen=frozen, frozen_id=info["sha256"], frozen_images=(tuple(info["views"]), info["image_size"]),
+              frozen_norm=PC.from_dict(TactileNormConfig, info["norm"]))
+    first = PolicyData(root, cfg, **kw)
+    again = PolicyData(root, cfg, **kw)
+    fresh = PolicyData(root, cfg, use_cache=False, **kw)
+    assert again.cache_hit and not fresh.cache_hit
+    for k in ("logvar", "q", "h", "code"):
+        assert torch.equal(again.tactile[k], fresh.tactile[k]) and torch.equal(first.tactile[k], fresh.tactile[k])
+    other = PolicyData(root, cfg, **{**kw, "frozen_id": "another checkpoint"})
+    assert not other.cache_hit  # keyed by the checkpoint too
+
+
+def test_runtime_features_equal_training_features(syn, tmp_path):
+    """Replaying an episode online gives the cached training features: same background, resize, CMP input."""
+    from randomization.dataset.reader import DatasetReader
+
+    root, cmp, _ = syn
+    out = tmp_path / "p.pt"
+    _train(syn, "restacvla", out, steps=2)
+    p = policy.load(out)
+    reader = DatasetReader(root)
+    ep = sorted(reader.episodes)[1]
+    rows = reader.episode_frames(ep)
+    cfg = wrist_config("restacvla")
+    frozen, info = load_frozen(cfg, cmp, None)
+    from policy.pretrain.config import TactileNormConfig
+
+    data = PolicyData(root, cfg, frozen=frozen, frozen_id=info["sha256"],
+                      frozen_images=(tuple(info["views"]), info["image_size"]),
+                      frozen_norm=PC.from_dict(TactileNormConfig, info["norm"]))
+    start = int(np.flatnonzero(data.episode == ep)[0])
+    p.reset(0)
+    for i, r in enumerate(rows):
+        f = reader.frame(int(r))
+        cur = p._see(dict(f, task="x"))
+        cur["prev_action"] = f["observation.previous_action"]
+        got = p._batch(cur)["tactile"]
+        for k in ("logvar", "q", "h"):
+            assert torch.allclose(got[k][0], data.tactile[k][start + i], atol=1e-4), (i, k)
+
+
+def test_previous_action_online_is_the_executed_chunk_entry(syn, tmp_path):
+    from randomization.dataset.reader import DatasetReader
+
+    out = tmp_path / "p.pt"
+    _train(syn, "restacvla", out, steps=2)
+    p = policy.load(out)
+    f = DatasetReader(syn[0]).frame(0)
+    obs = dict(f, task="synthetic task 0")
+    p.reset(0)
+    first = p.act(obs).actions
+    assert np.array_equal(p._prev_action, np.zeros(7, np.float32))  # episode start, as the factory records
+    p.observe(obs)
+    assert np.array_equal(p._prev_action, first[0])
+    p.observe(obs)
+    assert np.array_equal(p._prev_action, first[1])
+    p.act(obs)
+    assert np.array_equal(p._prev_action, first[2])
+
+
+def test_bad_input_is_refused_with_the_fix(syn, tmp_path):
+    root, cmp, ae = syn
+    with pytest.raises(PC.UnknownMethodError, match="use one of vla"):
+        train_policy(root, tmp_path / "x.pt", "restac", "smoke", progress=False)
+    with pytest.raises(MissingCheckpointError, match="--cmp"):
+        train_policy(root, tmp_path / "x.pt", "restacvla", "smoke", model_cfg=wrist_config("restacvla"), progress=False)
+    with pytest.raises(MissingCheckpointError, match="--tactile-ae"):
+        train_policy(root, tmp_path / "x.pt", "vla-tunit", "smoke", progress=False)
+    with pytest.raises(CheckpointError, match="--cmp needs"):
+        train_policy(root, tmp_path / "x.pt", "restacvla", "smoke", cmp=ae, progress=False)
+    with pytest.raises(StreamMismatchError, match="observation.images.base.*--mode full"):
+        train_policy(root, tmp_path / "x.pt", "vla", "smoke", progress=False)  # 3 views; the corpus has the wrist
+    other = make_synthetic_corpus(tmp_path / "big-touch", episodes=1, length=12, tactile_hw=(60, 80))
+    with pytest.raises(CheckpointError, match="48x64 tactile frames, the dataset has 60x80"):
+        train_policy(other, tmp_path / "x.pt", "restacvla", "smoke", cmp=cmp, model_cfg=wrist_config("restacvla"),
+                     train_cfg=smoke_train(1), progress=False)
+    two_views = make_synthetic_corpus(tmp_path / "two-views", episodes=1, length=12, views=("wrist", "base"))
+    from policy.pretrain import config as C
+    from policy.pretrain.trainer import train_cmp
+
+    base_cmp = tmp_path / "base-cmp.pt"
+    train_cmp(two_views, base_cmp, C.replace(C.cmp_preset("smoke"), views=("base",)),
+              C.replace(C.train_preset("smoke"), steps=1), progress=False)
+    with pytest.raises(StreamMismatchError, match="observation.images.base"):  # the CMP reads a view the corpus lacks
+        train_policy(root, tmp_path / "x.pt", "restacvla", "smoke", cmp=base_cmp, model_cfg=wrist_config("restacvla"),
+                     train_cfg=smoke_train(1), progress=False)
+    out = tmp_path / "vla.pt"
+    _train(syn, "vla", out, steps=1)
+    with pytest.raises(CheckpointError, match="holds a vla policy, not dp.*--fresh"):
+        _train(syn, "dp", out, steps=1)
+    with pytest.raises(CheckpointError, match="not a policy"):
+        policy.load(cmp)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        policy.load(tmp_path / "missing.pt")
+
+
+def test_metrics_are_returned_and_written(syn, tmp_path):
+    import json
+
+    out = tmp_path / "p.pt"
+    m = _train(syn, "dp", out, steps=4)
+    for k in ("val_action_mse", "val_action_mse_mean_baseline", "step", "train_seconds_this_run"):
+        assert k in m
+    assert m["step"] == 4 and m["val_action_mse"] > 0 and m["val_action_mse_mean_baseline"] > 0
+    saved = json.loads((tmp_path / "p.pt.metrics.json").read_text())
+    assert saved["metrics"]["step"] == 4 and saved["config"]["run"]["method"] == "dp"
+    assert saved["config"]["run"]["stats"]["action_lo"] is not None
+
+
+def test_import_policy_is_cheap_and_names_the_methods():
+    import subprocess
+    import sys
+
+    code = ("import sys, policy; assert 'torch' not in sys.modules, 'import policy pulled in torch'; "
+            "print(','.join(policy.METHODS))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "vla,vla-tresnet,vla-tunit,restacvla,restacvla-novq,restacvla-nogate,dp,dp-restac"
