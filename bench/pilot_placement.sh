@@ -24,7 +24,7 @@ policy() {  # DIR METHOD TASK EVAL_EPISODES [train policy's extra arguments]
     local d=$1 m=$2 task=$3 n=$4; shift 4
     $T train policy --method "$m" --data "$d/demos" --out "$d/$m.pt" --preset cpu --steps 1500 --quiet "$@"
     $T eval --policy "$d/$m.pt" --task "$task" --episodes "$n" --seed 1000 --workers 2 --placement-scale "$S" \
-        --out "$d/eval-$m" --no-progress
+        --out "$d/eval-$m" --quiet
 }
 mkdir -p "$one" "$five"
 stamp one-task demos

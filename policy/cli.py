@@ -6,17 +6,28 @@ from __future__ import annotations
 import json
 
 
+PRESETS = ("smoke", "cpu", "paper")
+
+
+def _by_preset(train_preset, field: str) -> str:
+    """'(default: the --preset's: smoke 20, cpu 600, paper 2000)' from the preset configs (their one home)."""
+    return "(default: the --preset's: " + ", ".join(f"{p} {getattr(train_preset(p), field)}" for p in PRESETS) + ")"
+
+
 def _train_args(p) -> None:
+    from policy.pretrain.config import train_preset
     p.add_argument("--data", required=True, help="dataset root (LeRobot v3 layout: a tacsim corpus or real data)")
     p.add_argument("--out", required=True, help="checkpoint file; an existing one of the same config is resumed")
-    p.add_argument("--preset", choices=("smoke", "cpu", "paper"), default="cpu",
+    p.add_argument("--preset", choices=PRESETS, default="cpu",
                    help="model and training sizes (paper: the authors' sizes; smoke: tiny, for tests)")
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--batch-size", type=int, default=None)
-    p.add_argument("--lr", type=float, default=None)
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--steps", type=int, default=None, help="optimiser steps " + _by_preset(train_preset, "steps"))
+    p.add_argument("--batch-size", type=int, default=None, help="frames a step " + _by_preset(train_preset, "batch_size"))
+    p.add_argument("--lr", type=float, default=None, help="peak learning rate " + _by_preset(train_preset, "lr"))
+    p.add_argument("--seed", type=int, default=None, help="training seed " + _by_preset(train_preset, "seed"))
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
-    p.add_argument("--eval-every", type=int, default=None)
+    p.add_argument("--eval-every", type=int, default=None,
+                   help="steps between validations " + _by_preset(train_preset, "eval_every")[:-1]
+                        + "; with --steps, a quarter of it)")
     p.add_argument("--feature-norm", choices=("group", "none"), default=None,
                    help="tactile AE normalisation layers (default none; see TactileAEConfig.feature_norm)")
     p.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint at --out and start over")
@@ -24,6 +35,8 @@ def _train_args(p) -> None:
 
 
 def register(sub) -> None:
+    from policy.family.config import train_preset as policy_train_preset
+    from policy.pretrain.config import train_preset as pretrain_preset
     train = sub.add_parser("train", help="train the tactile autoencoder or the Cross-Modal Predictor")
     tsub = train.add_subparsers(dest="model", metavar="MODEL", required=True)
     ae = tsub.add_parser("tactile-ae", help="UniT-style tactile autoencoder (128x160 -> 3x16x20)")
@@ -31,12 +44,17 @@ def register(sub) -> None:
     ae.set_defaults(func=run_train_ae)
     cmp = tsub.add_parser("cmp", help="Cross-Modal Predictor with contact primitives")
     _train_args(cmp)
-    cmp.add_argument("--tactile-ae", default=None, help="a tactile-ae checkpoint to freeze (else the AE trains jointly)")
-    cmp.add_argument("--init", default=None, help="a CMP checkpoint to fine-tune from (e.g. sim-pretrained, on real data)")
+    cmp.add_argument("--tactile-ae", default=None,
+                     help="a tactile-ae checkpoint to freeze (default: none, the AE trains jointly)")
+    cmp.add_argument("--init", default=None, help="a CMP checkpoint to fine-tune from, e.g. sim-pretrained, on real "
+                                                  "data (default: none, a fresh initialisation)")
     cmp.add_argument("--views", default=None, help="camera views, comma list (default: the preset's)")
-    cmp.add_argument("--episodes", default=None, help="train only on these episode indices (comma list or A-B)")
-    cmp.add_argument("--lambda-pred", type=float, default=None, help="weight of the prediction NLL")
-    cmp.add_argument("--var-weight", type=float, default=None, help="weight of the log-variance term in the NLL")
+    cmp.add_argument("--episodes", default=None,
+                     help="train only on these episode indices, comma list or A-B (default: every episode)")
+    cmp.add_argument("--lambda-pred", type=float, default=None,
+                     help="weight of the prediction NLL " + _by_preset(pretrain_preset, "lambda_pred"))
+    cmp.add_argument("--var-weight", type=float, default=None,
+                     help="weight of the log-variance term in the NLL " + _by_preset(pretrain_preset, "var_weight"))
     cmp.add_argument("--image-shift", type=int, default=None,
                      help="random-shift augmentation of the camera images, pixels each way (default 0: off)")
     cmp.set_defaults(func=run_train_cmp)
@@ -45,12 +63,15 @@ def register(sub) -> None:
                      "restacvla-nogate, dp, dp-restac")
     pol.add_argument("--data", required=True, help="dataset root (a factory corpus, --mode full)")
     pol.add_argument("--out", required=True, help="policy checkpoint; an existing one of the same method is resumed")
-    pol.add_argument("--cmp", default=None, help="frozen CMP checkpoint (restacvla*, dp-restac)")
-    pol.add_argument("--tactile-ae", default=None, help="frozen tactile-AE checkpoint (vla-tunit)")
-    pol.add_argument("--preset", choices=("smoke", "cpu", "paper"), default="cpu",
+    pol.add_argument("--cmp", default=None,
+                     help="frozen CMP checkpoint (default: none; restacvla*, dp-restac need one)")
+    pol.add_argument("--tactile-ae", default=None, help="frozen tactile-AE checkpoint (default: none; vla-tunit needs one)")
+    pol.add_argument("--preset", choices=PRESETS, default="cpu",
                      help="model and training sizes (cpu: this 2-core machine; paper: openpi-like widths, GPU)")
-    pol.add_argument("--steps", type=int, default=None)
+    pol.add_argument("--steps", type=int, default=None,
+                     help="optimiser steps " + _by_preset(policy_train_preset, "steps"))
     pol.add_argument("--seed", type=int, default=0)
+    pol.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
     pol.add_argument("--task", default=None, help="train on this task only (default: one policy over every task)")
     pol.add_argument("--horizon", type=int, default=None, help="actions per chunk H (default 16)")
     pol.add_argument("--n-action-steps", type=int, default=None, help="actions executed before re-planning (default 8)")
@@ -62,14 +83,17 @@ def register(sub) -> None:
     csub = c.add_subparsers(dest="action", metavar="ACTION", required=True)
     ins = csub.add_parser("inspect", help="per-frame primitives, sigma, phase; t-SNE, sigma and reconstruction plots")
     ins.add_argument("ckpt")
-    ins.add_argument("--data", required=True)
-    ins.add_argument("--out", required=True)
+    ins.add_argument("--data", required=True, help="the dataset to run the CMP over (e.g. its training corpus)")
+    ins.add_argument("--out", required=True,
+                     help="folder: new, empty, or an earlier inspect's (its own files are replaced)")
     ins.add_argument("--tsne-points", type=int, default=1500)
     ins.set_defaults(func=run_inspect)
-    imp = csub.add_parser("import-real", help="plain folder of real recordings -> dataset (see policy/realdata.py)")
-    imp.add_argument("src")
-    imp.add_argument("--out", required=True)
-    imp.add_argument("--fps", type=float, default=None)
+    imp = csub.add_parser("import-real", help="plain folder of real recordings -> dataset "
+                                              "(see policy/pretrain/realdata.py)")
+    imp.add_argument("src", help="the recordings: one folder per episode")
+    imp.add_argument("--out", required=True, help="the dataset to write: a new or empty folder")
+    imp.add_argument("--fps", type=float, default=None,
+                     help="frame rate (default: each episode's meta.json fps, else 15)")
     imp.set_defaults(func=run_import)
 
     pc = sub.add_parser("policy", help="inspect a trained policy")
@@ -173,9 +197,13 @@ def run_train_policy(args) -> int:
     over = {k: v for k, v in (("horizon", args.horizon), ("n_action_steps", args.n_action_steps)) if v is not None}
     if over:
         cfg = PC.replace(cfg, **over)
+    train_cfg = None
+    if args.threads is not None:
+        from policy.family.trainer import resolve_train_config
+        train_cfg = PC.replace(resolve_train_config(args.preset, args.steps, args.seed), num_threads=args.threads)
     m = train_policy(args.data, args.out, args.method, args.preset, cmp=args.cmp, tactile_ae=args.tactile_ae,
                      steps=args.steps, seed=args.seed, task=args.task, fresh=args.fresh, progress=not args.quiet,
-                     model_cfg=cfg)
+                     model_cfg=cfg, train_cfg=train_cfg)
     _print(m)
     print(f"checkpoint: {args.out}  metrics: {args.out}.metrics.json")
     return 0

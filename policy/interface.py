@@ -70,6 +70,9 @@ class Policy(Protocol):
     name: str                       # method name (`restacvla`, ...) or `expert` / `random`
     requirements: ObsRequirements
     n_action_steps: int             # actions executed per chunk by default (re-planning period)
+    # Optional: how many actions a chunk from `act` holds (the evaluator refuses an --execute beyond it;
+    # without the attribute a longer --execute runs what each chunk holds).
+    #   horizon: int
     # (global seed, task env id, episode number) of every training episode's draw; the evaluator
     # refuses to evaluate on any of them. Empty for policies not trained on a dataset.
     training_draws: frozenset

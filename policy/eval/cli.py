@@ -21,24 +21,30 @@ def register(subparsers) -> None:
     p.add_argument("--video-episodes", type=int, default=0, help="write MP4s of the first V episodes of each task")
     p.add_argument("--max-steps", type=int, default=None, help="cap on control steps per episode (default: the task's)")
     p.add_argument("--placement-scale", type=float, default=1.0,
-                   help="spread of the tasks' initial placements relative to their own ranges, in [0, 1] (default 1; "
-                        "use the value the policy's demonstrations were generated with)")
+                   help="spread of the tasks' initial placements relative to their own ranges, in [0, 1]; use the "
+                        "value the policy's demonstrations were generated with")
     p.add_argument("--out", required=True, help="output folder (new, empty, or this command's earlier folder)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (as train and experiment run)")
+    p.add_argument("--no-progress", action="store_true", help="the older spelling of --quiet (deprecated)")
     p.set_defaults(func=_run)
 
 
 def _run(args) -> int:
     import json
 
+    import sys
+
     from policy.eval import EvalConfig, run_eval
     from policy.eval.summary import format_markdown
+    if args.no_progress:
+        print("tacsim eval: note: --no-progress is deprecated; use --quiet (as train and experiment run do)",
+              file=sys.stderr)
     tasks = ("all",) if args.task == "all" else tuple(t.strip() for t in args.task.split(",") if t.strip())
     cfg = EvalConfig(policy=args.policy, tasks=tasks, episodes=args.episodes, out=args.out, seed=args.seed,
                      suite=args.suite, workers=args.workers, backend=args.backend, execute=args.execute,
                      video_episodes=args.video_episodes, max_steps=args.max_steps,
                      placement_scale=args.placement_scale)
-    summary = run_eval(cfg, progress=not args.no_progress)
+    summary = run_eval(cfg, progress=not (args.quiet or args.no_progress))
     print(format_markdown(summary))
     short = {"out": args.out, "policy": summary["policy"], "suite": summary["suite"], "seed": summary["seed"],
              "episodes": summary["episodes"], "new_episodes": summary["new_episodes"], "seconds": summary["seconds"],

@@ -30,6 +30,7 @@ class ScriptedExpert:
     name = "expert"
     requirements = ObsRequirements(views=(), tactile=False)
     n_action_steps = 1
+    horizon = 1  # one action a query
     image_history = 0
     training_draws = frozenset()
     needs_env = True
@@ -63,6 +64,7 @@ class RandomPolicy:
     name = "random"
     requirements = ObsRequirements(views=(), tactile=False)
     n_action_steps = 1
+    horizon = 1  # one action a query
     image_history = 0
     training_draws = frozenset()
 

@@ -73,18 +73,16 @@ def check_folder(out: Path, identity: dict) -> None:
         EvalFolderError: a non-empty folder that is not an eval folder, or one written by a different
             command (the message names the differing fields).
     """
+    from tacsim.outputs import check_out_dir
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise EvalFolderError(f"--out {out} is a file; name a folder")
     cfg_path = out / CONFIG
-    if out.is_dir() and not cfg_path.exists():
+    if not cfg_path.is_file():
         # The config is written before any record, so a folder without it is not ours: never write
-        # into (or over) what tacsim did not put there.
-        entries = sorted(p.name for p in out.iterdir())
-        if entries:
-            shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
-            raise EvalFolderError(f"--out {out} is not empty and is not a tacsim eval folder (holds {shown}); "
-                                  "use a new or empty folder")
+        # into (or over) what tacsim did not put there (the check every verb's --out makes).
+        try:
+            check_out_dir(out, writer="tacsim did not write there (it is not a tacsim eval folder)")
+        except ValueError as exc:
+            raise EvalFolderError(str(exc)) from None
     want = json.loads(json.dumps(identity))  # as stored: tuples become lists
     if cfg_path.exists():
         try:

@@ -53,9 +53,15 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
 
     Raises:
         ValueError (and subclasses): unknown task or suite, a suite the task cannot apply, a policy
-            that cannot be loaded, a seed that overlaps the policy's training draws.
+            that cannot be loaded, a seed that overlaps the policy's training draws, an --execute beyond
+            the policy's chunk.
         FileNotFoundError: a policy path that does not exist.
+
+    A task named twice is evaluated once, and a task the policy never trained on is evaluated with a
+    warning; both are said on stderr.
     """
+    import sys
+
     import tasks  # noqa: F401  (registers the ids)
     from policy.eval.policies import load_policy, policy_identity
     from randomization.suites import load_suite
@@ -73,10 +79,22 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
                                  f"tasks that can: {', '.join(able) or 'none'}")
             if t not in ids:
                 ids.append(t)
+            else:
+                print(f"tacsim eval: note: --task names {t} more than once; it is evaluated once", file=sys.stderr)
     policy = load_policy(cfg.policy)
     req = policy.requirements
     n_steps = int(policy.n_action_steps)
+    chunk = getattr(policy, "horizon", None)  # actions a chunk holds (policy.interface.Policy)
+    if cfg.execute is not None and chunk is not None and cfg.execute > int(chunk):
+        raise ValueError(f"--execute {cfg.execute} is more than the {int(chunk)} actions a chunk of {cfg.policy} holds "
+                         f"(it would execute {int(chunk)}); use at most {int(chunk)} (default: its n_action_steps, "
+                         f"{n_steps})")
     execute = cfg.execute or n_steps
+    trained = sorted({str(t) for _, t, _ in (policy.training_draws or ())})
+    untrained = [t for t in ids if trained and t not in trained]
+    if untrained:
+        print(f"tacsim eval: warning: {cfg.policy} was trained on {', '.join(trained)} only, not on "
+              f"{', '.join(untrained)}: its episodes there measure transfer to an unseen task", file=sys.stderr)
     _check_seed(cfg, ids, policy)
     _check_sensor_model(cfg, policy)
     ident = policy_identity(cfg.policy)

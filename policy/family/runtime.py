@@ -44,6 +44,7 @@ class LoadedPolicy:
         self.requirements = ObsRequirements(views=tuple(run["views"]), camera_size=int(run["camera_size"]),
                                             tactile=tact, tactile_scale=(hw[0] / 240.0) if hw else 1.0)
         self.n_action_steps = cfg.n_action_steps
+        self.horizon = cfg.horizon  # actions a chunk holds: the most --execute can run of one
         # act() reads the current observation's images, and Diffusion Policy the one before (_batch);
         # observe() only keeps them as that "previous" (policy.interface.Policy.image_history).
         self.image_history = 2 if cfg.trunk == "dp" else 1

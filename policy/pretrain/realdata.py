@@ -66,10 +66,19 @@ def import_plain_folder(src: str | Path, out: str | Path, state_dim: int = 7, fp
         tactile_aspect: required H / W of the GelSight frames (0.75: the GelSight Mini's 240x320, the
             same as tacsim's sensor), None to accept any.
     Raises:
-        RealDataError: on any mismatch, naming the episode and the stream.
+        RealDataError: on any mismatch, naming the episode and the stream; a missing `src`.
+        ValueError: `out` is not a new or empty folder (tacsim.outputs.check_out_dir).
     """
+    from tacsim.outputs import check_out_dir
     src, out = Path(src), Path(out)
-    eps = sorted(p for p in src.iterdir() if p.is_dir()) if src.is_dir() else []
+    if not src.is_dir():
+        raise RealDataError(f"{src}: {'is a file, not a folder' if src.exists() else 'no such folder'} (the recordings "
+                            "to import: one folder per episode, see policy/pretrain/realdata.py)")
+    # Before anything is read: import writes a new dataset, never into one (or any folder) that exists.
+    check_out_dir(out, writer="this import did not write (it writes a new dataset)")
+    if out.resolve() == src.resolve() or src.resolve() in out.resolve().parents:
+        raise RealDataError(f"--out {out} is inside the recordings {src}; name a folder outside it")
+    eps = sorted(p for p in src.iterdir() if p.is_dir())
     if not eps:
         raise RealDataError(f"{src} holds no episode folders (see policy/pretrain/realdata.py for the format)")
     records, shapes, views0 = [], {}, None

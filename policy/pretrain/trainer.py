@@ -235,8 +235,8 @@ def _start(kind: str, out: Path, model_cfg, train_cfg: C.TrainConfig, run: dict,
         if ck["kind"] != kind:
             raise CheckpointError(f"{out} holds a {ck['kind']} checkpoint, expected {kind}")
         if C.from_dict(type(model_cfg), ck["config"]["model"]) != model_cfg:  # fields added later take defaults
-            raise CheckpointError(f"{out} was trained with a different model config; pass fresh=True (--fresh) "
-                                  "to start over or another --out")
+            raise CheckpointError(f"{out} was trained with a different model config; pass --fresh to start over "
+                                  "or choose another --out")
         ws.restore(ck, out)
     return ws
 

@@ -45,18 +45,21 @@ class CLIError(Exception):
 
 
 class _DefaultsFormatter(argparse.HelpFormatter):
-    """`--help` shows each option's default, except where there is none to show (None, False, a flag)."""
+    """`--help` shows each option's default once: the value, "none" for an option that does nothing unless
+    given, nothing for a flag or a required option, and a help's own words where it states its default."""
 
     def _get_help_string(self, action):
         text = action.help or ""
         d = action.default
         # `is`, not `in`: 0 == False, and a default of 0 is worth showing. A help that states its default
-        # itself ("(default 1; 0 = ...)") keeps its words: shown once, not twice.
-        if "%(default)" in text or re.search(r"\(default\b", text) or d is None or d is False or d == "" \
-                or d is argparse.SUPPRESS or not action.option_strings:
+        # itself ("(default 1; 0 = ...)", "default: the preset's") keeps its words: shown once, not twice.
+        if "%(default)" in text or re.search(r"\(default\b|default:", text) or d is False \
+                or d is argparse.SUPPRESS or not action.option_strings or action.required:
             return text
-        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction, argparse.BooleanOptionalAction)):
             return text
+        if d is None or d == "":  # nothing given, nothing done: say so rather than nothing
+            return text if "required" in text else f"{text} (default: none)".lstrip()
         return f"{text} (default: %(default)s)"
 
 
@@ -90,8 +93,8 @@ class _Parser(argparse.ArgumentParser):
     def add_argument(self, *args, **kwargs):
         # argparse prints no line at all for an option without help, so its default would stay hidden.
         d = kwargs.get("default")
-        if "help" not in kwargs and args and str(args[0]).startswith("-") and not (d is None or d is False or d == ""):
-            kwargs["help"] = "default: %(default)s"
+        if "help" not in kwargs and args and str(args[0]).startswith("-") and not (d is False or kwargs.get("required")):
+            kwargs["help"] = "default: none" if d is None or d == "" else "default: %(default)s"
         return super().add_argument(*args, **kwargs)
 
 

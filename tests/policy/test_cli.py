@@ -30,3 +30,13 @@ def test_user_errors_are_one_line(corpus, tmp_path, capsys):
     assert main(["train", "cmp", "--data", str(corpus), "--init", str(tmp_path / "none.pt"),
                  "--out", str(tmp_path / "y.pt"), "--preset", "smoke", "--quiet"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
+
+
+def test_train_policy_takes_threads_like_the_other_trainers(monkeypatch, tmp_path):
+    """Issue 33 item 8: `train policy` had no --threads (train tactile-ae and cmp do)."""
+    import policy.family.trainer as trainer
+    seen = {}
+    monkeypatch.setattr(trainer, "train_policy", lambda *a, **kw: seen.update(kw) or {"step": 0})
+    assert main(["train", "policy", "--method", "vla", "--data", str(tmp_path), "--out", str(tmp_path / "p.pt"),
+                 "--preset", "smoke", "--steps", "3", "--threads", "2", "--quiet"]) == 0
+    assert seen["train_cfg"].num_threads == 2 and seen["train_cfg"].steps == 3

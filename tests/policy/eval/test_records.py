@@ -46,7 +46,7 @@ def test_folder_identity(tmp_path):
 
 def test_foreign_folder_is_refused_and_untouched(tmp_path):
     (tmp_path / "mine.txt").write_text("keep")
-    with pytest.raises(EvalFolderError, match="not empty and is not a tacsim eval folder"):
+    with pytest.raises(EvalFolderError, match=r"it is not a tacsim eval folder\) \(mine.txt\)"):
         check_folder(tmp_path, {"seed": 1})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.txt"]
     check_folder(tmp_path / "empty_ok", {"seed": 1})

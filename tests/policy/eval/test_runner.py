@@ -75,7 +75,7 @@ def test_resume_after_kill(baseline, tmp_path):
     _, _, recs = baseline
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "tacsim.cli.main", "eval", "--policy", "expert", "--task", "PegInHole",
-           "--episodes", "4", "--seed", "1000", "--max-steps", "30", "--no-progress", "--out", str(out)]
+           "--episodes", "4", "--seed", "1000", "--max-steps", "30", "--quiet", "--out", str(out)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     path = out / "episodes.jsonl"
     deadline = time.monotonic() + 300  # the first record waits for the renderer's start-up (slow when loaded)
@@ -164,10 +164,15 @@ def test_chunks_executed_and_diagnostics_recorded(monkeypatch, tmp_path):
     assert [c for c in calls[1:]] == [("act" if i % 3 == 0 else "observe", i) for i in range(10)]
     assert [c["step"] for c in rec["chunks"]] == [0, 3, 6, 9]
     assert all(set(c) == {"step", "gate", "sigma", "code"} for c in rec["chunks"])
-    # --execute overrides the policy's n_action_steps (and is capped by the chunk's length).
-    run_eval(EvalConfig(policy="double", tasks=("PegInHole",), episodes=1, out=str(tmp_path / "k9"), max_steps=10,
-                        execute=9), progress=False)
-    assert [c["step"] for c in read_records(tmp_path / "k9" / "episodes.jsonl")[0]["chunks"]] == [0, 4, 8]
+    # --execute overrides the policy's n_action_steps, up to the chunk's length (issue 33 item 7: 9 of a
+    # 4-action chunk was clamped to 4 silently and recorded as 9).
+    with pytest.raises(ValueError, match="--execute 9 is more than the 4 actions a chunk of double holds"):
+        run_eval(EvalConfig(policy="double", tasks=("PegInHole",), episodes=1, out=str(tmp_path / "k9"), max_steps=10,
+                            execute=9), progress=False)
+    assert not (tmp_path / "k9").exists()
+    run_eval(EvalConfig(policy="double", tasks=("PegInHole",), episodes=1, out=str(tmp_path / "k4"), max_steps=10,
+                        execute=4), progress=False)
+    assert [c["step"] for c in read_records(tmp_path / "k4" / "episodes.jsonl")[0]["chunks"]] == [0, 4, 8]
 
 
 @pytest.mark.parametrize("history", [1, 2])
@@ -247,6 +252,29 @@ def test_cli_errors_are_one_line(tmp_path):
     assert r.stderr.strip().splitlines() == [r.stderr.strip()] and "unknown suite 'nope'" in r.stderr
 
 
+def test_a_task_named_twice_or_never_trained_on_is_said(monkeypatch, capsys):
+    """Issue 33 items 3 and 7: both went unsaid."""
+    from policy.eval import policies
+    from policy.eval.runner import plan_eval
+    from tests.policy.eval.doubles import FixedChunkPolicy
+    monkeypatch.setattr(policies, "load_policy",
+                        lambda spec: FixedChunkPolicy(training_draws=[(1, "tacsim/PlateWiping-v0", 0)]))
+    plan, _ = plan_eval(EvalConfig(**{**BASE, "policy": "double", "tasks": ("PegInHole", "tacsim/PegInHole-v0"),
+                                      "out": "x"}))
+    err = capsys.readouterr().err.splitlines()
+    assert plan["tasks"] == ["tacsim/PegInHole-v0"]
+    assert err == ["tacsim eval: note: --task names tacsim/PegInHole-v0 more than once; it is evaluated once",
+                   "tacsim eval: warning: double was trained on tacsim/PlateWiping-v0 only, not on tacsim/PegInHole-v0: "
+                   "its episodes there measure transfer to an unseen task"]
+
+
+def test_no_progress_is_the_deprecated_spelling_of_quiet(tmp_path, capsys):
+    from tacsim.cli.main import main
+    assert main(["eval", "--policy", "expert", "--task", "PegInHole", "--episodes", "1", "--suite", "nope",
+                 "--no-progress", "--out", str(tmp_path / "x")]) == 2  # refused after the note: a bad suite
+    assert "--no-progress is deprecated; use --quiet" in capsys.readouterr().err
+
+
 def test_config_validation():
     for kw, match in [({"episodes": 0}, "--episodes"), ({"workers": 0}, "--workers"), ({"backend": "slurm"}, "--backend"),
                       ({"execute": 0}, "--execute"), ({"tasks": ()}, "at least one task")]:
@@ -282,7 +310,7 @@ def test_all_tasks_through_the_cli(tmp_path):
     """`--task all`: every task in the loop for a few steps; the table, the eight columns, the JSON last line."""
     out = tmp_path / "all"
     r = subprocess.run([sys.executable, "-m", "tacsim.cli.main", "eval", "--policy", "expert", "--task", "all",
-                        "--episodes", "1", "--max-steps", "3", "--no-progress", "--out", str(out)],
+                        "--episodes", "1", "--max-steps", "3", "--quiet", "--out", str(out)],
                        cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     last = json.loads(r.stdout.strip().splitlines()[-1])

@@ -36,6 +36,18 @@ def test_import_then_frames(tmp_path):
     assert np.allclose(f.prev_action[0], 0) and np.allclose(f.prev_action[1], 1)
     b = f.batch([0, 5])
     assert b["tactile"].shape == (2, 3, 32, 40)
+    # Issue 33 item 1: importing into an existing dataset exited 0 and rewrote 10 of its files.
+    before = {q: q.read_bytes() for q in (tmp_path / "ds").rglob("*") if q.is_file()}
+    _episode(src, "episode_002")
+    with pytest.raises(ValueError, match=r"holds files this import did not write \(it writes a new dataset\) \(data, "):
+        import_plain_folder(src, tmp_path / "ds")
+    assert {q: q.read_bytes() for q in (tmp_path / "ds").rglob("*") if q.is_file()} == before
+
+
+def test_a_missing_source_is_named_as_such(tmp_path, capsys):
+    from tacsim.cli.main import main
+    assert main(["cmp", "import-real", str(tmp_path / "nope"), "--out", str(tmp_path / "ds")]) == 2
+    assert f"{tmp_path / 'nope'}: no such folder" in capsys.readouterr().err and not (tmp_path / "ds").exists()
 
 
 @pytest.mark.parametrize("kw, match", [

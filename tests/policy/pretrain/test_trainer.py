@@ -61,7 +61,7 @@ def test_same_seed_same_weights_and_resume_equals_uninterrupted(corpus, smoke_cm
 def test_resume_refuses_another_model_config(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
     out = tmp_path / "x.pt"
     train_cmp(corpus, out, smoke_cmp_cfg, C.replace(smoke_train, steps=2), progress=False)
-    with pytest.raises(CheckpointError, match="different model config"):
+    with pytest.raises(CheckpointError, match="different model config; pass --fresh to start over"):
         train_cmp(corpus, out, C.replace(smoke_cmp_cfg, codebook_size=8), smoke_train, progress=False)
 
 
