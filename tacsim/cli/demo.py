@@ -8,11 +8,22 @@ from __future__ import annotations
 
 DEMO_PRESSES = (
     ("sphere", dict(depth_mm=1.0, radius_mm=4.0)),
-    ("sphere_shear", dict(indenter="sphere", depth_mm=0.8, radius_mm=4.0, shear_mm=(0.4, 0.0))),
+    # The README's contact sheet: `tacsim press --indenter sphere --depth-mm 1 --shear-mm 0.4 0`.
+    ("sphere_shear", dict(indenter="sphere", depth_mm=1.0, radius_mm=4.0, shear_mm=(0.4, 0.0))),
     ("cylinder_twist", dict(indenter="cylinder", depth_mm=0.6, radius_mm=3.0, twist_deg=6.0)),
     ("cube", dict(depth_mm=0.4, radius_mm=3.0)),
     ("edge", dict(depth_mm=0.6, radius_mm=3.0)),
 )
+
+
+def demo_configs() -> list:
+    """(name, PressConfig) of every demo press, on the sensor the envs and `tacsim press` use (the shipped
+    YAML, calibrated optics): PressConfig's own default is the analytic dataclass sensor, which made
+    `make demo` show a grey gel that no dataset has."""
+    from tacsim.gelsight.config import load_sensor_config
+    from tacsim.press import PressConfig
+    sensor = load_sensor_config()
+    return [(name, PressConfig(**{"indenter": name, **kw, "sensor": sensor})) for name, kw in DEMO_PRESSES]
 
 
 def register(sub) -> None:
@@ -28,16 +39,14 @@ def run(args) -> int:
     import numpy as np
     from tqdm import tqdm
 
-    from tacsim.press import PRESS_FILES, PressConfig, check_out_dir, run_press, write_press_outputs
+    from tacsim.press import PRESS_FILES, check_out_dir, run_press, write_press_outputs
     out = Path(args.out)
     check_out_dir(out, allowed=(*(name for name, _ in DEMO_PRESSES), "overview.png"))
     for name, _ in DEMO_PRESSES:
         check_out_dir(out / name, PRESS_FILES)
     tiles = []
-    for name, kw in tqdm(DEMO_PRESSES, desc="pressing indenters", unit="press"):
-        kw = dict(kw)
-        kw.setdefault("indenter", name)
-        result = run_press(PressConfig(**kw))
+    for name, cfg in tqdm(demo_configs(), desc="pressing indenters", unit="press"):
+        result = run_press(cfg)
         write_press_outputs(result, out / name)
         img = result.frame.image.copy()
         cv2.putText(img, name, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1, cv2.LINE_AA)
