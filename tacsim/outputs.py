@@ -41,7 +41,7 @@ def check_out_dir(out_dir: str | Path, allowed: tuple[str, ...] = (), writer: st
         raise ValueError(f"{flag} {out} is a file, not a folder; name a new or empty folder")
     foreign = sorted(p.name for p in out.iterdir() if p.name not in allowed and _holds_files(p)) if out.is_dir() else []
     if foreign:
-        raise ValueError(f"{flag} {out} holds files {writer} ({', '.join(foreign[:5])}"
+        raise ValueError(f"{flag} {out} is not empty: it holds files {writer} ({', '.join(foreign[:5])}"
                          f"{f' and {len(foreign) - 5} more' if len(foreign) > 5 else ''}); name a new or empty "
                          "folder (tacsim never overwrites files it did not write)")
 
