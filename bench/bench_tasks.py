@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 
 import numpy as np
@@ -65,6 +66,61 @@ def perturbed_rates(task: str, episodes: int, seed: int, perturb: str, touch: bo
             "failed_episodes": failed}
 
 
+def expert_episodes(task: str, seeds: range, max_steps: int, tactile_scale: float, log=None) -> list[dict]:
+    """The expert on each seed, touch on at ``tactile_scale`` (the gel's contact physics does not depend on the
+    image size), cameras off. Per episode: success, steps, failure reason, and the gel's hold over the final
+    steps (``last_gel_contact``: steps from the end to the last step with gel contact, 0 = at the last step),
+    which the drop test (tasks.outcome.HOLD_STEPS) must leave a margin to."""
+    from tasks.env import EnvConfig, TacsimEnv
+    from tasks.outcome import failure_reason
+    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale))
+    rows = []
+    for seed in seeds:
+        t = time.perf_counter()
+        obs, info = env.reset(seed=seed)
+        expert, touching = env.expert(), []
+        for n in range(max_steps):
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            touching.append(bool(info["gel_contact"]))
+            if term or trunc:
+                break
+        last = next((i for i, c in enumerate(reversed(touching)) if c), len(touching))
+        row = {"task": env.env_id, "seed": seed, "success": bool(info["success"]), "steps": n + 1,
+               "failure": failure_reason(info, touching), "last_gel_contact": last,
+               "wall_s": round(time.perf_counter() - t, 2)}
+        rows.append(row)
+        print(f"  {env.env_id} seed {seed}: {'ok' if row['success'] else row['failure']} {row['steps']} steps",
+              flush=True)
+        if log is not None:
+            log.write(json.dumps(row) + "\n")
+            log.flush()
+    env.close()
+    return rows
+
+
+def expert_limits(task: str, derive: range, held_out: range, tactile_scale: float = 0.25, log=None) -> dict:
+    """Issue 29's per-task evaluation limit: 2 x the p95 of the expert's successful episode lengths over the
+    ``derive`` seeds (run under the registered limit), rounded up to 10 steps; then the expert's success on
+    the ``held_out`` seeds under that limit."""
+    from tasks.base import MAX_STEPS, resolve_task
+    env_id = resolve_task(task)
+    rows = expert_episodes(env_id, derive, MAX_STEPS[env_id], tactile_scale, log)
+    ok = [r["steps"] for r in rows if r["success"]]
+    p95 = float(np.percentile(ok, 95)) if ok else float("nan")
+    limit = int(math.ceil(2 * p95 / 10.0) * 10) if ok else MAX_STEPS[env_id]
+    held = expert_episodes(env_id, held_out, limit, tactile_scale, log)
+    return {"task": env_id, "derive_seeds": [derive.start, derive.stop - 1], "derive_success": len(ok) / len(rows),
+            "p95_steps": p95, "median_steps": float(np.median(ok)) if ok else None, "limit": limit,
+            "registered_limit": MAX_STEPS[env_id],
+            "held_out_seeds": [held_out.start, held_out.stop - 1],
+            "held_out_success": sum(r["success"] for r in held) / len(held),
+            "held_out_failures": [(r["seed"], r["failure"]) for r in held if not r["success"]],
+            "min_last_gel_contact_success": min((r["last_gel_contact"] for r in rows + held if r["success"]),
+                                                default=None),
+            "max_last_gel_contact_success": max((r["last_gel_contact"] for r in rows + held if r["success"]),
+                                                default=None)}
+
+
 def control_rate(task: str, steps: int, render: bool, seed: int = 0) -> float:
     import gymnasium
 
@@ -94,13 +150,30 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1000)
-    ap.add_argument("--only", choices=("rates", "speed"), default=None)
+    ap.add_argument("--only", choices=("rates", "speed", "limits"), default=None,
+                    help="limits: issue 29's per-task evaluation step limits (2 x p95 of the expert's lengths over "
+                         "--episodes draws from --seed) and the expert's success on --held-out draws from "
+                         "--held-out-seed under them")
+    ap.add_argument("--held-out", type=int, default=20)
+    ap.add_argument("--held-out-seed", type=int, default=5000)
+    ap.add_argument("--log", default=None, help="append one JSON line per episode to this file")
     ap.add_argument("--perturb", choices=("grasp", "target", "height"), default=None,
                     help="expert rates under one of the paper's perturbations (see the module docstring)")
     ap.add_argument("--touch", action=argparse.BooleanOptionalAction, default=True,
                     help="perturbed rates with the GelSight sensor on (default) or physics only")
     args = ap.parse_args()
     ids = [tasks.resolve_task(t) for t in (args.tasks or sorted(tasks.TASKS))]
+    if args.only == "limits":
+        log = open(args.log, "a") if args.log else None
+        res = [expert_limits(t, range(args.seed, args.seed + args.episodes),
+                             range(args.held_out_seed, args.held_out_seed + args.held_out), log=log) for t in ids]
+        print("| task | p95 steps (derive) | limit | registered | derive success | held-out success | gel hold margin |")
+        print("|---|---|---|---|---|---|---|")
+        for r in res:
+            print(f"| {r['task']} | {r['p95_steps']:.0f} | {r['limit']} | {r['registered_limit']} | "
+                  f"{r['derive_success']:.0%} | {r['held_out_success']:.0%} | {r['max_last_gel_contact_success']} |")
+        print(json.dumps(res))
+        return
     out = {}
     for env_id in ids:
         row = {}

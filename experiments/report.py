@@ -58,12 +58,34 @@ def _outcome(rec: dict, outcome: str) -> int:
     return int(bool(rec.get(outcome)))
 
 
+def success_test(rec: dict) -> int:
+    """The success test an episode was judged by (tasks.outcome.SUCCESS_TEST_VERSION; records from before it
+    was stored were judged by test 1)."""
+    return int(rec.get("success_test", 1))
+
+
+def table_success_test(store: StageStore, planner: P.Planner, table: paper.Table, seeds: int) -> int | None:
+    """The success test a table reports: the newest among its stored evaluations (None: none done). Episodes
+    judged by another test are left out of it, never pooled (issue 29: drops counted as successes before)."""
+    found = set()
+    for m in table.methods:
+        for s in P.seed_list(seeds):
+            for c in table.cells:
+                if c.task in planner.cfg.tasks:
+                    found |= {success_test(r) for r in episode_records(store, planner.evaluation(m, s, c.task, c.suite))
+                              or []}
+    return max(found, default=None)
+
+
 def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds: int) -> dict:
-    """{method: {"cells": {column: [0/1 array per done seed]}, "stages": [Stage...]}} for one table."""
+    """{method: {"cells": {column: [0/1 array per done seed]}, "stages": [Stage...], "other_test_episodes": n}}
+    for one table; only episodes judged by the table's success test (``table_success_test``) are counted."""
+    test = table_success_test(store, planner, table, seeds)
     out = {}
     for m in table.methods:
         cells = {c.name: [] for c in table.cells}
         used, failures, reached, closest = [], {}, {}, {}
+        other = 0
         for s in P.seed_list(seeds):
             for c in table.cells:
                 if c.task not in planner.cfg.tasks:
@@ -72,6 +94,10 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
                 used.append(st)
                 recs = episode_records(store, st)
                 if recs is not None:
+                    kept = [r for r in recs if success_test(r) == test]
+                    other += len(recs) - len(kept) if st.key not in {u.key for u in used[:-1]} else 0
+                    recs = kept
+                if recs:
                     cells[c.name].append(np.array([_outcome(r, c.outcome) for r in recs], int))
                     if st.key not in {u.key for u in used[:-1]}:  # A and I share an evaluation: count it once
                         where = reached.setdefault(f"{c.task}|{c.suite}", [])
@@ -83,8 +109,24 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
                             if not r.get("success"):
                                 why = r.get("failure") or "unknown"
                                 failures[why] = failures.get(why, 0) + 1
-        out[m] = {"cells": cells, "stages": used, "failures": failures, "reached": reached, "closest": closest}
+        out[m] = {"cells": cells, "stages": used, "failures": failures, "reached": reached, "closest": closest,
+                  "success_test": test, "other_test_episodes": other}
     return out
+
+
+def success_test_markdown(test: int | None, other: int) -> list[str]:
+    """What the reader must know about the success test behind a table (empty when it is today's)."""
+    from tasks.outcome import SUCCESS_TEST_VERSION
+    lines = []
+    if test is not None and test != SUCCESS_TEST_VERSION:
+        lines += [f"**Made under an older success test** (test {test}; today's is {SUCCESS_TEST_VERSION}, "
+                  "tasks/outcome.py): a part let go that fell into place counted as a success, PegTransfer's "
+                  "target post could not be seen, and a dropped ring read as released. These numbers are not "
+                  "comparable with tables made since; re-run into a new --out.", ""]
+    if other:
+        lines += [f"{other} stored evaluation episodes were judged by another success test and are left out "
+                  "(not pooled with these).", ""]
+    return lines
 
 
 # -- numbers of a table ----------------------------------------------------------------------------
@@ -435,6 +477,9 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
           "Each cell: our success rate in sim (%), its 95 % Wilson interval over the pooled evaluation episodes of "
           "all seeds, and the paper's number in parentheses. \"-\": not run yet (or no paper value). The average's "
           f"interval is a bootstrap over seeds, then episodes (given from {MIN_BOOTSTRAP_EPISODES} episodes a cell).", ""]
+    first = next(iter(data.values()), {})
+    md += success_test_markdown(first.get("success_test"), sum(d["other_test_episodes"] for d in data.values()))
+    nums["success_test"] = first.get("success_test")
     md += table_markdown(table, nums)
     md += ["", table.note, "", "## Which differences are significant", ""] + comparison_markdown(nums)
     drops = alignment_drops(table, data)

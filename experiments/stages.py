@@ -31,7 +31,9 @@ from typing import Callable
 # datasets record their sensor model. 3: PyBullet's gel compliance follows the sensor's foundation model
 # (the experts' physics changed; the sensor model id changed with it). 4: that feedback became the
 # default again, now that it holds a grasp steady (issue 17; between 3 and 4 the default was the penalty).
-STAGE_VERSIONS = {"demos": 4, "cmp-corpus": 4, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 1, "primitives": 1}
+# demos / cmp-corpus 5, eval 2: issue 29's success test (tasks.outcome.SUCCESS_TEST_VERSION 2: a part let go
+# that fell into place is dropped_part; PegTransfer's red target post and its expert's slower, held lift).
+STAGE_VERSIONS = {"demos": 5, "cmp-corpus": 5, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 2, "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt",
            "policy": "policy.pt", "eval": "eval", "primitives": "primitives.npz"}

@@ -290,7 +290,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
         record(obs, info, action, prev)
         obs, _, terminated, truncated, info = env.step(action)
         rec["next.success"].append([int(info["success"])])
-        touching.append(bool(info["tactile_in_contact"]))
+        touching.append(bool(info["gel_contact"]))
         prev = action
         if terminated or truncated:
             break
@@ -301,11 +301,11 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     hold[6] = prev[6]
     record(obs, info, hold, prev)
     rec["next.success"].append([int(info["success"])])
-    from tasks.outcome import failure_reason
+    from tasks.outcome import SUCCESS_TEST_VERSION, failure_reason
     success = bool(info["success"])
     summary = {"episode": ep, "task": plan.task, "success": success, "steps": len(touching), "applied": applied,
                "unstable": bool(info.get("unstable", False)), "final_phase": info["phase"], "draw": draw.to_dict(),
-               "failure": failure_reason(info, touching)}
+               "failure": failure_reason(info, touching), "success_test": SUCCESS_TEST_VERSION}
     if not success and not cfg.keep_failures:
         return None, summary
     if cfg.mode == "cmp":

@@ -376,6 +376,13 @@ class PandaGelSight:
         self._target_p = pose.p.copy()
         self._target_xyzw = pose.q_xyzw
 
+    def gel_touching(self, other_uid: int | None = None) -> bool:
+        """Whether PyBullet reports a contact on the gel pad (with ``other_uid``, or with anything). The
+        physics' answer, so it holds with the tactile sensor off too (a touch-off env still says whether
+        the part is held)."""
+        kw = {} if other_uid is None else {"bodyB": other_uid}
+        return bool(self.world.pb.getContactPoints(bodyA=self.uid, linkIndexA=self.gel_link, **kw))
+
     def contact_force_with(self, other_uid: int) -> float:
         """Total normal force (N) between the robot (any link) and another body."""
         return float(sum(cp[9] for cp in self.world.pb.getContactPoints(bodyA=self.uid, bodyB=other_uid)))

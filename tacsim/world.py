@@ -86,6 +86,7 @@ class World:
         self.bodies: dict[str, Body] = {}
         self.scene = None
         self._cameras: dict[str, object] = {}
+        self.markers: dict[str, object] = {}  # render-only shapes (add_marker): SAPIEN entities, no body
         self.control_steps = 0
         if self.config.render:
             self._init_scene()
@@ -198,6 +199,38 @@ class World:
         uid = self.pb.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                       basePosition=pose.p.tolist(), baseOrientation=pose.q_xyzw.tolist())
         return self._register(uid, name, mirror)
+
+    def add_marker(self, name: str, kind: str, size, pose: Pose = Pose(), rgba=(0.85, 0.08, 0.06, 1.0)) -> None:
+        """A shape only the cameras see (e.g. the colour that marks a task's target): a SAPIEN entity and no
+        PyBullet body, so the physics is exactly that of the world without it. (A collision-free PyBullet
+        body is not enough: the gel gets a collision-filter entry with every body at each reset, and an
+        entry moves PyBullet's numerics in the last digits, which contact-rich episodes amplify;
+        ``tacsim.gelsight.sensor._normalize_filter_pairs``.) Sizes as ``add_primitive``; a no-op in a
+        World without rendering. The gel's depth camera never draws markers (``render_only``)."""
+        if name in self.markers:
+            raise ValueError(f"a marker named {name!r} already exists; move it with set_marker_pose")
+        if self.scene is None:
+            return
+        import sapien
+        geom, _, kw = _primitive_kwargs(kind, size)
+        dims = ([2 * v for v in kw["halfExtents"]] if kind == "box" else
+                [kw["radius"]] if kind == "sphere" else [kw["length"], kw["radius"]])
+        mat = sapien.render.RenderMaterial(base_color=list(rgba), roughness=0.6, metallic=0.0)
+        comp = sapien.render.RenderBodyComponent()
+        comp.attach(_render_shape(geom, dims, b"", mat))
+        entity = sapien.Entity()
+        entity.name = f"marker/{name}"
+        entity.add_component(comp)
+        self.scene.add_entity(entity)
+        self.markers[name] = entity
+        self.set_marker_pose(name, pose)
+
+    def set_marker_pose(self, name: str, pose: Pose) -> None:
+        """Move a marker (world pose); a no-op in a World without rendering."""
+        if self.scene is None:
+            return
+        import sapien
+        self.markers[name].set_pose(sapien.Pose(pose.p, pose.q))
 
     def add_mesh(self, name: str, visual_path: str | Path, collision_path: str | Path | None = None,
                  mass: float = 0.0, pose: Pose = Pose(), scale: float = 1.0, rgba=(0.7, 0.7, 0.7, 1.0),
@@ -332,7 +365,8 @@ class World:
     @contextmanager
     def render_only(self, links):
         """Draw only the given (PyBullet uid, link) pairs of the World's bodies while the block runs
-        (entities that no body owns are untouched); visibilities are restored afterwards.
+        (markers are hidden too; other entities that no body owns are untouched); visibilities are
+        restored afterwards.
 
         A camera that can only see what touches it (the gel's depth camera) need not draw the whole
         arm: on lavapipe the Panda's ~100k visual triangles cost ~14 ms a picture, the few bodies
@@ -340,6 +374,11 @@ class World:
         import sapien
         keep = {(int(u), int(k)) for u, k in links}
         hidden = []
+        for entity in self.markers.values():  # no body owns them, and nothing touches them
+            comp = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+            if comp.visibility > 0.0:
+                hidden.append((comp, comp.visibility))
+                comp.visibility = 0.0
         for body in self.bodies.values():
             for link, entity in body.render_entities.items():
                 if (body.uid, link) in keep:

@@ -46,6 +46,10 @@ def register_task(env_id: str, max_episode_steps: int) -> Callable[[type], type]
         import gymnasium
         if env_id in TASKS and TASKS[env_id] is not cls:
             raise ValueError(f"task id {env_id!r} is registered twice")
+        limit = getattr(cls, "eval_max_steps", 0)
+        if not (isinstance(limit, int) and limit > 0):
+            raise ValueError(f"task {env_id!r} sets no eval_max_steps (its evaluation limit, tasks.base.Task): got "
+                             f"{limit!r}")
         TASKS[env_id] = cls
         MAX_STEPS[env_id] = max_episode_steps
         cls.env_id = env_id
@@ -81,6 +85,16 @@ class Task:
 
     env_id: str = ""
     instruction: str = ""
+    # Whether the task's own protocol lets go of the part (PegTransfer drops the ring over its post). For
+    # every other task success must be achieved while the hand holds the part: the env turns a success
+    # with the gel off the part for tasks.outcome.HOLD_STEPS steps into the failure dropped_part.
+    releases_part: bool = False
+    # Control steps a policy gets in evaluation (`tacsim eval`, the experiment presets) unless overridden:
+    # twice the p95 of the scripted expert's successful episode lengths over 50 draws (seeds 1000-1049,
+    # `python bench/bench_tasks.py --only limits`, BENCHMARKS.md "Per-task evaluation limits"), rounded up
+    # to 10. Each task sets it. The registered max_episode_steps stays the Gymnasium limit and the factory's cap
+    # for the experts; an evaluation (a TacsimEnv without Gymnasium's TimeLimit) may run longer than it.
+    eval_max_steps: int = 0
 
     def __init__(self, placement_scale: float = 1.0, **kwargs: Any):
         if kwargs:
@@ -98,6 +112,12 @@ class Task:
         self.target_jump_step: int | None = None
         self.target_shift_m = np.zeros(2)
         self._table_dz = 0.0
+
+    @property
+    def held_body(self):
+        """The body the hand holds (the gel's contact with it is what "held" means for the drop test), or None
+        for a task without one (then any gel contact counts)."""
+        return getattr(self, "part_body", None)
 
     # -- perturbations ---------------------------------------------------------------------------
     perturbations: tuple[str, ...] = ()        # which of grasp / target / height this task applies

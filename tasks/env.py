@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import string
+from collections import deque
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
@@ -13,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from tasks.base import PHASES, TASKS, resolve_task, run_control_step
+from tasks.outcome import HOLD_STEPS
 
 IMAGE_KEYS = ("observation.images.base", "observation.images.side", "observation.images.wrist")
 TACTILE_IMAGE = "observation.tactile.image"
@@ -153,6 +155,7 @@ class TacsimEnv(gymnasium.Env):
         self._last_tactile = None
         self._cameras_next = True  # whether the next step's observation renders the RGB cameras
         self._obs = None
+        self._gel_history: deque[bool] = deque(maxlen=HOLD_STEPS)  # gel contact, last HOLD_STEPS steps
 
     # -- cameras -------------------------------------------------------------------------------
     def _add_cameras(self) -> None:
@@ -215,6 +218,7 @@ class TacsimEnv(gymnasium.Env):
             self.robot.sensor._anchor = None
             self.robot.sensor._rng = np.random.default_rng(sensor_seed)
         self._cameras_next = True
+        self._gel_history.clear()
         obs, info = self._observe(unstable=False)
         return obs, info
 
@@ -245,7 +249,9 @@ class TacsimEnv(gymnasium.Env):
         obs, info = self._observe(unstable, cameras=self._cameras_next)
         self._cameras_next = True
         reward = 1.0 if info["success"] else 0.0
-        terminated = bool(info["success"] or unstable)
+        # A task finished by a dropped part ends the episode as a failure: nothing the robot does next
+        # can make it the robot's success.
+        terminated = bool(info["success"] or unstable or info["dropped_part"])
         return obs, reward, terminated, False, info
 
     def _observe(self, unstable: bool, cameras: bool = True):
@@ -254,6 +260,14 @@ class TacsimEnv(gymnasium.Env):
         self.task.ever_aligned = self.task.ever_aligned or bool(ev["aligned"])
         if ev["phase"] not in PHASES:
             raise RuntimeError(f"{self.env_id}: evaluate() returned unknown phase {ev['phase']!r}")
+        held = self.task.held_body
+        gel_contact = self.robot.gel_touching(None if held is None else held.uid)
+        self._gel_history.append(gel_contact)
+        success, dropped = bool(ev["success"]), False
+        if success and not self.task.releases_part and not any(self._gel_history):
+            # Completed with the hand off the part for HOLD_STEPS steps: gravity did it (tasks/outcome.py).
+            success, dropped = False, True
+            ev = dict(ev, phase="interaction" if ev["aligned"] else "alignment")
         frame = self.robot.sensor.read() if self.robot.sensor is not None else self._reference
         self._last_tactile = frame
         state = np.nan_to_num(self.robot.state(), nan=0.0, posinf=1e3, neginf=-1e3).clip(-1e3, 1e3)
@@ -267,8 +281,8 @@ class TacsimEnv(gymnasium.Env):
         self._obs = obs
         info = {
             "phase": ev["phase"], "phase_index": PHASES.index(ev["phase"]),
-            "aligned": bool(ev["aligned"]), "success": bool(ev["success"]),
-            "ever_aligned": bool(self.task.ever_aligned),
+            "aligned": bool(ev["aligned"]), "success": success, "dropped_part": dropped,
+            "gel_contact": gel_contact, "ever_aligned": bool(self.task.ever_aligned),
             "tactile_normal_force_n": float(frame.normal_force_n),
             "tactile_shear_mm": tuple(float(x) for x in frame.shear_mm),
             "tactile_in_contact": bool(np.any(frame.contact_mask)),

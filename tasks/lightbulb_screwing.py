@@ -50,6 +50,8 @@ class LightbulbScrewing(InsertionTask):
         continuity).
     """
 
+    eval_max_steps = 770  # 2 x the expert's p95 380 steps over seeds 1000-1049 (tasks.base.Task)
+
     # Grasp only: the socket carries the screw mechanism's constraint.
     perturbations = ("grasp",)
     grasp_limits = (5.0, 2.0, 10.0)

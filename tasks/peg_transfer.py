@@ -18,8 +18,9 @@ class PegTransfer(InsertionTask):
     """**Task description**: a peg-transfer board carries two groups of six posts (5 mm diameter,
     30 mm tall). The robot holds a ring-shaped peg (16 mm outer diameter, 6 mm tall, 2 g, bore with
     1 mm radial clearance) by its rim between the GelSight gel and the opposite finger; the ring sits
-    part-way down a post of one group. Lift it off, carry it to the marked post of the other group,
-    thread it over that post (1 mm clearance) and let go, so that it drops to the foot of the post.
+    part-way down a post of one group. Lift it off, carry it to the red post of the other group (the
+    target: the only red post, named so in the instruction "move the ring to the red post"), thread it
+    over that post (1 mm clearance) and let go, so that it drops to the foot of the post.
 
     **Randomizations**:
       - board position: x in [0.47, 0.53] m, y in [-0.03, 0.03] m; yaw in [-15, 15] deg;
@@ -33,9 +34,14 @@ class PegTransfer(InsertionTask):
     **Success conditions**:
       - aligned (A): the target post is inside the ring (the ring's underside more than 1 mm below
         the post top, less than 2 mm off its axis, tilt < 10 deg);
-      - success (I): seated: aligned, the ring's underside within 2 mm of the board top, and the
-        gripper no longer touching the ring.
+      - success (I): seated: aligned, the ring's underside within 2 mm of the board top, and
+        released by the protocol: the hand let go of the ring while it was on the target post (the
+        last step the gripper touched it, the post was inside the bore: more than 1 mm deep, less
+        than 2 mm off its axis, any tilt). A ring let go anywhere else is
+        dropped (``released`` false; the failure ``dropped_part``), even if it lands on the post.
     """
+
+    eval_max_steps = 180  # 2 x the expert's p95 90 steps over seeds 1000-1049 (tasks.base.Task)
 
     # The ring starts around its source post on the same board as the target: a board jump or a
     # height change would move the post through the held ring, and the ring's 1 mm clearance on the
@@ -43,7 +49,10 @@ class PegTransfer(InsertionTask):
     perturbations = ("grasp",)
     grasp_limits = (3.0, 1.0, 2.0)
 
-    instruction = "move the ring to the other post"
+    instruction = "move the ring to the red post"
+    releases_part = True        # the protocol lets go of the ring; evaluate() tells its release from a drop
+    target_rgba = (0.85, 0.08, 0.06, 1.0)
+    target_marker_radius_mm = 2.8   # a red sleeve over the target post (5 mm): visual only, inside the bore
     precontact_distance_m = 0.03
     seat_tolerance_m = 0.002
     grip_force_n = 8.0
@@ -72,6 +81,11 @@ class PegTransfer(InsertionTask):
                                 localInertiaDiagonal=[v * scale for v in info[2]])
         self.board_pose = Pose([0.5, 0, 0])
         self.source, self.target = 0, len(self.posts) - 1
+        # The target post's colour: a red sleeve moved onto it each episode, render-only (the cameras see
+        # it, the physics does not: World.add_marker), so the target is observable, not only drawn.
+        world.add_marker("target_post", "cylinder", (self.target_marker_radius_mm / 1000.0, self.depth_m),
+                         rgba=self.target_rgba)
+        self._held_on_target = False
 
     def post_frame(self, i: int) -> Pose:
         """World frame at the top centre of post ``i``, z up."""
@@ -92,6 +106,8 @@ class PegTransfer(InsertionTask):
         cols = self.params.post_columns
         row = (self.source - group * n) // cols
         self.target = (1 - group) * n + row * cols + int(rng.integers(cols))
+        self.world.set_marker_pose("target_post", self.target_frame() * Pose([0.0, 0.0, -self.depth_m / 2]))
+        self._held_on_target = False
         obj_in_tcp = self.sample_grasp(rng, (1.5, 0.0), 2.0, (0.007, 0.009))
         r, a = 0.0005 * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
         h = rng.uniform(0.012, 0.018) - self.depth_m
@@ -115,14 +131,30 @@ class PegTransfer(InsertionTask):
     def gripper_touching(self) -> bool:
         return bool(self.world.pb.getContactPoints(bodyA=self.robot.uid, bodyB=self.part_body.uid))
 
+    def _aligned(self, rel: Pose) -> bool:
+        depth, lateral = float(-rel.p[2]), float(np.linalg.norm(rel.p[:2]) * 1000.0)
+        return bool(depth > 1e-3 and lateral < self.align_tolerance_mm and self._tilt_deg(rel) < 10.0)
+
+    def _threaded(self, rel: Pose) -> bool:
+        """The target post inside the ring's bore (tilt free: the opening fingers may tip the ring, which
+        cannot leave the post but upwards)."""
+        return bool(-rel.p[2] > 1e-3 and np.linalg.norm(rel.p[:2]) * 1000.0 < self.align_tolerance_mm)
+
+    def after_control_step(self) -> None:
+        # Where the ring was the last time the hand touched it: threaded on the target post (a release) or
+        # not (a drop).
+        if self.gripper_touching():
+            self._held_on_target = self._threaded(self.part_in_target())
+
     def evaluate(self) -> dict:
         rel = self.part_in_target()
         depth = float(-rel.p[2])
         lateral = float(np.linalg.norm(rel.p[:2]) * 1000.0)
         tilt = self._tilt_deg(rel)
-        aligned = bool(depth > 1e-3 and lateral < self.align_tolerance_mm and tilt < 10.0)
+        aligned = self._aligned(rel)
         touching = self.gripper_touching()
-        seated = bool(aligned and depth >= self.depth_m - self.seat_tolerance_m and not touching)
+        released = bool(not touching and self._held_on_target)
+        seated = bool(aligned and depth >= self.depth_m - self.seat_tolerance_m and released)
         if seated:
             phase = "success"
         elif aligned:
@@ -134,7 +166,7 @@ class PegTransfer(InsertionTask):
         else:
             phase = "approach"
         return {"phase": phase, "aligned": aligned, "success": seated, "insertion_depth_mm": depth * 1000.0,
-                "lateral_error_mm": lateral, "tilt_deg": tilt, "released": not touching,
+                "lateral_error_mm": lateral, "tilt_deg": tilt, "released": released,
                 "source_post": int(self.source), "target_post": int(self.target)}
 
     def constructed_states(self) -> list[dict]:
@@ -142,7 +174,10 @@ class PegTransfer(InsertionTask):
         return [dict(name="above the target post", offset=(0.0, 0.0, 0.02), aligned=False, success=False),
                 dict(name="beside the post", offset=(0.012, 0.0, -0.01), aligned=False, success=False),
                 dict(name="threaded 10 mm", offset=(0.0, 0.0, -0.01), aligned=True, success=False),
-                dict(name="seated, released", offset=(0.0, 0.0, -d), aligned=True, success=True)]
+                dict(name="seated, released", offset=(0.0, 0.0, -d), aligned=True, success=True),
+                # Let go somewhere else and fallen onto the post: a drop, not the protocol's release.
+                dict(name="seated, dropped elsewhere", offset=(0.0, 0.0, -d), aligned=True, success=False,
+                     released_on_target=False)]
 
     def apply_constructed_state(self, case: dict) -> None:
         # Open the hand well away first, so that "released" holds in the constructed states.
@@ -150,6 +185,8 @@ class PegTransfer(InsertionTask):
         self.world.pb.performCollisionDetection()
         set_asset_pose(self.world, self.part_body, self.part_asset, self.target_frame() * Pose(case["offset"]))
         self.world.pb.performCollisionDetection()
+        # As if the hand had let go of it there (or, for a drop, somewhere else).
+        self._held_on_target = bool(case.get("released_on_target", case["aligned"]))
 
     def make_expert(self, rng):
         return TransferExpert(self, rng)
@@ -157,14 +194,18 @@ class PegTransfer(InsertionTask):
 
 @dataclass
 class TransferExpert(SpiralInsertExpert):
-    """Lift the ring clear of the source post, then the insertion expert's approach: above a coarse
+    """Lift the ring straight up clear of the source post (slowly, and hold there ``lift_hold_steps``
+    before any sideways move: a policy that copies the timing a little early must not drag the ring off
+    its post), then the insertion expert's approach: above a coarse
     estimate of the target post (off by up to ``estimate_error_mm``), down to contact, spiral while
     pressing lightly until the ring drops over the post; then centre it on the post and push it
     ``release_depth_m`` down, open the hand (it slides down the post under gravity) and back away.
     Pushing the ring further down in the hand jams it: the rim grasp is a pivot, and a ring that
     tilts by more than about 10 deg wedges on the post (the classic jamming of a short peg)."""
 
-    lift_clearance_m: float = 0.015
+    lift_clearance_m: float = 0.02
+    lift_speed: float = 0.3
+    lift_hold_steps: int = 3
     release_depth_m: float = 0.005
     press_n: float = 1.5
 
@@ -180,9 +221,14 @@ class TransferExpert(SpiralInsertExpert):
             self.steps_in_stage += 1
             goal_z = t.post_top_z + board_top - t.top_z + self.lift_clearance_m
             if part.p[2] > goal_z - 0.002:
-                self._go("above")
+                self._go("lifted")
             goal = self._tcp_for_part(Pose(part.p + [0, 0, min(0.02, goal_z + 0.003 - part.p[2])], part.q))
-            return action_towards(robot, goal, -1.0, max_speed=0.5)
+            return action_towards(robot, goal, -1.0, max_speed=self.lift_speed)
+        if self.stage == "lifted":
+            self.steps_in_stage += 1
+            if self.steps_in_stage >= self.lift_hold_steps:
+                self._go("above")
+            return action_towards(robot, robot.target, -1.0)
         if self.stage == "insert":
             self.steps_in_stage += 1
             # Threaded: the post is inside the bore, so its axis is where the ring is centred when

@@ -46,6 +46,8 @@ class PlateWiping(Task):
       - success (I): at least 95 % of the patches wiped and the pad-plate force never above 25 N.
     """
 
+    eval_max_steps = 160  # 2 x the expert's p95 76 steps over seeds 1000-1049 (tasks.base.Task)
+
     instruction = "wipe the marked area of the plate"
     band_n = (2.0, 15.0)
     force_limit_n = 25.0
@@ -201,6 +203,10 @@ class PlateWiping(Task):
         return {"phase": phase, "aligned": aligned, "success": success, "coverage": cov,
                 "patches_left": int((~self.wiped).sum()), "force_limit_exceeded": bool(over),
                 "max_force_n": float(self.max_force_n), "face_gap_mm": gap * 1000.0, "tool_tilt_deg": tilt}
+
+    @property
+    def held_body(self):
+        return self.tool_body
 
     def contact_readings(self) -> dict:
         return {"ft_force_n": float(self.force_n)}

@@ -19,7 +19,7 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--execute", type=int, default=None, help="actions executed per chunk (default: the policy's n_action_steps)")
     p.add_argument("--video-episodes", type=int, default=0, help="write MP4s of the first V episodes of each task")
-    p.add_argument("--max-steps", type=int, default=None, help="cap on control steps per episode (default: the task's)")
+    p.add_argument("--max-steps", type=int, default=None, help="cap on control steps per episode (default: the task's evaluation limit, twice its expert's p95 length; docs/tasks.md)")
     p.add_argument("--placement-scale", type=float, default=1.0,
                    help="spread of the tasks' initial placements relative to their own ranges, in [0, 1]; use the "
                         "value the policy's demonstrations were generated with")

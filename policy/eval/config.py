@@ -26,7 +26,8 @@ class EvalConfig:
         backend: "local" (spawned processes) or "ray".
         execute: actions executed per chunk before re-planning; None: the policy's n_action_steps.
         video_episodes: record MP4s of the first V episodes of each task.
-        max_steps: cap on control steps per episode; None: the task's own limit.
+        max_steps: cap on control steps per episode; None: the task's evaluation limit
+            (``Task.eval_max_steps``: twice the p95 of its expert's episode lengths).
         placement_scale: the tasks' spread of initial placements (tasks.base.Task.placement), in [0, 1];
             evaluate a policy at the spread its demonstrations were drawn with.
     """

@@ -224,8 +224,8 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     """
     from randomization.corruptions import CorruptionSpec, EpisodeCorruptor
     from randomization.sampling import draw_episode
-    from tasks.base import MAX_STEPS
-    from tasks.outcome import failure_reason  # the factory's vocabulary too
+    from tasks.base import TASKS
+    from tasks.outcome import SUCCESS_TEST_VERSION, failure_reason  # the factory's vocabulary too
     t0 = time.perf_counter()
     cfg = plan["config"]
     seed, req, execute = int(cfg["seed"]), plan["requirements"], int(plan["execute"])
@@ -250,7 +250,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                                  marker_radius_px=sc.markers.dot_radius_mm / sc.mm_per_px,
                                  wrist_rendered="wrist" in req["views"])
     hidden = [f"observation.images.{v}" for v in VIEWS if v not in req["views"]]
-    max_steps = int(cfg["max_steps"] or MAX_STEPS[env.env_id])
+    max_steps = int(cfg["max_steps"] or TASKS[env.env_id].eval_max_steps)  # the experts' 2 x p95 (tasks/base.py)
     film = None
     if video_path is not None:
         from policy.eval.video import EpisodeVideo
@@ -290,7 +290,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
             phases.append(info["phase"])
             ft.append(_f(info.get("ft_force_n")))
             gel.append(_f(info["tactile_normal_force_n"]))
-            touching.append(bool(info.get("tactile_in_contact", True)))
+            touching.append(bool(info["gel_contact"]))
             if lateral is not None:
                 lateral.append(_f(info.get("lateral_error_mm")))
             if terminated or truncated:
@@ -300,6 +300,10 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
             film.close(keep=False)
         raise
     if film is not None:
+        # The state the episode ended in (success, the drop, the timeout) as its last frame: steps + 1 frames,
+        # like `tacsim rollout`. The policy never reads this observation, so it is filmed as the env gave it
+        # (uncorrupted): a corruption drawn for it would change the episode's corruption record with filming.
+        film.add(obs, info, steps, last_chunk)
         film.close()
     task_obj = env.task
     perturbations = _plain(getattr(task_obj, "applied_perturbations", {}))
@@ -319,7 +323,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         "success": bool(info["success"]), "aligned": bool(info["ever_aligned"]), "final_phase": info["phase"],
         "phases_reached": reached, "phase_per_step": phases, "ft_force_per_step": ft,
         "gel_force_per_step": gel, **({"lateral_error_mm_per_step": lateral} if lateral is not None else {}),
-        "steps": int(steps), "failure": failure_reason(info, touching),
+        "steps": int(steps), "failure": failure_reason(info, touching), "success_test": SUCCESS_TEST_VERSION,
         "policy_queries": len(chunks), "chunks": chunks, "video": str(video_path.name) if video_path else None,
         "wall_s": round(time.perf_counter() - t0, 3),
     }

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments.stages import OUTPUTS
+from tasks.outcome import SUCCESS_TEST_VERSION
 
 calls: dict[str, int] = {}
 SLEEP_S = float(os.environ.get("TACSIM_TEST_FAKE_SLEEP", "0"))  # per eval episode, so a kill lands mid-stage
@@ -64,7 +65,8 @@ def fake_eval(st, work, deps):
         chunks = [{"step": t, "gate": (0.05 if t < 7 else 0.8) if method.startswith("restacvla") else None}
                   for t in range(0, 14, 2)]
         rec = {"task": i["task"], "episode": e, "success": success, "aligned": success or bool(outcomes[e, 1] < p),
-               "phase_per_step": phases, "chunks": chunks, "steps": 14, "failure": None if success else "timeout"}
+               "phase_per_step": phases, "chunks": chunks, "steps": 14, "failure": None if success else "timeout",
+               "success_test": SUCCESS_TEST_VERSION}
         with open(path, "a") as f:
             f.write(json.dumps(rec) + "\n")
         time.sleep(SLEEP_S)  # after the record: a kill test sees a partial stage with episodes in it

@@ -431,3 +431,34 @@ def test_a_folder_of_an_older_tacsim_is_still_reported_but_not_run_into(tmp_path
         _run("fig-gate", out)
     res = runner.export(out, tmp_path / "results")
     assert res["copied"] == n and runner.status(tmp_path / "results")["totals"]["left"] == 0
+
+
+def test_evaluations_judged_by_an_older_success_test_are_named_and_never_pooled(tmp_path):
+    """Issue 29 changed what counts as a success (a part let go that fell in is a drop): the report keeps a
+    table to one success test, leaves out (and counts) episodes judged by another, and says so when the
+    table's own test is older than today's."""
+    out = tmp_path / "exp"
+    _run("table2", out)
+    store = StageStore(out)
+    evals = sorted(p for p in out.rglob("episodes.jsonl"))
+    assert len(evals) > 2
+
+    def judged_by_test_1(path):
+        recs = [json.loads(x) for x in path.read_text().splitlines()]
+        for r in recs:
+            r.pop("success_test")
+        path.write_text("".join(json.dumps(r) + "\n" for r in recs))
+        return len(recs)
+
+    n_old = judged_by_test_1(evals[0])
+    report.write_reports(out)
+    md = (out / "table2.md").read_text()
+    assert f"{n_old} stored evaluation episodes were judged by another success test and are left out" in md
+    assert "Made under an older success test" not in md
+    for p in evals[1:]:
+        judged_by_test_1(p)
+    report.write_reports(out)
+    md = (out / "table2.md").read_text()
+    assert "Made under an older success test** (test 1" in md and "left out" not in md
+    assert json.loads((out / "table2.json").read_text())["success_test"] == 1
+    _ = store

@@ -191,3 +191,33 @@ def test_closing_a_world_with_an_unread_picture_does_not_crash():
     """Issue 33 item 2: Ctrl-C in a command's first seconds segfaulted (exit 139) in World.close."""
     r = subprocess.run([sys.executable, "-c", UNREAD_PICTURE], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and r.stdout.split() == ["interrupted", "closed"], (r.returncode, r.stdout, r.stderr)
+
+
+def test_a_marker_is_seen_by_the_cameras_and_not_by_the_physics():
+    """World.add_marker (issue 29's red target post): the cameras see it where it was put, PyBullet holds no
+    body for it (a collision-free body still moved the gel's numerics), and the gel's depth camera, which
+    draws only what touches the gel (render_only), never draws it."""
+    with World(WorldConfig()) as w:
+        w.add_primitive("floor", "box", (0.2, 0.2, 0.01), pose=Pose([0, 0, -0.01]), rgba=(0.2, 0.6, 0.2, 1))
+        bodies = w.pb.getNumBodies()
+        w.add_marker("target", "cylinder", (0.01, 0.04), pose=Pose([0.0, 0.0, 0.02]), rgba=(0.9, 0.05, 0.05, 1))
+        assert w.pb.getNumBodies() == bodies and "target" not in w.bodies
+        cam = w.add_camera(CameraConfig("check", 64, 48, fovy_deg=50, near=0.01, far=2.0),
+                           pose=look_at([0.25, 0.0, 0.15], [0.0, 0.0, 0.02]))
+
+        def red_columns():
+            w.update_render()
+            cam.take_picture()
+            rgb = cam.rgb().astype(int)
+            red = (rgb[..., 0] > 150) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
+            return np.nonzero(red.any(axis=0))[0]
+
+        centre = red_columns()
+        assert len(centre) > 3 and abs(centre.mean() - 31.5) < 4  # in the middle of the picture
+        w.set_marker_pose("target", Pose([0.0, 0.06, 0.02]))  # moved sideways: the red moves in the image
+        assert abs(red_columns().mean() - centre.mean()) > 5
+        with w.render_only([]):
+            assert len(red_columns()) == 0
+        assert len(red_columns()) > 3
+        with pytest.raises(ValueError, match="already exists"):
+            w.add_marker("target", "sphere", 0.01)

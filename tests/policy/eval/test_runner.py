@@ -296,7 +296,7 @@ def test_videos_of_the_first_episodes(monkeypatch, tmp_path):
         runs[v] = read_records(out / "episodes.jsonl")
     assert sorted(p.name for p in (tmp_path / "v1" / "videos").iterdir()) == ["PegInHole-v0_ep0000.mp4"]
     frames = read_video(tmp_path / "v1" / "videos" / "PegInHole-v0_ep0000.mp4")
-    assert len(frames) == 5
+    assert len(frames) == 5 + 1  # every step's observation and the state the episode ended in, as rollout films
     # Three 240 px camera tiles and the 240 x 320 touch image, under the text bar.
     assert frames.shape[1:] == (240 + 40, 3 * 240 + 320, 3)
     assert frames[:, 40:, :240].mean() > 10  # the base view is rendered although the policy does not read it
