@@ -27,8 +27,10 @@ class RolloutConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.episodes, int) or self.episodes < 1:
             raise ValueError(f"--episodes must be a positive integer, got {self.episodes!r}")
-        if self.video is not None and not str(self.video).lower().endswith(".mp4"):
-            raise ValueError(f"--video must name an .mp4 file, got {self.video!r}")
+        if self.video is not None:
+            from tacsim.outputs import check_out_file
+            # Before any episode runs: a file of the user's is never replaced (one rollout wrote may be).
+            check_out_file(self.video, (".mp4",), flag="--video")
         if self.max_steps is not None and self.max_steps < 1:
             raise ValueError(f"--max-steps must be positive, got {self.max_steps!r}")
         from tacsim.video import MIN_LOSSY_SIDE_PX
@@ -154,7 +156,7 @@ class _VideoWriter:
         frame = np.concatenate([bar, frame], axis=0)
         frame = frame[: frame.shape[0] // 2 * 2, : frame.shape[1] // 2 * 2]  # yuv420p: even sides
         if self.writer is None:
-            self.writer = VideoWriter(self.path, self.fps, frame.shape[0], frame.shape[1], lossless=False)
+            self.writer = VideoWriter(self.path, self.fps, frame.shape[0], frame.shape[1], lossless=False, mark=True)
         self.writer.add(frame)
 
     def close(self) -> None:

@@ -2,6 +2,7 @@
 same bytes, as the datasets' streams do."""
 
 import numpy as np
+import pytest
 
 from tacsim.video import read_video
 from tasks.rollout import _VideoWriter
@@ -39,7 +40,7 @@ def test_the_pinned_writer_is_the_one_used(tmp_path, monkeypatch):
 
     monkeypatch.setattr(tacsim.video, "VideoWriter", Spy)
     _episode(tmp_path / "c.mp4", steps=1)
-    assert made == [{"lossless": False}]
+    assert made == [{"lossless": False, "mark": True}]  # marked: a re-run may replace it (tacsim.outputs)
 
 
 def test_rollout_and_generate_share_the_camera_size_default_and_its_floor():
@@ -50,3 +51,17 @@ def test_rollout_and_generate_share_the_camera_size_default_and_its_floor():
     assert RolloutConfig(task="PegInHole").camera_size == GenerateConfig(tasks=("x",), episodes=1, out="o").camera_size
     with pytest.raises(ValueError, match="--camera-size must be at least 32 px"):
         RolloutConfig(task="PegInHole", camera_size=16, video="x.mp4")
+
+
+def test_a_video_path_holding_a_users_file_is_refused_before_any_episode(tmp_path):
+    """`rollout --video` never replaces a file tacsim did not write (issue 33's shared check); a wrong suffix is
+    refused too. Both before any env is built."""
+    from tasks.rollout import RolloutConfig
+    mine = tmp_path / "mine.mp4"
+    mine.write_bytes(b"a user's video")
+    with pytest.raises(ValueError, match="tacsim did not write it"):
+        RolloutConfig(task="PegInHole", video=str(mine))
+    assert mine.read_bytes() == b"a user's video"
+    with pytest.raises(ValueError, match=r"--video must end in \.mp4"):
+        RolloutConfig(task="PegInHole", video=str(tmp_path / "clip.gif"))
+    RolloutConfig(task="PegInHole", video=str(tmp_path / "new.mp4"))  # a new file is fine
