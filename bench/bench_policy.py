@@ -8,6 +8,7 @@ error, and the sim-to-real gain of pre-training. Readable top to bottom; one JSO
     python bench/bench_policy.py bounds CKPT --data DIR       # where the held-out reconstruction is lost
     python bench/bench_policy.py latency                      # every policy method at cpu: ms per chunk, params, step time
     python bench/bench_policy.py feature-cache                # frozen-feature cache: compute vs load, on a synthetic corpus
+    python bench/bench_policy.py interface --draws 4          # delta vs TCP-relative target actions under action error
 """
 
 from __future__ import annotations
@@ -353,6 +354,121 @@ def feature_cache(args) -> None:
                           "load_1min": round(os.getloadavg()[0], 2), "threads": 1}))
 
 
+# -- interface: what an action error does through the old and the new action interface (issue 30) --------------
+INTERFACE_TASKS = ("PegInHole", "PlugInsertion", "PlateWiping")
+
+
+def _half_range(x: np.ndarray) -> np.ndarray:
+    """Per-dimension (q99 - q01) / 2: one normalised unit of the policy model's quantile normalisation."""
+    from policy.family.action_space import quantile_stats
+
+    lo, hi = quantile_stats(x)
+    return (hi - lo) / 2.0
+
+
+def _med(rows: list, key: str):
+    v = [r[key] for r in rows if r.get(key) is not None]
+    return round(float(np.median(v)), 2) if v else None
+
+
+def interface(args) -> None:
+    """Success under i.i.d. action error through the two action interfaces, per task and error size.
+
+    Per task: the scripted expert on --draws seeds (the recording; its q01/q99 give one normalised unit per
+    dimension: (q99 - q01) / 2 of the expert's env actions for the old interface, of its H-step target chunks
+    relative to the query TCP for the new), the oracle replay of each recording through the new interface
+    (policy.family.action_space.replay_through_interface: H = --chunk targets re-planned every --execute steps,
+    normalised and back, in each of --oracle-frames), then each sigma: the same N(0, sigma) draws in normalised units added to what the
+    closed-loop expert sends, through the old and the new interface
+    (policy.family.action_space.expert_through_interface)."""
+    import os
+
+    import tasks
+    from policy.family import action_space as A
+    from policy.family import oracle as O
+    from tasks.base import MAX_STEPS, resolve_task
+
+    cfg = A.ActionSpaceConfig()
+    env_cfg = tasks.EnvConfig(cameras=False, tactile=True, tactile_scale=0.25)
+    seeds = [args.seed + i for i in range(args.draws)]
+    print(json.dumps({"name": "interface_setup", "tasks": args.tasks, "sigmas": args.sigmas, "seeds": seeds,
+                      "chunk": args.chunk, "execute": args.execute, "env": env_cfg.to_dict(),
+                      "action_space": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
+                      "expert_sees_target": args.expert_sees_target, "load_1min": round(os.getloadavg()[0], 2)}),
+          flush=True)
+    table, oracle = [], []
+    t_all = time.perf_counter()
+    for task in args.tasks:
+        env_id = resolve_task(task)
+        env = tasks.make(env_id, env_cfg)
+        try:
+            recs = [O.record_expert(env, s) for s in seeds]
+            scale = {"old": _half_range(np.concatenate([r.action for r in recs])),
+                     "new": _half_range(np.concatenate([r.chunks(args.chunk, "tcp") for r in recs]))}
+            print(json.dumps({"name": "interface_units", "task": env_id,
+                              "expert_successes": sum(r.success for r in recs), "draws": len(recs),
+                              "expert_steps": [len(r) for r in recs],
+                              "old_unit": scale["old"].round(4).tolist(),
+                              "old_unit_mm_per_step": (1000 * cfg.max_delta_pos_m * scale["old"][:3]).round(3).tolist(),
+                              "new_unit": scale["new"].round(5).tolist(),
+                              "new_unit_mm": (1000 * scale["new"][:3]).round(3).tolist()}), flush=True)
+            for frame in args.oracle_frames:
+                fc = A.ActionSpaceConfig(frame=frame)
+                stats = A.quantile_stats(np.concatenate([r.chunks(args.chunk, frame) for r in recs]))
+                for r in recs:
+                    out = O.replay_through_interface(env, r, fc, args.chunk, args.execute, stats=stats)
+                    out = {k: round(v, 4) if isinstance(v, float) else v for k, v in out.items()}
+                    oracle.append({"task": env_id, "frame": frame, "seed": r.seed, **out})
+                    print(json.dumps({"name": "interface_oracle", **oracle[-1]}), flush=True)
+            for sigma in args.sigmas:
+                rows = {"old": [], "new": []}
+                for r in recs:
+                    z = np.random.default_rng([r.seed, round(sigma * 1000)]).standard_normal((MAX_STEPS[env_id], 7))
+                    for kind in ("old", "new"):
+                        out = O.expert_through_interface(env, r.seed, kind, sigma * z * scale[kind], cfg,
+                                                         args.expert_sees_target)
+                        rows[kind].append(out)
+                        print(json.dumps({"name": "interface_episode", "task": env_id, "seed": r.seed, "sigma": sigma,
+                                          "interface": kind, "expert_success": r.success, **out}), flush=True)
+                for kind, rs in rows.items():
+                    agg = {"task": env_id, "sigma": sigma, "interface": kind, "successes": sum(x["success"] for x in rs),
+                           "draws": len(rs), "expert_successes": sum(r.success for r in recs),
+                           **{k: _med(rs, k) for k in ("median_gel_force_n", "median_part_force_n", "max_part_force_n",
+                                                       "final_drift_mm", "final_hidden_error_mm", "steps")}}
+                    table.append(agg)
+                    print(json.dumps({"name": "interface", **agg}), flush=True)
+        finally:
+            env.close()
+    print(json.dumps({"name": "interface_done", "seconds": round(time.perf_counter() - t_all, 1),
+                      "load_1min": round(os.getloadavg()[0], 2)}), flush=True)
+    _interface_markdown(table, oracle)
+
+
+def _interface_markdown(table: list, oracle: list) -> None:
+    """The figures as Markdown: one row per task and sigma, old | new side by side (medians over the draws)."""
+    by = {(r["task"], r["sigma"], r["interface"]): r for r in table}
+    print("\n| task | sigma | expert | success old | success new | gel force old / new (N) | part force old / new (N) "
+          "| final drift old / new (mm) | hidden target error old / new (mm) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for task, sigma in dict.fromkeys((r["task"], r["sigma"]) for r in table):
+        o, n = by[(task, sigma, "old")], by[(task, sigma, "new")]
+        print(f"| {task.split('/')[-1]} | {sigma} | {o['expert_successes']}/{o['draws']} | {o['successes']}/{o['draws']} "
+              f"| {n['successes']}/{n['draws']} | {o['median_gel_force_n']} / {n['median_gel_force_n']} "
+              f"| {o['median_part_force_n']} / {n['median_part_force_n']} | {o['final_drift_mm']} / {n['final_drift_mm']} "
+              f"| {o['final_hidden_error_mm']} / {n['final_hidden_error_mm']} |")
+    if oracle:
+        print("\n| task | frame | oracle replay success | expert success | diverged (> 1 um) / first step (median) "
+              "| max target error (mm, median) | entries clipped by the normalisation |")
+        print("|---|---|---|---|---|---|---|")
+        for task, frame in dict.fromkeys((r["task"], r["frame"]) for r in oracle):
+            rs = [r for r in oracle if (r["task"], r["frame"]) == (task, frame)]
+            div = [r["first_divergence_step"] for r in rs if r["first_divergence_step"] is not None]
+            print(f"| {task.split('/')[-1]} | {frame} | {sum(r['success'] for r in rs)}/{len(rs)} "
+                  f"| {sum(r['expert_success'] for r in rs)}/{len(rs)} "
+                  f"| {len(div)}/{len(rs)} / {int(np.median(div)) if div else '-'} "
+                  f"| {_med(rs, 'max_target_error_mm')} | {sum(r['norm_clipped'] for r in rs)} |")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="what", required=True)
@@ -395,6 +511,18 @@ def main() -> None:
     fc.add_argument("--episodes", type=int, default=4)
     fc.add_argument("--length", type=int, default=100)
     fc.set_defaults(func=feature_cache)
+    it = sub.add_parser("interface", help="success under action error: delta on the hidden target vs target relative to the TCP")
+    it.add_argument("--tasks", nargs="+", default=list(INTERFACE_TASKS))
+    it.add_argument("--sigmas", nargs="+", type=float, default=[0.05, 0.1, 0.2], help="error std in normalised units")
+    it.add_argument("--draws", type=int, default=4, help="seeds per task (from --seed)")
+    it.add_argument("--seed", type=int, default=6000)
+    it.add_argument("--chunk", type=int, default=16, help="H: targets per chunk (oracle replay, normalisation units)")
+    it.add_argument("--execute", type=int, default=8, help="chunk entries executed before re-planning (oracle replay)")
+    it.add_argument("--oracle-frames", nargs="*", default=["tcp", "base"], choices=["tcp", "base"],
+                    help="replay each recording through the new interface in these frames (none: skip)")
+    it.add_argument("--expert-sees-target", action="store_true",
+                    help="the expert plans against the real controller target (undoing each error itself)")
+    it.set_defaults(func=interface)
     args = p.parse_args()
     args.func(args)
 

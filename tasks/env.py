@@ -20,6 +20,10 @@ IMAGE_KEYS = ("observation.images.base", "observation.images.side", "observation
 TACTILE_IMAGE = "observation.tactile.image"
 TACTILE_MARKERS = "observation.tactile.markers"
 STATE = "observation.state"
+# The impedance controller's target pose (xyz m, rotation vector rad; base frame) before this step's action:
+# what the action moves (PandaGelSight.apply_action). In contact it sits force / stiffness away from the TCP,
+# so a policy that reads it sees how hard it presses (issue 30).
+CONTROLLER_TARGET = "observation.controller_target"
 INSTRUCTION = "task"  # LeRobot's name for the language instruction
 
 
@@ -149,6 +153,7 @@ class TacsimEnv(gymnasium.Env):
             TACTILE_IMAGE: spaces.Box(0, 255, (th, tw, 3), np.uint8),
             TACTILE_MARKERS: spaces.Box(-1e4, 1e4, (n_markers, 2), np.float32),
             STATE: spaces.Box(-1e3, 1e3, (7,), np.float32),
+            CONTROLLER_TARGET: spaces.Box(-1e3, 1e3, (6,), np.float32),
             INSTRUCTION: spaces.Text(max_length=256, charset=string.printable),
         })
         self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
@@ -271,12 +276,14 @@ class TacsimEnv(gymnasium.Env):
         frame = self.robot.sensor.read() if self.robot.sensor is not None else self._reference
         self._last_tactile = frame
         state = np.nan_to_num(self.robot.state(), nan=0.0, posinf=1e3, neginf=-1e3).clip(-1e3, 1e3)
+        target = self.robot.target
         obs = {**self._images(cameras),
                # Copies: without touch the frame is the cached reference, and observations must
                # not share arrays between calls (users keep them).
                TACTILE_IMAGE: np.array(frame.image, np.uint8, copy=True, order="C"),
                TACTILE_MARKERS: np.array(frame.markers_current, np.float32, copy=True).reshape(-1, 2),
                STATE: state.astype(np.float32),
+               CONTROLLER_TARGET: np.concatenate([target.p, target.rotation.as_rotvec()]).astype(np.float32),
                INSTRUCTION: self.task.instruction}
         self._obs = obs
         info = {
