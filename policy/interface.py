@@ -50,17 +50,28 @@ class ObsRequirements:
 
 @dataclass
 class PolicyOutput:
-    """One action chunk and its diagnostics.
+    """One chunk and its diagnostics: env actions, or controller targets the evaluator turns into them.
 
     Attributes:
         actions: (H, 7) float32 env actions in [-1, 1] (delta xyz, delta rotation vector, gripper),
-            un-normalised: ready for `env.step`. The evaluator executes the first K of them.
+            un-normalised: ready for `env.step`. The evaluator executes the first K of them. None when
+            `targets` is given.
         info: per-chunk diagnostics, JSON-serialisable scalars: `gate` (g_t), `sigma` (sigma_t),
             `code` (the contact primitive's index) where the method has them; empty otherwise.
+        targets: (H, 7) float64 controller targets (xyz m, rotation vector rad, robot base frame: the
+            layout of `observation.controller_target`) and the gripper bit (1 open, 0 closed), already
+            snapped. At each step the evaluator turns the entry into the env action that moves the
+            controller target from the observed `observation.controller_target` to it
+            (policy.family.action_space.env_action), so an error in a target is not carried into the next.
     """
 
-    actions: np.ndarray
+    actions: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    targets: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if (self.actions is None) == (self.targets is None):
+            raise ValueError("PolicyOutput needs either actions or targets (one of them)")
 
 
 @runtime_checkable

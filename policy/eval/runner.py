@@ -260,7 +260,17 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     # failed episode missed by centimetres or by the last millimetre.
     lateral = [_f(info["lateral_error_mm"])] if "lateral_error_mm" in info else None
     chunks: list[dict] = []
+    from policy.family.action_space import ActionSpaceConfig, env_action
+    from tasks.env import CONTROLLER_TARGET
+
     queue: list[np.ndarray] = []
+    to_env = None
+    action_space = ActionSpaceConfig.for_controller(env.unwrapped.robot.config)
+
+    def target_converter(entry: np.ndarray, raw_obs: dict) -> np.ndarray:
+        # The controller knows its own target: read uncorrupted (corruptions model the sensors).
+        return env_action(entry[:6], raw_obs[CONTROLLER_TARGET], entry[6], action_space).astype(np.float32)
+
     last_chunk: dict = {}
     steps = 0
     try:
@@ -274,7 +284,10 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 policy.info = info
             if not queue:
                 out = policy.act(shown)
-                actions = _check_actions(out.actions, policy)
+                actions = _check_actions(out.actions if out.targets is None else out.targets, policy,
+                                         "targets" if out.targets is not None else "actions")
+                # Targets become env actions step by step, from the controller target observed then.
+                to_env = None if out.targets is None else target_converter
                 queue = list(actions[:execute])
                 last_chunk = {"step": steps - 1, **_plain(out.info)}
                 chunks.append(last_chunk)
@@ -286,7 +299,8 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 # The observation this step returns is read with its images only if it is one of the last
                 # `history` before the next act; the others render no cameras (the physics is the same).
                 env.unwrapped.render_cameras_next(len(queue) - 1 < history)
-            obs, _, terminated, truncated, info = env.step(queue.pop(0))
+            entry = queue.pop(0)
+            obs, _, terminated, truncated, info = env.step(entry if to_env is None else to_env(entry, obs))
             phases.append(info["phase"])
             ft.append(_f(info.get("ft_force_n")))
             gel.append(_f(info["tactile_normal_force_n"]))
@@ -329,14 +343,14 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     }
 
 
-def _check_actions(actions, policy) -> np.ndarray:
-    a = np.asarray(actions, np.float32)
+def _check_actions(actions, policy, what: str = "actions") -> np.ndarray:
+    a = np.asarray(actions, np.float32 if what == "actions" else np.float64)
     if a.ndim == 1:
         a = a[None]
     if a.ndim != 2 or a.shape[1] != 7 or len(a) == 0:
-        raise ValueError(f"policy {policy.name!r} returned actions of shape {np.shape(actions)}; expected (H, 7)")
+        raise ValueError(f"policy {policy.name!r} returned {what} of shape {np.shape(actions)}; expected (H, 7)")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"policy {policy.name!r} returned non-finite actions")
+        raise ValueError(f"policy {policy.name!r} returned non-finite {what}")
     return a
 
 
