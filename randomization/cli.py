@@ -110,11 +110,15 @@ def run_generate(args) -> int:
 
 
 def run_validate(args) -> int:
-    from randomization.dataset.validate import validate
+    from randomization.dataset.validate import notes, validate
     problems = validate(args.dir, check_hash=not args.fast)
     for p in problems:
         print(p)
-    print(json.dumps({"dir": args.dir, "valid": not problems, "problems": len(problems)}))
+    # Notes do not fail it: a valid dataset that lacks what some use needs (validate.notes says why).
+    found = notes(args.dir)
+    for n in found:
+        print(f"note: {n}")
+    print(json.dumps({"dir": args.dir, "valid": not problems, "problems": len(problems), "notes": len(found)}))
     return 0 if not problems else 1
 
 

@@ -185,11 +185,14 @@ ENV_CONTACT_N = 0.05  # N: held object on the environment, above PyBullet's rest
 
 
 def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
+    from tasks.env import CONTROLLER_TARGET
     h = w = cfg.camera_size
     th, tw = env.observation_space["observation.tactile.image"].shape[:2]
     n_markers = env.observation_space["observation.tactile.markers"].shape[0]
     views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
     feats = [layout.Feature("observation.state", "float32", (7,), ("x", "y", "z", "rx", "ry", "rz", "gripper")),
+             # In every mode: the policy's labels and its preload state are made from it (issue 30).
+             layout.Feature(CONTROLLER_TARGET, "float32", (6,), ("x", "y", "z", "rx", "ry", "rz")),
              layout.Feature("action", "float32", (7,), ("dx", "dy", "dz", "drx", "dry", "drz", "gripper")),
              layout.Feature("observation.previous_action", "float32", (7,)),
              layout.Feature("phase", "int64", (1,)),
@@ -254,6 +257,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     """One expert episode. Returns (EpisodeRecord or None, summary dict)."""
     from randomization.scene_dr import SceneRandomizer
     from tasks.base import MAX_STEPS
+    from tasks.env import CONTROLLER_TARGET
     draw = draw_episode(cfg.spec, cfg.seed, plan.task, ep)
     scene_randomizer = scene_randomizer or SceneRandomizer(env)
     options, applied = apply_draw(env, draw, scene_randomizer)
@@ -263,15 +267,18 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     expert = env.expert()
     max_steps = cfg.max_steps or MAX_STEPS[env.env_id]
     views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
-    rec: dict[str, list] = {k: [] for k in ("observation.state", "action", "observation.previous_action", "phase",
-                                            "contact", "contact.environment", "observation.tactile.normal_force",
-                                            "observation.tactile.markers", "next.success",
+    rec: dict[str, list] = {k: [] for k in ("observation.state", CONTROLLER_TARGET, "action",
+                                            "observation.previous_action", "phase", "contact", "contact.environment",
+                                            "observation.tactile.normal_force", "observation.tactile.markers", "next.success",
                                             "observation.tactile.image", *[f"observation.images.{v}" for v in views])}
     prev = np.zeros(7, np.float32)
     touching = []
 
     def record(obs, info, action, prev):
         rec["observation.state"].append(obs["observation.state"])
+        # The target before `action` is applied, as the env observed it: frame t+1's is where frame t's
+        # action moved it (up to the controller's clamp), and minus the state it is the preload.
+        rec[CONTROLLER_TARGET].append(obs[CONTROLLER_TARGET])
         rec["action"].append(action)
         rec["observation.previous_action"].append(prev)
         rec["phase"].append([info["phase_index"]])
@@ -376,8 +383,11 @@ def _budget(config: dict) -> int:
 
 def _check_out_dir(cfg: GenerateConfig) -> None:
     """A folder from another command must not be mixed into: compare the stored command's content
-    (tasks, counts, spec, sizes, seed, mode, ...) and the package versions that wrote its shards."""
+    (tasks, counts, spec, sizes, seed, mode, ...), the package versions that wrote its shards and whether
+    they record the streams this factory records."""
     import json
+
+    from tasks.env import CONTROLLER_TARGET
     want = _identity(json.loads(json.dumps(cfg.to_dict())))  # as stored: tuples become lists
     versions = json.loads(json.dumps(_package_versions(cfg)))
     marker = Path(cfg.out) / OWNER_MARKER
@@ -403,6 +413,11 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
                              f"{shown}; mixing them would "
                              "give a dataset whose episodes differ in how they were made: use another --out, or "
                              "resume with those versions")
+    if any(CONTROLLER_TARGET not in m.get("features", {}) for m in manifests):
+        # The same command and versions, older code: resumed, its finished shards would be kept beside new
+        # ones that record the target, a corpus LeRobot cannot load (validate names it).
+        raise ValueError(f"{cfg.out} holds shards made before {CONTROLLER_TARGET} was recorded (issue 30); use "
+                         "another --out (new shards would record it, these do not)")
 
 
 # Written first into a new output folder: from then on the folder is tacsim's, even before its first

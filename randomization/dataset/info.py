@@ -23,7 +23,8 @@ def failures_by_task(manifests: list[dict]) -> dict[str, dict[str, int]]:
 def dataset_info(root: str | Path) -> dict:
     """Episodes kept and failed per task (with the failures' reasons), frames, and the perturbations and
     randomization groups the shards were drawn with (read from every shard, so merged datasets report
-    their sources'), and a quick check (`validate` without hashes): `problems` lists what it found.
+    their sources'), and a quick check (`validate` without hashes): `problems` counts what it found,
+    `notes` what the dataset lacks that today's factory records (validate.notes; both named in `lines`).
 
     A shard the factory did not draw (imported real recordings, `tacsim cmp import-real`) names no task
     and has no expert outcome: its episodes are counted under their instruction, with no success rate.
@@ -31,7 +32,7 @@ def dataset_info(root: str | Path) -> dict:
     Raises:
         FileNotFoundError: `root` is missing or not a finalized dataset.
     """
-    from randomization.dataset.validate import validate
+    from randomization.dataset.validate import notes, validate
     root = Path(root)
     if not root.is_dir():
         raise FileNotFoundError(f"{root}: no such dataset folder")
@@ -75,9 +76,11 @@ def dataset_info(root: str | Path) -> dict:
         lines.append(f"{task[:31]:<32}{c['kept']:>6}{c['failed']:>8}{rate}{c['frames']:>9}  {reasons}")
     lines.append(f"perturbations: {', '.join(perturb) or 'none'}; randomization: {', '.join(dr) or 'none'}")
     problems = validate(root, check_hash=False)
+    found = notes(root)
+    lines += [f"note: {n}" for n in found]
     if problems:
         lines.append(f"NOT VALID: {len(problems)} problem(s), e.g. {problems[0]}; run `tacsim dataset validate {root}`")
     return {"episodes": info["total_episodes"], "frames": info["total_frames"], "fps": info["fps"],
             "tasks": {t: {**dict(c), "failures": failures.get(t, {}), "drawn": t in drawn} for t, c in per_task.items()},
             "perturb": list(perturb), "dr": list(dr), "valid": not problems, "problems": len(problems),
-            "lines": lines}
+            "notes": len(found), "lines": lines}

@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 
 from randomization.dataset import layout
 from randomization.dataset.manifest import file_entry, write_json_atomic
-from randomization.dataset.validate import validate
+from randomization.dataset.validate import controller_target_shards, validate
 from randomization.dataset.writer import finalize, list_manifests
 
 
@@ -36,6 +36,7 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
                           for k, v in sensors.items())
         raise ValueError(f"the datasets were made with different sensor models ({named}); a merged corpus would "
                          "mix two kinds of touch images: regenerate them with one tacsim")
+    _check_controller_target(dirs)
     fps = None
     tasks: dict[str, int] = {}
     shard_out, ep_offset = 0, 0
@@ -103,3 +104,16 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
     sensor = next(iter(sensors.values()), None)
     info = finalize(out, {"merged_from": [str(d) for d in dirs], **({"tacsim_sensor": sensor} if sensor else {})})
     return {"out": str(out), "episodes": info["total_episodes"], "frames": info["total_frames"], "shards": shard_out}
+
+
+def _check_controller_target(dirs) -> None:
+    """Refuse a generated corpus from before issue 30 beside one that records the controller target: the
+    merge would declare a feature some of its frames lack, which LeRobot cannot load."""
+    from tasks.env import CONTROLLER_TARGET
+    split = {str(d): controller_target_shards(list_manifests(Path(d))) for d in dirs}
+    old = [d for d, (have, lack) in split.items() if lack]
+    new = [d for d, (have, lack) in split.items() if have]
+    if old and new:
+        raise ValueError(f"{', '.join(old)} {'was' if len(old) == 1 else 'were'} made before {CONTROLLER_TARGET} was "
+                         f"recorded (issue 30), {', '.join(new)} record{'s' if len(new) == 1 else ''} it: regenerate "
+                         "the older corpus with `tacsim generate` before merging")

@@ -116,8 +116,50 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
                         "train or be viewed: regenerate with --max-draws or --keep-failures, or more --episodes")
     if not old_format and not problems:
         problems += contract_problems(root)
+    problems += _mixed_controller_target(manifests)
     for sub in ("data", "videos", "meta/episodes"):
         for p in sorted((root / sub).rglob("*")) if (root / sub).is_dir() else []:
             if p.is_file() and str(p.relative_to(root)) not in listed:
                 problems.append(f"{p.relative_to(root)}: not listed in any shard manifest (stray or leftover file)")
     return problems
+
+
+def controller_target_shards(manifests: list[dict]) -> tuple[list[int], list[int]]:
+    """The factory's shards with frames (a manifest naming its task: generated, or merged from generated)
+    that record the controller target, and those that do not. Imported and synthetic shards name no task:
+    a real recording has no impedance target to record, so they are neither."""
+    from tasks.env import CONTROLLER_TARGET
+    factory = [m for m in manifests if "task" in m and m.get("frames")]
+    return ([m["shard"] for m in factory if CONTROLLER_TARGET in m.get("features", {})],
+            [m["shard"] for m in factory if CONTROLLER_TARGET not in m.get("features", {})])
+
+
+def _mixed_controller_target(manifests: list[dict]) -> list[str]:
+    """A problem when some factory shards record the controller target and others do not (a merge of a
+    corpus from before issue 30 with one from after): meta/info.json then declares a feature that some
+    frames lack, which LeRobot cannot load."""
+    from tasks.env import CONTROLLER_TARGET
+    have, lack = controller_target_shards(manifests)
+    if not (have and lack):
+        return []
+    return [f"{layout.manifest_path(lack[0])}: shard(s) {lack} were made before {CONTROLLER_TARGET} was recorded "
+            f"(issue 30), shard(s) {have} record it: LeRobot cannot load a feature some frames lack; regenerate "
+            "the older corpus with `tacsim generate` and merge again"]
+
+
+def notes(root: str | Path) -> list[str]:
+    """What a dataset lacks that today's factory records, as 'path: what': not problems (it is still a
+    valid LeRobot dataset), but what it cannot be used for.
+
+    A corpus the factory made before issue 30 has no `observation.controller_target`. That is a note,
+    not a problem: a CMP pre-training corpus never reads it, and `validate` failing would also refuse it
+    to `dataset merge` and make `dataset info` exit 1; policy training is what needs it. Imported real
+    recordings lack it legitimately and are not named."""
+    from tasks.env import CONTROLLER_TARGET
+    root = Path(root)
+    have, lack = controller_target_shards(list_manifests(root, []))
+    if not lack or have:  # all current, or a mixed corpus (a problem, from validate)
+        return []
+    return [f"meta/info.json: made before {CONTROLLER_TARGET} was recorded (issue 30): policies cannot train on "
+            "it (CMP pre-training can); regenerate it with `tacsim generate` into a new --out (in this folder "
+            "its old shards count as done)"]

@@ -7,15 +7,21 @@ import numpy as np
 import randomization.factory as factory
 from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, write_shard
+from tasks.env import CONTROLLER_TARGET
 
-FEATURES = [layout.Feature("observation.state", "float32", (7,)), layout.Feature("action", "float32", (7,))]
+FEATURES = [layout.Feature("observation.state", "float32", (7,)),
+            layout.Feature(CONTROLLER_TARGET, "float32", (6,), ("x", "y", "z", "rx", "ry", "rz")),
+            layout.Feature("action", "float32", (7,))]
 
 
-def fake_shards(monkeypatch, fails: dict[str, set[int]], calls: list, views: tuple[str, ...] = ()):
+def fake_shards(monkeypatch, fails: dict[str, set[int]], calls: list, views: tuple[str, ...] = (),
+                before_issue_30: bool = False):
     """run_shard without simulation: draw `ep` of `task` fails (timeout) iff it is in fails[task]; the rest
     is the real writer, planner and finalizer. Runs in-process (workers 1). `views`: camera streams
-    (32 px, black frames) to add, for consumers that need them (policies)."""
-    features = FEATURES + [layout.Feature(f"observation.images.{v}", "video", (32, 32, 3)) for v in views]
+    (32 px, black frames) to add, for consumers that need them (policies). `before_issue_30`: shards as the
+    factory wrote them before it recorded observation.controller_target."""
+    features = [f for f in FEATURES if not (before_issue_30 and f.key == CONTROLLER_TARGET)]
+    features += [layout.Feature(f"observation.images.{v}", "video", (32, 32, 3)) for v in views]
 
     def run_shard(cfg_dict, plan_dict):
         cfg = factory.config_from_dict(cfg_dict)
@@ -29,7 +35,9 @@ def fake_shards(monkeypatch, fails: dict[str, set[int]], calls: list, views: tup
                 failed.append(summary)
             if ok or cfg.keep_failures:
                 n = 3 + ep % 2
+                # The target at rest on the tcp: what a still expert's frames hold.
                 frames = {"observation.state": np.full((n, 7), ep, np.float32), "action": np.zeros((n, 7), np.float32),
+                          CONTROLLER_TARGET: np.full((n, 6), ep, np.float32),
                           **{f"observation.images.{v}": np.zeros((n, 32, 32, 3), np.uint8) for v in views}}
                 meta = {"success": ok, "draw": {"episode_index": ep, "task": plan.task, "global_seed": cfg.seed}}
                 records.append(EpisodeRecord(plan.first_global_episode + ep - plan.episodes[0], plan.task_index,

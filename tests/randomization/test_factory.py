@@ -87,6 +87,33 @@ def test_small_dataset_validates_and_carries_its_draws(reference):
     assert all(len(f["sha256"]) == 64 for f in manifest["files"])
 
 
+def test_every_frame_records_the_controller_target_that_the_actions_move(reference):
+    """Issue 30: the controller's target before each frame's action, so a policy can learn targets and see
+    its preload (target - tcp): it starts on the tcp and moves by action x max_delta_pos_m per step."""
+    from tacsim.robot import ControllerConfig
+    from tasks.env import CONTROLLER_TARGET
+    out, _ = reference
+    r = DatasetReader(out)
+    assert r.info["features"][CONTROLLER_TARGET] == {"dtype": "float32", "shape": [6],
+                                                     "names": ["x", "y", "z", "rx", "ry", "rz"]}
+    c = ControllerConfig()
+    free_steps = 0
+    for e in r.episodes:
+        ep = r.episode(e)
+        ctrl, state, action = ep[CONTROLLER_TARGET], ep["observation.state"], ep["action"]
+        assert ctrl.dtype == np.float32 and ctrl.shape == (len(state), 6)
+        np.testing.assert_allclose(ctrl[0], state[0, :6], atol=1e-6)  # at reset the target sits on the tcp
+        # Where the clamp (the target at most max_pos_error_m from the tcp) did not bind, in free space,
+        # the next frame's target is this one's moved by the action; the last pair reaches the stored
+        # final ("hold") frame, the observation after the last step.
+        wanted = ctrl[:-1, :3] + action[:-1, :3] * c.max_delta_pos_m
+        unclamped = np.linalg.norm(wanted - state[:-1, :3], axis=1) < c.max_pos_error_m - 1e-4
+        free = unclamped & (ep["contact.environment"][:-1].ravel() == 0)
+        np.testing.assert_allclose(ctrl[1:, :3][free], wanted[free], atol=2e-6)
+        free_steps += int(free.sum())
+    assert free_steps > 10, free_steps
+
+
 # `tacsim generate` that kills itself with SIGKILL in the middle of writing shard 1: shard 0 has
 # landed (files and manifest), shard 1's frames parquet is already renamed into place, its next file
 # is still under its temporary name and it has no manifest. (A shard of failed episodes has only

@@ -48,6 +48,16 @@ def test_a_corpus_records_the_sensor_it_was_made_with(corpora):
     assert default["tacsim_sensor"]["id"] == sensor_model_id() and default["tacsim_generate"]["sensor"] is None
 
 
+def test_a_cmp_corpus_records_the_controller_target_too(corpora):
+    # Issue 30: in every mode (a CMP corpus does not need it, but one factory records one set of states).
+    from tasks.env import CONTROLLER_TARGET
+    r = DatasetReader(corpora[0] / "default")
+    assert r.info["features"][CONTROLLER_TARGET]["shape"] == [6]
+    ep = r.episode(0)
+    assert ep[CONTROLLER_TARGET].shape == (len(ep["observation.state"]), 6)
+    np.testing.assert_allclose(ep[CONTROLLER_TARGET][0], ep["observation.state"][0, :6], atol=1e-6)
+
+
 def test_the_same_episode_with_another_sensor_differs_only_in_touch(corpora):
     root, _ = corpora
     a, d = DatasetReader(root / "analytic").episode(0), DatasetReader(root / "default").episode(0)

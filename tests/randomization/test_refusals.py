@@ -68,3 +68,15 @@ def test_a_folder_started_by_another_command_says_no_shard_finished(tmp_path, mo
     with pytest.raises(ValueError, match=r"was started by \(no shard finished: a run killed early\) a different "
                                          r"generate command \(differs in seed\)"):
         generate(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out=str(out)), progress=False)
+
+
+def test_a_folder_of_shards_from_before_issue_30_is_not_resumed(tmp_path, monkeypatch):
+    # Same command, same versions, older code: kept, its shards would lack observation.controller_target
+    # beside new ones that record it.
+    cfg = GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=2, out=str(tmp_path / "g"), shard_size=1)
+    fake_shards(monkeypatch, {}, [], before_issue_30=True)
+    generate(cfg, progress=False)
+    fake_shards(monkeypatch, {}, [])
+    with pytest.raises(ValueError, match=r"holds shards made before observation.controller_target was recorded "
+                                         r"\(issue 30\); use another --out"):
+        generate(cfg, progress=False)

@@ -1,6 +1,8 @@
-"""`tacsim dataset info`: what a dataset holds, a hint when it does not validate, imported data told apart,
-and a closed pipe (`| head -1`) without a traceback (issue 33 item 6)."""
+"""`tacsim dataset info` (and validate): what a dataset holds, a hint when it does not validate, imported data
+told apart, a corpus from before issue 30 named, and a closed pipe (`| head -1`) without a traceback (issue 33
+item 6)."""
 
+import json
 import subprocess
 import sys
 
@@ -8,10 +10,13 @@ import numpy as np
 import pytest
 
 from randomization.dataset import layout
+from randomization.dataset.info import dataset_info
+from randomization.dataset.validate import notes, validate
 from randomization.dataset.writer import EpisodeRecord, finalize, write_shard
 from randomization.factory import GenerateConfig, generate
 from tacsim.cli.main import main
-from tests.randomization.fake_factory import fake_shards
+from tasks.env import CONTROLLER_TARGET
+from tests.randomization.fake_factory import FEATURES, fake_shards
 
 
 @pytest.fixture()
@@ -32,6 +37,46 @@ def test_a_truncated_dataset_exits_1_with_the_validate_hint(dataset, capsys):
     assert "NOT VALID: 1 problem(s)" in out and f"run `tacsim dataset validate {dataset}`" in out
 
 
+STALE = ("made before observation.controller_target was recorded (issue 30): policies cannot train on it (CMP "
+         "pre-training can); regenerate it with `tacsim generate` into a new --out")
+
+
+def test_a_corpus_from_before_issue_30_is_named_but_still_valid(tmp_path, monkeypatch, capsys):
+    # A note, not a problem: it is still a LeRobot dataset, and a CMP corpus never reads the target.
+    fake_shards(monkeypatch, {}, [], before_issue_30=True)
+    old = tmp_path / "old"
+    generate(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=2, out=str(old)), progress=False)
+    assert main(["dataset", "validate", str(old)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"note: meta/info.json: {STALE} (in this folder its old shards count as done)"
+    assert json.loads(out[-1]) == {"dir": str(old), "valid": True, "problems": 0, "notes": 1}
+    assert main(["dataset", "info", str(old)]) == 0
+    out = capsys.readouterr().out
+    assert f"note: meta/info.json: {STALE}" in out and "NOT VALID" not in out
+
+
+def test_a_current_corpus_has_no_note(dataset, capsys):
+    assert main(["dataset", "validate", str(dataset)]) == 0
+    out = capsys.readouterr().out
+    assert "note:" not in out and json.loads(out.splitlines()[-1])["notes"] == 0
+    assert dataset_info(dataset)["notes"] == 0
+
+
+def test_a_corpus_mixing_shards_from_before_and_after_issue_30_does_not_validate(tmp_path):
+    # What resuming an old run with new code, or merging an old corpus with a new one, would have made.
+    root = tmp_path / "mixed"
+    for shard, feats in enumerate((FEATURES, [f for f in FEATURES if f.key != CONTROLLER_TARGET])):
+        ep = EpisodeRecord(shard, 0, "do it", {f.key: np.zeros((3, *f.shape), np.float32) for f in feats},
+                           {"success": True})
+        write_shard(root, shard, [ep], feats, 20.0, {"task": "tacsim/PegInHole-v0"})
+    finalize(root)
+    problems = validate(root)
+    assert len(problems) == 1 and problems[0].startswith(
+        "meta/manifests/shard-000001.json: shard(s) [1] were made before observation.controller_target was "
+        "recorded (issue 30), shard(s) [0] record it: LeRobot cannot load")
+    assert notes(root) == []  # the problem says it; no second line
+
+
 def test_imported_episodes_are_counted_by_instruction_with_no_success_rate(tmp_path, capsys):
     feats = [layout.Feature("observation.state", "float32", (7,)), layout.Feature("action", "float32", (7,))]
     eps = [EpisodeRecord(i, 0, "insert the plug", {"observation.state": np.zeros((3, 7), np.float32),
@@ -42,6 +87,8 @@ def test_imported_episodes_are_counted_by_instruction_with_no_success_rate(tmp_p
     assert main(["dataset", "info", str(tmp_path / "real")]) == 0
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("insert the plug"))
     assert row.split()[3:6] == ["2", "0", "-"] and "no expert outcome" in row  # was "?" and "100%"
+    # A real recording has no impedance target: not named as a stale tacsim corpus.
+    assert notes(tmp_path / "real") == [] and dataset_info(tmp_path / "real")["notes"] == 0
 
 
 def test_a_closed_pipe_ends_quietly(dataset):

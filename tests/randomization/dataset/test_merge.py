@@ -60,3 +60,15 @@ def test_merge_takes_out_like_every_verb_and_the_old_spelling_with_a_note(source
     (foreign / "notes.txt").write_text("mine")
     assert main(["dataset", "merge", str(a), "--out", str(foreign)]) == 2
     assert "holds files tacsim did not write there (notes.txt)" in capsys.readouterr().err
+
+
+def test_a_corpus_from_before_issue_30_is_not_merged_with_a_current_one(sources, tmp_path, monkeypatch):
+    # The merge would declare observation.controller_target for frames that lack it: LeRobot cannot load it.
+    a, _ = sources
+    fake_shards(monkeypatch, {}, [], before_issue_30=True)
+    old = tmp_path / "old"
+    generate(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out=str(old)), progress=False)
+    with pytest.raises(ValueError, match=f"{old} was made before observation.controller_target was recorded "
+                                         rf"\(issue 30\), {a} records it: regenerate the older corpus"):
+        merge(tmp_path / "m", [a, old])
+    assert not (tmp_path / "m").exists()
