@@ -34,7 +34,8 @@ from typing import Callable
 # demos / cmp-corpus 5, eval 2: issue 29's success test (tasks.outcome.SUCCESS_TEST_VERSION 2: a part let go
 # that fell into place is dropped_part; PegTransfer's red target post and its expert's slower, held lift).
 # demos / cmp-corpus 6: every frame records observation.controller_target (issue 30).
-STAGE_VERSIONS = {"demos": 6, "cmp-corpus": 6, "tactile-ae": 1, "cmp": 1, "policy": 1, "eval": 2, "primitives": 1}
+# policy 2, eval 3: policies predict controller targets and a gripper bit, with per-task stats (issue 30).
+STAGE_VERSIONS = {"demos": 6, "cmp-corpus": 6, "tactile-ae": 1, "cmp": 1, "policy": 2, "eval": 3, "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt",
            "policy": "policy.pt", "eval": "eval", "primitives": "primitives.npz"}

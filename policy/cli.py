@@ -75,6 +75,10 @@ def register(sub) -> None:
     pol.add_argument("--task", default=None, help="train on this task only (default: one policy over every task)")
     pol.add_argument("--horizon", type=int, default=None, help="actions per chunk H (default 16)")
     pol.add_argument("--n-action-steps", type=int, default=None, help="actions executed before re-planning (default 8)")
+    pol.add_argument("--action-space", choices=("target", "delta"), default="target",
+                     help="target: the controller target after each action and a gripper bit, with the preload in "
+                          "the state (default; docs/policy.md); delta: the env's delta action (the interface before "
+                          "issue 30, to compare)")
     pol.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint at --out and start over")
     pol.add_argument("--quiet", action="store_true", help="no progress bar")
     pol.set_defaults(func=run_train_policy)
@@ -193,7 +197,7 @@ def run_train_policy(args) -> int:
 
     PC.check_method(args.method)
     _check_steps(args)
-    cfg = PC.method_config(args.method, args.preset)
+    cfg = PC.method_config(args.method, args.preset, args.action_space)
     over = {k: v for k, v in (("horizon", args.horizon), ("n_action_steps", args.n_action_steps)) if v is not None}
     if over:
         cfg = PC.replace(cfg, **over)
@@ -224,11 +228,11 @@ def policy_info(path) -> dict:
            "params_frozen": count_parameters(p.model.frozen, False) if p.model.frozen is not None else 0,
            "views": list(cfg.obs.views), "image_size": cfg.obs.image_size, "camera_size": run["camera_size"],
            "tactile": cfg.tactile.kind, "horizon": cfg.horizon, "n_action_steps": cfg.n_action_steps,
-           "width": cfg.token_width,
+           "action_space": cfg.action_space, "width": cfg.token_width,
            "frozen": None if frozen is None else {k: frozen[k] for k in ("kind", "path", "sha256")},
            "data": run["dataset"]["path"], "episodes": run["dataset"]["episodes"], "frames": run["dataset"]["frames"],
            "val_episodes": run["val_episodes"], "global_seeds": run["dataset"]["global_seeds"],
-           "instructions": run["instructions"], "stats": run["stats"]}
+           "instructions": run["instructions"], "stats_tasks": run["stats_tasks"], "stats": run["stats"]}
     mpath = Path(str(path) + ".metrics.json")
     if mpath.is_file():
         out["metrics"] = json.loads(mpath.read_text())["metrics"]

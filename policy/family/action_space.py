@@ -333,6 +333,12 @@ class GripperSnap:
         """Forget the state (a new episode)."""
         self._open = None
 
+    def copy(self) -> "GripperSnap":
+        """A snap in the same state (to read a chunk ahead without advancing this one)."""
+        out = GripperSnap(self.config)
+        out._open = None if self._open is None else np.array(self._open, copy=True)
+        return out
+
     def __call__(self, p_open):
         c = self.config
         p = np.asarray(p_open, np.float64)

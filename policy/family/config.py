@@ -202,11 +202,22 @@ class PolicyTrainConfig:
             raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
 
 
+ACTION_SPACES = ("target", "delta")
+# The state each action space reads: policy.family.action_space.policy_state (TCP, gripper, preload) or the
+# env's observation.state.
+STATE_DIMS = {"target": 13, "delta": 7}
+
+
 @dataclass(frozen=True)
 class PolicyConfig:
     """One method: trunk (vla | dp), observation encoder, tactile pathway, chunking.
 
     horizon: actions per chunk (H); n_action_steps: executed before re-planning.
+    action_space: "target" (issue 30): the policy predicts the controller target after each action
+        (policy.family.action_space, frame "base") and a gripper bit snapped with hysteresis, and reads a
+        13-d state with the preload; "delta": the env's own 7-d delta action and the 7-d state (the
+        interface before issue 30, kept to measure the two against each other).
+    gripper_open_above, gripper_close_below: the gripper snap's hysteresis ("target" only).
     """
 
     method: str = "vla"
@@ -218,9 +229,21 @@ class PolicyConfig:
     horizon: int = 16
     n_action_steps: int = 8
     action_dim: int = 7
-    state_dim: int = 7
+    state_dim: int = 13
+    action_space: str = "target"
+    gripper_open_above: float = 0.7
+    gripper_close_below: float = 0.3
 
     def __post_init__(self):
+        if self.action_space not in ACTION_SPACES:
+            raise ConfigError(f"action_space must be one of {ACTION_SPACES}, got {self.action_space!r}")
+        want = STATE_DIMS[self.action_space]
+        if self.state_dim != want:
+            raise ConfigError(f"action_space {self.action_space!r} reads a {want}-d state, got state_dim "
+                              f"{self.state_dim}")
+        if not 0.0 <= self.gripper_close_below <= self.gripper_open_above <= 1.0:
+            raise ConfigError("gripper thresholds need 0 <= gripper_close_below <= gripper_open_above <= 1, got "
+                              f"{self.gripper_close_below} and {self.gripper_open_above}")
         if self.trunk not in ("vla", "dp"):
             raise ConfigError(f"trunk must be vla or dp, got {self.trunk!r}")
         if (self.trunk == "vla") != (self.vla is not None) or (self.trunk == "dp") != (self.dp is not None):
@@ -351,8 +374,8 @@ def check_method(method: str) -> None:
         raise UnknownMethodError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
 
 
-def method_config(method: str, preset: str = "cpu") -> PolicyConfig:
-    """The resolved config of a method at a preset.
+def method_config(method: str, preset: str = "cpu", action_space: str = "target") -> PolicyConfig:
+    """The resolved config of a method at a preset (and action space, PolicyConfig.action_space).
 
     Raises:
         UnknownMethodError: `method` is not one of METHODS.
@@ -361,9 +384,13 @@ def method_config(method: str, preset: str = "cpu") -> PolicyConfig:
     check_method(method)
     trunk, kind, over = _REGISTRY[method]
     tac = tactile_token_preset(preset, kind, **over)
+    if action_space not in ACTION_SPACES:
+        raise ConfigError(f"action_space must be one of {ACTION_SPACES}, got {action_space!r}")
+    space = {"action_space": action_space, "state_dim": STATE_DIMS[action_space]}
     if trunk == "vla":
-        return PolicyConfig(method=method, trunk="vla", obs=obs_preset(preset), tactile=tac, vla=vla_preset(preset))
-    return PolicyConfig(method=method, trunk="dp", obs=obs_preset(preset), tactile=tac, dp=dp_preset(preset))
+        return PolicyConfig(method=method, trunk="vla", obs=obs_preset(preset), tactile=tac, vla=vla_preset(preset),
+                            **space)
+    return PolicyConfig(method=method, trunk="dp", obs=obs_preset(preset), tactile=tac, dp=dp_preset(preset), **space)
 
 
 def replace(cfg, **kw):

@@ -4,8 +4,14 @@ Like policy.pretrain.data.CMPFrames, everything is decoded once and kept as uint
 DataLoader workers on a 2-core machine); a batch is one indexing operation.
 
     images    (N, V, 3, S, S) uint8, the policy's views at its image size
-    state, action (N, 7) float; chunks: rows t..t+H-1 of the same episode, past its end the last
-              action repeated and `action_is_pad` set (LeRobot's convention, as ActionChunkDataset)
+    state     (N, S) float: action space "target": policy.family.action_space.policy_state (TCP with the
+              rotation from the hand-down pose, gripper opening, preload = controller target - TCP), S = 13;
+              "delta": the env's observation.state, S = 7
+    action    (N, 7) float: "target": the controller target after the frame's action (frame "base") and the
+              gripper bit, policy.family.action_space.frame_labels; "delta": the env action. Chunks: rows
+              t..t+H-1 of the same episode, past its end the last row repeated and `action_is_pad` set
+              (LeRobot's convention, as ActionChunkDataset)
+    stats_row (N,) the row of the per-task normalisation stats (one per task, `stats_tasks` in row order)
     previous  row t-1 of the same episode (row t at an episode's start): Diffusion Policy's 2nd obs step
     tactile   the pathway's per-frame features: the normalised image's uint8 frames (T-ResNet), or the
               frozen CMP / AE outputs, computed once per (dataset, checkpoint) and cached on disk
@@ -32,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from policy.family.action_space import frame_labels, policy_state
 from policy.family.config import PolicyConfig
 from policy.family.instruction import encode_instructions
 from policy.pretrain.config import TactileNormConfig
@@ -39,6 +46,7 @@ from policy.pretrain.data import (PREV_ACTION_KEY, STATE_KEY, TACTILE_KEY, Strea
                                   resize_frames)
 
 ACTION_KEY = "action"
+CONTROLLER_KEY = "observation.controller_target"  # tasks.env.CONTROLLER_TARGET
 CACHE_VERSION = 1
 
 
@@ -96,6 +104,13 @@ def check_policy_streams(reader, cfg: PolicyConfig, frozen_views: tuple[str, ...
             problems.append(f"missing {key!r}")
         elif list(reader.features[key]["shape"]) != [7]:
             problems.append(f"{key!r} has shape {reader.features[key]['shape']}, the policy expects [7]")
+    if cfg.action_space == "target":
+        if CONTROLLER_KEY not in reader.numeric_keys:
+            problems.append(f"missing {CONTROLLER_KEY!r}, which action space 'target' learns from (a corpus made "
+                            "before issue 30 lacks it: regenerate it with `tacsim generate`, or train with the "
+                            "old interface, action_space 'delta')")
+        elif list(reader.features[CONTROLLER_KEY]["shape"]) != [6]:
+            problems.append(f"{CONTROLLER_KEY!r} has shape {reader.features[CONTROLLER_KEY]['shape']}, expected [6]")
     for v in dict.fromkeys((*cfg.obs.views, *frozen_views)):
         key = f"observation.images.{v}"
         if key not in reader.video_keys:
@@ -182,8 +197,13 @@ class PolicyData:
             ep = reader.episode(e)
             n = len(ep["frame_index"])
             imgs.append(torch.stack([resize_frames(ep[f"observation.images.{v}"], s, s) for v in cfg.obs.views], 1))
-            state.append(np.asarray(ep[STATE_KEY], np.float32).reshape(n, -1))
-            action.append(np.asarray(ep[ACTION_KEY], np.float32).reshape(n, -1))
+            st = np.asarray(ep[STATE_KEY], np.float64).reshape(n, -1)
+            act = np.asarray(ep[ACTION_KEY], np.float64).reshape(n, -1)
+            if cfg.action_space == "target":
+                ctrl = np.asarray(ep[CONTROLLER_KEY], np.float64).reshape(n, -1)
+                st, act = policy_state(st, ctrl), frame_labels(ctrl, act)
+            state.append(st.astype(np.float32))
+            action.append(act.astype(np.float32))
             task.append(np.asarray(ep["task_index"]).reshape(-1))
             epi.append(np.full(n, e))
             frame.append(np.arange(n))
@@ -207,6 +227,11 @@ class PolicyData:
         self.episode = np.concatenate(epi).astype(np.int64)
         self.frame = np.concatenate(frame).astype(np.int64)
         self.instructions = {int(t): names.get(int(t), f"task {int(t)}") for t in np.unique(self.task)}
+        # One row of normalisation stats per task, in task-index order; the runtime finds its row by the
+        # instruction (the env's `task`).
+        task_ids = sorted(self.instructions)
+        self.stats_tasks = [self.instructions[t] for t in task_ids]
+        self.stats_row = torch.as_tensor(np.searchsorted(np.asarray(task_ids), self.task), dtype=torch.long)
         # Row arithmetic for chunks and the previous observation, within each episode.
         starts = np.r_[0, np.flatnonzero(np.diff(self.episode)) + 1]
         ends = np.r_[starts[1:], len(self.episode)] - 1
@@ -259,13 +284,22 @@ class PolicyData:
         return len(self.episode)
 
     def stats(self, rows: np.ndarray) -> dict:
-        """q01 / q99 per dimension of actions and state over `rows` (the training frames)."""
+        """q01 / q99 per task and dimension of actions and state over `rows` (the training frames).
+
+        Returns {"action_lo", "action_hi", "state_lo", "state_hi"}: (len(stats_tasks) + 1, dim) arrays, row i
+        task stats_tasks[i] and the last row all training frames pooled (for a task the policy never trained
+        on: `tacsim eval` warns that such episodes measure transfer). A task without training frames (all of
+        its episodes held out) gets the pooled stats too."""
         r = torch.as_tensor(rows, dtype=torch.long)
-        a, s = self.action[r], self.state[r]
         q = torch.tensor([0.01, 0.99])
-        qa, qs = torch.quantile(a, q, dim=0), torch.quantile(s, q, dim=0)
-        return {"action_lo": qa[0].numpy(), "action_hi": qa[1].numpy(), "state_lo": qs[0].numpy(),
-                "state_hi": qs[1].numpy()}
+        out = {k: [] for k in ("action_lo", "action_hi", "state_lo", "state_hi")}
+        for i in range(len(self.stats_tasks) + 1):
+            mine = r[self.stats_row[r] == i]
+            mine = mine if len(mine) else r
+            qa, qs = torch.quantile(self.action[mine], q, dim=0), torch.quantile(self.state[mine], q, dim=0)
+            for k, v in (("action_lo", qa[0]), ("action_hi", qa[1]), ("state_lo", qs[0]), ("state_hi", qs[1])):
+                out[k].append(v.numpy())
+        return {k: np.stack(v) for k, v in out.items()}
 
     def chunk_rows(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Rows (B, H) of each frame's action chunk (clamped to its episode) and the padding mask."""
@@ -284,13 +318,14 @@ class PolicyData:
         idx = torch.as_tensor(np.asarray(idx), dtype=torch.long)
         cfg = self.cfg
         rows, _ = self.chunk_rows(idx)
+        srow = self.stats_row[idx]
         if cfg.trunk == "dp":
             obs_rows = torch.stack([self.prev_row[idx], idx], 1)  # n_obs_steps = 2: t-1, t
             images = self.images[obs_rows].float() / 255.0
-            state = model.normalize_state(self.state[obs_rows])
+            state = model.normalize_state(self.state[obs_rows], srow)
         else:
             images = self.images[idx].float() / 255.0
-            state = model.normalize_state(self.state[idx])
+            state = model.normalize_state(self.state[idx], srow)
         if augment is not None:
             images = augment(images)
         ids = [self._instr[int(t)] for t in self.task[idx.numpy()]]
@@ -298,5 +333,5 @@ class PolicyData:
         instr = torch.zeros((len(ids), length), dtype=torch.long)
         for i, x in enumerate(ids):
             instr[i, :min(len(x), length)] = x[:length]
-        return {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0,
-                "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.action[rows])}
+        return {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0, "stats_row": srow,
+                "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.action[rows], srow)}

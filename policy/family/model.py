@@ -3,11 +3,14 @@
 Batches are dicts of tensors (built by policy.family.data in training, policy.family.runtime online):
 
     images        (B, V, 3, S, S) float in [0, 1] (VLA), (B, n_obs_steps, V, 3, S, S) (DP)
-    state         (B, 7) (VLA), (B, n_obs_steps, 7) (DP): normalised with the q01/q99 stats
+    state         (B, S) (VLA), (B, n_obs_steps, S) (DP): normalised with the q01/q99 stats; S = cfg.state_dim
+                  (13 for action space "target": TCP, gripper, preload; 7 for "delta")
+    stats_row     (B,) long: the row of the per-task stats each sample is normalised with
     instr_ids, instr_valid   (B, L) UTF-8 byte ids and their mask (policy.family.instruction)
     tactile       the pathway's features (policy.family.tactile_tokens):
                   {"tactile"} | {"z"} | {"logvar", "q", "h", "code"}
-    actions       (B, H, 7) normalised action chunk (training only)
+    actions       (B, H, 7) normalised chunk (training only): controller targets + gripper bit ("target") or
+                  env delta actions ("delta")
 
 The state enters the VLA as one token in the prefix (a linear embedding of the normalised 7-d state),
 not pi0.5's 256-bin discretised text tokens: one token instead of seven, no shared text vocabulary
@@ -16,6 +19,9 @@ text-like state (reusing the VLM's tokenizer) does not apply.
 
 Action and state normalisation: x -> 2 (x - q01) / (q99 - q01) - 1 per dimension (openpi's quantile
 normalisation), with q01 / q99 of the training frames kept as buffers, so they travel with the weights.
+The stats are per task (one row per task of the training set, issue 30): pooled over five tasks, the
+free-space moves of one set the ranges and a spiral search's millimetres vanish below the network's error.
+A dimension constant within a task (q01 == q99) normalises to -1 and comes back exactly.
 Normalised values are clipped to [-NORM_CLIP, NORM_CLIP]: expert corpora have rare spikes far outside
 the 1-99 % range (a rotation delta of -1.0 where q01 is -0.03 gives -55), and one such target would
 dominate a batch's loss (openpi does not clip; Diffusion Policy's clip_sample bounds its samples to
@@ -42,7 +48,7 @@ class PolicyModel(nn.Module):
     """Every method's network. `frozen` is the CMP / tactile AE the pathway reads (None for the others)."""
 
     def __init__(self, cfg: PolicyConfig, frozen: FrozenTactile | None = None, *, latent_shape=None,
-                 primitive_dim=None):
+                 primitive_dim=None, stats_rows: int = 1):
         super().__init__()
         self.cfg = cfg
         self.is_vla = cfg.trunk == "vla"
@@ -52,7 +58,7 @@ class PolicyModel(nn.Module):
         self.frozen = frozen
         a, s = cfg.action_dim, cfg.state_dim
         for name, dim in (("action_lo", a), ("action_hi", a), ("state_lo", s), ("state_hi", s)):
-            self.register_buffer(name, torch.full((dim,), -1.0 if name.endswith("lo") else 1.0))
+            self.register_buffer(name, torch.full((stats_rows, dim), -1.0 if name.endswith("lo") else 1.0))
         if self.is_vla:
             self.instruction = InstructionEmbedding(w, cfg.vla.max_instruction_bytes)
             self.state_proj = nn.Linear(s, w)
@@ -66,9 +72,10 @@ class PolicyModel(nn.Module):
     # ------------------------------------------------------------ normalisation
 
     def set_stats(self, stats: dict) -> None:
-        """Copy q01 / q99 of actions and state (numpy or tensors) into the buffers."""
+        """Copy q01 / q99 of actions and state (numpy or tensors; (rows, dim): one row per task) into the buffers."""
         for key in ("action_lo", "action_hi", "state_lo", "state_hi"):
-            getattr(self, key).copy_(torch.as_tensor(stats[key], dtype=torch.float32))
+            v = torch.as_tensor(stats[key], dtype=torch.float32)
+            getattr(self, key).copy_(v.reshape(getattr(self, key).shape))
 
     @staticmethod
     def _norm(x, lo, hi):
@@ -78,14 +85,20 @@ class PolicyModel(nn.Module):
     def _unnorm(x, lo, hi):
         return (x + 1.0) / 2.0 * (hi - lo).clamp(min=1e-6) + lo
 
-    def normalize_actions(self, a):
-        return self._norm(a, self.action_lo, self.action_hi)
+    @staticmethod
+    def _rows(buf: torch.Tensor, rows: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """The stats rows of a batch, shaped to broadcast against x (B, ..., D)."""
+        r = buf[torch.as_tensor(rows, dtype=torch.long).reshape(-1)]
+        return r.view(len(r), *([1] * (x.dim() - 2)), r.shape[-1])
 
-    def unnormalize_actions(self, a):
-        return self._unnorm(a, self.action_lo, self.action_hi)
+    def normalize_actions(self, a, rows):
+        return self._norm(a, self._rows(self.action_lo, rows, a), self._rows(self.action_hi, rows, a))
 
-    def normalize_state(self, s):
-        return self._norm(s, self.state_lo, self.state_hi)
+    def unnormalize_actions(self, a, rows):
+        return self._unnorm(a, self._rows(self.action_lo, rows, a), self._rows(self.action_hi, rows, a))
+
+    def normalize_state(self, s, rows):
+        return self._norm(s, self._rows(self.state_lo, rows, s), self._rows(self.state_hi, rows, s))
 
     # ------------------------------------------------------------ conditioning
 

@@ -6,10 +6,20 @@ The loaded policy rebuilds the method from the checkpoint's resolved config, loa
 - the previous observation's images and state (Diffusion Policy's two observation steps; at an
   episode's first step the current one is repeated, as the training rows are clamped);
 - the episode's first K tactile frames (the online no-contact background, policy.family.data);
-- the CMP's previous action: the action executed before this observation, i.e. the planned chunk's
-  entry for this step (zeros at the episode's start, as the factory records
-  `observation.previous_action`); for a CMP trained on state differences, state_t - state_{t-1}.
-  This assumes the evaluator executes the chunk's actions in order, one per `observe` / `act`.
+- the CMP's previous action: the env action executed before this observation (zeros at the episode's
+  start, as the factory records `observation.previous_action`): with action space "delta" the planned
+  chunk's entry for this step; with "target" the env action that moved the observed controller target
+  from the previous observation's to this one's (policy.family.action_space.env_action: the executed
+  action after the env's clamp, where the corpus recorded the expert's command before it; the gripper
+  as +-1 from the bit). For a CMP trained on state differences, state_t - state_{t-1}.
+  This assumes the evaluator executes the chunk's entries in order, one per `observe` / `act`.
+
+Action space "target" (issue 30): the state is policy.family.action_space.policy_state of the observation
+(the preload read from `observation.controller_target`), normalised with the stats row of the episode's
+task (found by the instruction, `obs["task"]`; a task it never trained on reads the stats of all its tasks
+pooled); a chunk is un-normalised with the same row, its targets
+returned as PolicyOutput.targets (base-frame poses) and its gripper entries snapped with hysteresis
+(GripperSnap) in order, continuing from the state the executed entries of the previous chunk left.
 
 All sampling noise comes from a generator seeded by `reset(seed)`: the same seed and observations
 give the same actions.
@@ -22,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from policy.family import action_space as AS
 from policy.family import config as PC
 from policy.family.instruction import encode_instructions
 from policy.interface import ObsRequirements, PolicyOutput
@@ -31,6 +42,9 @@ from policy.pretrain.trainer import CheckpointError, _load_weights, load_checkpo
 
 TACTILE_KEY = "observation.tactile.image"
 STATE_KEY = "observation.state"
+CONTROLLER_KEY = "observation.controller_target"
+
+
 
 
 class LoadedPolicy:
@@ -56,6 +70,10 @@ class LoadedPolicy:
         self._frozen_norm = PC.from_dict(TactileNormConfig, fr["norm"]) if fr else None
         self._frozen_images = (tuple(fr["views"]), fr["image_size"]) if fr and fr["kind"] == "cmp" else None
         self._tres_norm = TactileNormConfig(height=cfg.tactile.tresnet_height, width=cfg.tactile.tresnet_width_px)
+        self.targets = cfg.action_space == "target"
+        self.stats_tasks = list(run["stats_tasks"])
+        self._space = AS.ActionSpaceConfig(gripper_open_above=cfg.gripper_open_above,
+                                           gripper_close_below=cfg.gripper_close_below)
         self.reset(0)
 
     # ------------------------------------------------------------ interface
@@ -64,6 +82,8 @@ class LoadedPolicy:
         self._gen = torch.Generator().manual_seed(int(seed))
         self._prev_obs = None
         self._chunk, self._since = None, 0
+        self._p_open = None  # the chunk's gripper outputs, for the snap ("target")
+        self._snap = AS.GripperSnap(self._space)
         self._prev_action = np.zeros(self.cfg.action_dim, np.float32)
         self._tactile_first: dict[tuple, list] = {}
         self._n = 0
@@ -76,29 +96,49 @@ class LoadedPolicy:
         batch = self._batch(cur)
         with torch.no_grad():
             pred, diag = self.model.sample(batch, self._gen)
-            actions = self.model.unnormalize_actions(pred)[0].clamp(-1.0, 1.0).numpy().astype(np.float32)
-        self._chunk, self._since = actions, 0
+            out = self.model.unnormalize_actions(pred, batch["stats_row"])[0].double().numpy()
         info = {}
         for k, v in diag.items():
             info[k] = int(v[0]) if k == "code" else float(v[0])
-        return PolicyOutput(actions=actions, info=info)
+        if not self.targets:
+            actions = np.clip(out, -1.0, 1.0).astype(np.float32)
+            self._chunk, self._since = actions, 0
+            return PolicyOutput(actions=actions, info=info)
+        # The bits the executed entries get, in order, from the state the previous chunk's executed ones left;
+        # the snap itself advances in _see as each entry is executed.
+        ahead = self._snap.copy()
+        bits = np.array([ahead(p) for p in out[:, 6]], np.float64)
+        targets = np.concatenate([AS.from_policy_pose(out[:, :6]), bits[:, None]], axis=1)
+        self._chunk, self._p_open, self._since = targets, out[:, 6].copy(), 0
+        return PolicyOutput(targets=targets, info=info)
 
     # ------------------------------------------------------------ history
 
     def _see(self, obs: dict) -> dict:
         """Record one observation; returns its network-ready pieces (images, state, tactile, prev action)."""
         state = np.asarray(obs[STATE_KEY], np.float32).reshape(-1)
+        ctrl = np.asarray(obs[CONTROLLER_KEY], np.float64).reshape(-1) if self.targets else None
         if self._n > 0:
+            if self._chunk is not None:
+                # One entry of the chunk was executed since the previous observation.
+                j = min(self._since, len(self._chunk) - 1)
+                if self.targets:
+                    self._snap(self._p_open[j])
+                    executed = AS.env_action(ctrl, self._prev_obs["ctrl"], self._chunk[j, 6], self._space)
+                else:
+                    executed = self._chunk[j]
+                self._since += 1
             if self.run.get("prev_action_source") == PREV_ACTION_KEY:
                 if self._chunk is not None:
-                    self._prev_action = self._chunk[min(self._since, len(self._chunk) - 1)]
-                    self._since += 1
+                    self._prev_action = np.asarray(executed, np.float32)
             else:
                 self._prev_action = state - self._prev_obs["state_raw"]
         s = self.cfg.obs.image_size
         images = torch.stack([resize_frames(np.asarray(obs[f"observation.images.{v}"])[None], s, s)[0]
                               for v in self.cfg.obs.views])
-        cur = {"images": images, "state_raw": state, "prev_action": self._prev_action.copy(), "obs": obs}
+        policy_state = (AS.policy_state(state, ctrl).astype(np.float32) if self.targets else state)
+        cur = {"images": images, "state_raw": state, "state": policy_state, "ctrl": ctrl,
+               "prev_action": self._prev_action.copy(), "obs": obs}
         if self.cfg.tactile.kind != "none":
             # Every observation (observe or act) counts towards the episode's first-K background frames.
             cur["tactile"] = {norm: self._normalized_tactile(np.asarray(obs[TACTILE_KEY]), norm)
@@ -122,12 +162,13 @@ class LoadedPolicy:
 
     def _batch(self, cur: dict) -> dict:
         m, cfg = self.model, self.cfg
+        row = torch.tensor([self._stats_row(str(cur["obs"].get("task", "")))])
         if cfg.trunk == "dp":
             images = torch.stack([cur["prev"]["images"], cur["images"]])[None].float() / 255.0
-            state = m.normalize_state(torch.as_tensor(np.stack([cur["prev"]["state_raw"], cur["state_raw"]]))[None])
+            state = m.normalize_state(torch.as_tensor(np.stack([cur["prev"]["state"], cur["state"]]))[None], row)
         else:
             images = cur["images"][None].float() / 255.0
-            state = m.normalize_state(torch.as_tensor(cur["state_raw"])[None])
+            state = m.normalize_state(torch.as_tensor(cur["state"])[None], row)
         ids, valid = encode_instructions([str(cur["obs"].get("task", ""))], m.instruction.max_bytes)
         tactile = {}
         kind = cfg.tactile.kind
@@ -141,7 +182,15 @@ class LoadedPolicy:
                 frames = [np.asarray(cur["obs"][f"observation.images.{v}"])[None] for v in views]
                 cams = torch.stack([resize_frames(f, size, size)[0] for f in frames])[None].float() / 255.0
             tactile = m.frozen(cams, torch.as_tensor(cur["prev_action"])[None], x)
-        return {"images": images, "state": state, "instr_ids": ids, "instr_valid": valid, "tactile": tactile}
+        return {"images": images, "state": state, "instr_ids": ids, "instr_valid": valid, "tactile": tactile,
+                "stats_row": row}
+
+    def _stats_row(self, instruction: str) -> int:
+        """The normalisation stats row of the episode's task, by its instruction; a task the policy never trained
+        on reads the pooled row (the last; `tacsim eval` warns that such episodes measure transfer)."""
+        if instruction in self.stats_tasks:
+            return self.stats_tasks.index(instruction)
+        return len(self.stats_tasks)
 
 
 def load(path: str | Path) -> LoadedPolicy:
@@ -156,10 +205,13 @@ def load(path: str | Path) -> LoadedPolicy:
     if ck["kind"] != KIND:
         raise CheckpointError(f"{path} holds a {ck['kind']} checkpoint, not a policy: pass a `tacsim train policy` "
                               "checkpoint")
-    cfg = PC.from_dict(PC.PolicyConfig, ck["config"]["model"])
     run = ck["config"]["run"]
+    if "stats_tasks" not in run:
+        raise CheckpointError(f"{path} was trained before issue 30 (delta actions on the hidden controller target, "
+                              "pooled stats): retrain it with `tacsim train policy`")
+    cfg = PC.from_dict(PC.PolicyConfig, ck["config"]["model"])
     frozen = _frozen_from_state(cfg, run, ck["inference_model"])
-    model = build_model(cfg, frozen, run.get("frozen"))
+    model = build_model(cfg, frozen, run.get("frozen"), len(run["stats_tasks"]) + 1)
     _load_weights(model, ck["inference_model"], path)
     pol = LoadedPolicy(model, cfg, run, path)
     pol.step = int(ck["step"])

@@ -161,8 +161,18 @@ def _episodes_for_task(root, task: str | None) -> list[int] | None:
     return eps
 
 
-def build_model(cfg: PC.PolicyConfig, frozen: FrozenTactile | None, frozen_info: dict | None) -> PolicyModel:
-    kw = {}
+def _saved_config(ck: dict):
+    """The checkpoint's model config, or None where this version cannot read it (one from before issue 30)."""
+    try:
+        return PC.from_dict(PC.PolicyConfig, ck["config"]["model"])
+    except PC.ConfigError:
+        return None
+
+
+def build_model(cfg: PC.PolicyConfig, frozen: FrozenTactile | None, frozen_info: dict | None,
+                stats_rows: int = 1) -> PolicyModel:
+    """The method's network; `stats_rows`: rows of normalisation stats (the training set's tasks, and pooled)."""
+    kw = {"stats_rows": stats_rows}
     if frozen_info is not None:
         kw["latent_shape"] = tuple(frozen_info["latent_shape"])
         kw["primitive_dim"] = frozen_info.get("primitive_dim")
@@ -237,8 +247,9 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     _check_tactile_size(finfo, pdata.tactile_hw)
     tr, va = split_episodes(pdata.episode, t.val_fraction, t.seed)
     va = va if len(va) else tr
-    model = build_model(cfg, frozen, finfo)
-    model.set_stats(pdata.stats(tr))
+    model = build_model(cfg, frozen, finfo, len(pdata.stats_tasks) + 1)
+    stats = pdata.stats(tr)
+    model.set_stats(stats)
     if cfg.tactile.kind == "restac":
         model.tactile.set_logvar_stats(pdata.tactile["logvar"][torch.as_tensor(tr)])
     views = [v for v in ("base", "side", "wrist") if v in set(cfg.obs.views) | set(finfo["views"] if finfo else [])]
@@ -253,7 +264,9 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
            "prev_action_source": pdata.prev_action_source, "instructions": pdata.instructions,
            "train_frames": int(len(tr)), "val_frames": int(len(va)),
            "val_episodes": sorted(set(pdata.episode[va].tolist())),
-           "stats": {k: v.tolist() for k, v in pdata.stats(tr).items()}}
+           # Per-task normalisation: row i of each array is task stats_tasks[i] (the instruction the env gives),
+           # the last row every task pooled (for one it never trained on).
+           "stats_tasks": pdata.stats_tasks, "stats": {k: v.tolist() for k, v in stats.items()}}
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=t.lr, weight_decay=t.weight_decay,
                             betas=(0.9, 0.95))
     ws = PolicyWorkspace(KIND, cfg, t, run, model, opt, np.random.default_rng(t.seed))
@@ -266,7 +279,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         if old != method:
             raise CheckpointError(f"{out} holds a {old} policy, not {method}: pass --fresh to overwrite it or "
                                   "another --out")
-        if PC.from_dict(PC.PolicyConfig, ck["config"]["model"]) != cfg:
+        if _saved_config(ck) != cfg:
             raise CheckpointError(f"{out} was trained with a different {method} config (another --preset?); pass "
                                   "--fresh to start over or another --out")
         ws.restore(ck, out)
@@ -274,7 +287,8 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         ws.init_ema()
     log = _Log(out, fresh or ws.step == 0)
     ev = _eval_subset(va, t.val_frames)
-    mean_action = model.normalize_actions(pdata.action[torch.as_tensor(tr)]).mean(0)
+    mean_action = model.normalize_actions(pdata.action[torch.as_tensor(tr)],
+                                          pdata.stats_row[torch.as_tensor(tr)]).mean(0)
     augment = make_augment(t)
     n_train = len(tr)
 

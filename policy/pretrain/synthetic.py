@@ -22,11 +22,12 @@ from randomization.dataset.writer import EpisodeRecord, finalize, write_shard
 
 
 def synthetic_features(camera: int, tactile_hw: tuple[int, int], views=("wrist",),
-                       environment_contact: bool = True) -> list[layout.Feature]:
+                       environment_contact: bool = True, controller_target: bool = True) -> list[layout.Feature]:
     th, tw = tactile_hw
     return [layout.Feature("observation.state", "float32", (7,)),
             layout.Feature("action", "float32", (7,)),
             layout.Feature("observation.previous_action", "float32", (7,)),
+            *([layout.Feature("observation.controller_target", "float32", (6,))] if controller_target else []),
             layout.Feature("phase", "int64", (1,)),
             layout.Feature("contact", "int64", (1,)),
             *([layout.Feature("contact.environment", "int64", (1,))] if environment_contact else []),
@@ -50,6 +51,10 @@ def synthetic_episode(rng: np.random.Generator, index: int, task: int, length: i
     state[:, 0], state[:, 2] = x, z
     action = np.diff(state, axis=0, append=state[-1:]).astype(np.float32)
     prev = np.concatenate([np.zeros((1, 7), np.float32), action[:-1]])
+    # The controller target leads the state by the previous action and sits 2 mm below it in contact (a
+    # press): what a policy's preload reads.
+    ctrl = state[:, :6] + prev[:, :6]
+    ctrl[:, 2] -= 0.002 * contact
     phase = np.select([t < t_touch - 6, t < t_touch, t < t_touch + 3, t < t_lift], [0, 1, 2, 3], 4)
     bg = (np.array([90, 110, 140], np.float32) if background is None else np.asarray(background, np.float32))
     yy, xx = np.mgrid[0:th, 0:tw]
@@ -71,6 +76,7 @@ def synthetic_episode(rng: np.random.Generator, index: int, task: int, length: i
             c[m - half:m + half, m - half:m + half] = [200, 180 - 60 * task, 120]
             cams[v][k] = np.clip(c + rng.normal(0, 3, c.shape), 0, 255).astype(np.uint8)
     frames = {"observation.state": state, "action": action, "observation.previous_action": prev,
+              "observation.controller_target": ctrl.astype(np.float32),
               "phase": phase[:, None].astype(np.int64), "contact": np.ones((length, 1), np.int64),
               "contact.environment": contact[:, None],
               "observation.tactile.normal_force": (depth * 5)[:, None].astype(np.float32),
@@ -81,15 +87,15 @@ def synthetic_episode(rng: np.random.Generator, index: int, task: int, length: i
 def make_synthetic_corpus(root: str | Path, episodes: int = 4, length: int = 40, camera: int = 32,
                           tactile_hw: tuple[int, int] = (48, 64), tasks: int = 2, seed: int = 0, views=("wrist",),
                           background=None, led_gain: float = 1.0, fps: float = 10.0,
-                          environment_contact: bool = True) -> Path:
+                          environment_contact: bool = True, controller_target: bool = True) -> Path:
     """Write a small synthetic corpus (one shard per task) and finalize it; returns the root.
 
-    environment_contact=False leaves out the `contact.environment` column, as in corpora written
-    before the factory recorded it.
+    environment_contact=False leaves out the `contact.environment` column, controller_target=False the
+    `observation.controller_target` one, as in corpora written before the factory recorded them.
     """
     root = Path(root)
     rng = np.random.default_rng(seed)
-    feats = synthetic_features(camera, tactile_hw, views, environment_contact)
+    feats = synthetic_features(camera, tactile_hw, views, environment_contact, controller_target)
     ep = 0
     for task in range(tasks):
         recs = []

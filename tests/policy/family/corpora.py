@@ -9,9 +9,9 @@ from policy.family import config as PC
 from policy.pretrain import config as C
 
 
-def wrist_config(method: str) -> PC.PolicyConfig:
+def wrist_config(method: str, action_space: str = "target") -> PC.PolicyConfig:
     """The smoke config of a method on the wrist view only (the synthetic corpus has no other camera)."""
-    cfg = PC.method_config(method, "smoke")
+    cfg = PC.method_config(method, "smoke", action_space)
     return PC.replace(cfg, obs=PC.replace(cfg.obs, views=("wrist",)))
 
 

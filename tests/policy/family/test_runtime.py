@@ -41,14 +41,19 @@ def _frames(root, n=3):
     return r, [dict(r.frame(int(i)), task=inst) for i in rows[:n]], rows
 
 
+def _chunk(out) -> np.ndarray:
+    """What a chunk asks for: controller targets (action space "target", the default) or env actions."""
+    return out.actions if out.targets is None else out.targets
+
+
 def _run(p, frames, seed=0):
-    """act on the first frame, observe the others, act again: the actions and infos of both chunks."""
+    """act on the first frame, observe the others, act again: the chunks and infos of both."""
     p.reset(seed)
     o1 = p.act(frames[0])
     for f in frames[1:-1]:
         p.observe(f)
     o2 = p.act(frames[-1])
-    return np.stack([o1.actions, o2.actions]), [o1.info, o2.info]
+    return np.stack([_chunk(o1), _chunk(o2)]), [o1.info, o2.info]
 
 
 @pytest.mark.parametrize("method", policy.METHODS)
@@ -67,7 +72,11 @@ def test_every_method_trains_loads_and_acts(trained, factory, method):
     assert p.sensor_model == sensor_model_id(), "the checkpoint names the sensor model of its corpus"
     _, frames, _ = _frames(root)
     actions, infos = _run(p, frames)
-    assert actions.shape == (2, 16, 7) and actions.dtype == np.float32 and np.abs(actions).max() <= 1.0
+    # Controller targets near the corpus's TCPs (base frame, metres) and snapped gripper bits.
+    assert actions.shape == (2, 16, 7) and np.isfinite(actions).all()
+    tcp = np.stack([f["observation.state"][:3] for f in frames])
+    assert np.abs(actions[..., :3] - tcp.mean(0)).max() < 0.5
+    assert set(np.unique(actions[..., 6])) <= {0.0, 1.0}
     assert set(infos[0]) == DIAG.get(method, set())
     for k, v in infos[0].items():
         assert isinstance(v, int if k == "code" else float)
@@ -102,7 +111,7 @@ def test_touch_changes_the_actions_of_tactile_methods_only(trained, factory, met
         p.reset(0)
         p.observe(frames[0])  # the first frame: the episode's no-contact background
         o = p.act(dict(frames[0], **{key: touch}))
-        return o.actions, o.info
+        return _chunk(o), o.info
 
     base, base_info = act(frames[0][key])
     changed = []
@@ -166,7 +175,7 @@ def _check_touch_moves_h_and_a_code_moves_actions(p, reader, frame, touches, bas
         o = p.act(frame)
     finally:
         frozen.forward = orig
-    assert o.info["code"] != code0 and np.abs(o.actions - base).max() > 0
+    assert o.info["code"] != code0 and np.abs(_chunk(o) - base).max() > 0
 
 
 def frozen_inputs(p, obs):
@@ -190,7 +199,9 @@ def test_policy_info_and_the_cli(trained, factory, tmp_path, capsys):
     assert main(["policy", "info", str(trained["restacvla"][0])]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["method"] == "restacvla" and info["frozen"]["kind"] == "cmp" and info["episodes"] == 2
-    assert info["params_trainable"] > 0 and info["params_frozen"] > 0 and len(info["stats"]["action_lo"]) == 7
+    assert info["params_trainable"] > 0 and info["params_frozen"] > 0 and info["action_space"] == "target"
+    # Per-task stats: one row per task of the corpus, in the order of stats_tasks.
+    assert np.shape(info["stats"]["action_lo"]) == (3, 7) and len(info["stats_tasks"]) == 2  # + both pooled
     out = tmp_path / "cli.pt"
     assert main(["train", "policy", "--method", "vla", "--data", str(root), "--out", str(out), "--preset", "smoke",
                  "--steps", "2", "--quiet"]) == 0
@@ -208,19 +219,25 @@ def test_a_loaded_policy_drives_the_env_its_requirements_describe(trained):
     r = p.requirements
     env = TacsimEnv("tacsim/PegInHole-v0", EnvConfig(camera_height=r.camera_size, camera_width=r.camera_size,
                                                      tactile_scale=r.tactile_scale, camera_views=r.views))
+    from policy.family.action_space import env_action
+
+    key = "observation.controller_target"
     try:
         obs, _ = env.reset(seed=123)
         p.reset(0)
         out = p.act(obs)
-        for a in out.actions[:p.n_action_steps - 1]:
+        for i, target in enumerate(out.targets[:p.n_action_steps]):
+            last, a = obs, env_action(target[:6], obs[key], target[6]).astype(np.float32)
             obs, *_ = env.step(a)
-            p.observe(obs)
-        obs, *_ = env.step(out.actions[p.n_action_steps - 1])
+            if i < p.n_action_steps - 1:
+                p.observe(obs)
         again = p.act(obs)
     finally:
         env.close()
-    assert again.actions.shape == (16, 7) and np.isfinite(again.actions).all()
-    assert np.array_equal(p._prev_action, out.actions[p.n_action_steps - 1])  # the CMP saw the executed action
+    assert again.targets.shape == (16, 7) and np.isfinite(again.targets).all()
+    # The CMP saw the executed action: the move of the observed controller target (the env's clamp included).
+    np.testing.assert_allclose(p._prev_action, env_action(obs[key], last[key], out.targets[p.n_action_steps - 1, 6]),
+                               atol=1e-5)
 
 
 def test_frozen_touch_models_refuse_a_corpus_of_another_sensor_model(factory, tmp_path):

@@ -14,10 +14,11 @@ from policy.pretrain.trainer import CheckpointError, load_checkpoint, load_cmp
 from tests.policy.family.corpora import feature_cache, smoke_train, syn, wrist_config  # noqa: F401
 
 
-def _train(syn, method, out, steps=8, **kw):
+def _train(syn, method, out, steps=8, action_space="target", **kw):
     root, cmp, ae = syn
-    return train_policy(root, out, method, "smoke", cmp=cmp, tactile_ae=ae, model_cfg=wrist_config(method),
-                        train_cfg=smoke_train(steps), progress=False, **kw)
+    return train_policy(root, out, method, "smoke", cmp=cmp, tactile_ae=ae,
+                        model_cfg=wrist_config(method, action_space), train_cfg=smoke_train(steps), progress=False,
+                        **kw)
 
 
 def test_cmp_is_unchanged_by_policy_training(syn, tmp_path):
@@ -93,9 +94,10 @@ def test_runtime_features_equal_training_features(syn, tmp_path):
                       frozen_norm=PC.from_dict(TactileNormConfig, info["norm"]))
     start = int(np.flatnonzero(data.episode == ep)[0])
     p.reset(0)
+    task = data.instructions[int(data.task[start])]
     for i, r in enumerate(rows):
         f = reader.frame(int(r))
-        cur = p._see(dict(f, task="x"))
+        cur = p._see(dict(f, task=task))
         cur["prev_action"] = f["observation.previous_action"]
         got = p._batch(cur)["tactile"]
         for k in ("logvar", "q", "h"):
@@ -103,10 +105,11 @@ def test_runtime_features_equal_training_features(syn, tmp_path):
 
 
 def test_previous_action_online_is_the_executed_chunk_entry(syn, tmp_path):
+    """Action space "delta": the CMP's previous action is the chunk's executed entry."""
     from randomization.dataset.reader import DatasetReader
 
     out = tmp_path / "p.pt"
-    _train(syn, "restacvla", out, steps=2)
+    _train(syn, "restacvla", out, steps=2, action_space="delta")
     p = policy.load(out)
     f = DatasetReader(syn[0]).frame(0)
     obs = dict(f, task="synthetic task 0")
@@ -119,6 +122,31 @@ def test_previous_action_online_is_the_executed_chunk_entry(syn, tmp_path):
     assert np.array_equal(p._prev_action, first[1])
     p.act(obs)
     assert np.array_equal(p._prev_action, first[2])
+
+
+def test_previous_action_online_is_the_executed_target_move(syn, tmp_path):
+    """Action space "target": the previous action is the env action that moved the observed controller target
+    (with the executed entry's gripper bit), and the snapped bits follow the executed entries."""
+    from policy.family import action_space as AS
+    from randomization.dataset.reader import DatasetReader
+
+    out = tmp_path / "p.pt"
+    _train(syn, "restacvla", out, steps=2)
+    p = policy.load(out)
+    reader = DatasetReader(syn[0])
+    frames = [dict(reader.frame(i), task="synthetic task 0") for i in range(4)]
+    p.reset(0)
+    first = p.act(frames[0])
+    assert first.actions is None and first.targets.shape == (p.horizon, 7)
+    assert set(np.unique(first.targets[:, 6])) <= {0.0, 1.0}
+    assert np.array_equal(p._prev_action, np.zeros(7, np.float32))
+    for t in (1, 2):
+        p.observe(frames[t])
+        want = AS.env_action(frames[t]["observation.controller_target"], frames[t - 1]["observation.controller_target"],
+                             first.targets[t - 1, 6], p._space)
+        np.testing.assert_allclose(p._prev_action, want, atol=1e-6)
+    second = p.act(frames[3])
+    assert second.targets.shape == (p.horizon, 7)
 
 
 def test_bad_input_is_refused_with_the_fix(syn, tmp_path):
@@ -151,10 +179,47 @@ def test_bad_input_is_refused_with_the_fix(syn, tmp_path):
     _train(syn, "vla", out, steps=1)
     with pytest.raises(CheckpointError, match="holds a vla policy, not dp.*--fresh"):
         _train(syn, "dp", out, steps=1)
+    old = make_synthetic_corpus(tmp_path / "before-30", episodes=1, length=12, controller_target=False)
+    with pytest.raises(StreamMismatchError, match="observation.controller_target.*regenerate"):
+        train_policy(old, tmp_path / "x.pt", "vla", "smoke", model_cfg=wrist_config("vla"), progress=False)
+    _train((old, cmp, ae), "vla", tmp_path / "delta.pt", steps=1, action_space="delta")  # the old interface still reads it
+    ck = torch.load(out, map_location="cpu", weights_only=False)
+    ck["config"]["run"].pop("stats_tasks")
+    torch.save(ck, tmp_path / "before-30.pt")
+    with pytest.raises(CheckpointError, match="before issue 30.*retrain"):
+        policy.load(tmp_path / "before-30.pt")
     with pytest.raises(CheckpointError, match="not a policy"):
         policy.load(cmp)
     with pytest.raises(CheckpointError, match="no checkpoint"):
         policy.load(tmp_path / "missing.pt")
+
+
+def DatasetReaderFrame(root, i: int = 0) -> dict:
+    from randomization.dataset.reader import DatasetReader
+
+    return DatasetReader(root).frame(i)
+
+
+def test_stats_are_per_task_and_exact_on_constant_dimensions(syn, tmp_path):
+    """One stats row per task, in the checkpoint and the model; the runtime picks the row by the instruction; a
+    dimension constant within a task (the synthetic gripper bit) comes back exactly."""
+    out = tmp_path / "p.pt"
+    _train(syn, "vla", out, steps=1)
+    p = policy.load(out)
+    lo, hi = np.asarray(p.run["stats"]["action_lo"]), np.asarray(p.run["stats"]["action_hi"])
+    assert p.stats_tasks == ["synthetic task 0", "synthetic task 1"] and lo.shape == (3, 7)  # + every task pooled
+    assert not np.allclose(lo[0], lo[1]), "the two tasks' episodes differ: so must their stats"
+    np.testing.assert_array_equal(p.model.action_lo.numpy(), lo.astype(np.float32))
+    assert (lo[:, 6] == hi[:, 6]).all() and (lo[:, 6] == 0).all()  # the gripper bit: closed throughout
+    for row in (0, 1):
+        x = torch.tensor(lo[row], dtype=torch.float32)[None, None]
+        z = p.model.normalize_actions(x, torch.tensor([row]))
+        assert float(z[0, 0, 6]) == -1.0
+        back = p.model.unnormalize_actions(z, torch.tensor([row]))
+        assert float(back[0, 0, 6]) == 0.0
+        torch.testing.assert_close(back[0, 0], x[0, 0], atol=1e-6, rtol=0)
+    assert p._stats_row("synthetic task 1") == 1 and p._stats_row("wipe the plate") == 2  # unseen: pooled
+    np.testing.assert_allclose(lo[2, :3], np.minimum(lo[0, :3], lo[1, :3]), atol=0.05)
 
 
 def test_metrics_are_returned_and_written(syn, tmp_path):
