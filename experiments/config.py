@@ -84,12 +84,17 @@ class PretrainConfig:
 class PolicyTrainConfig:
     """Policy trainings (policy.train_policy); `steps` by method name or `default`; per_task False = one
     multi-task policy per method and seed, True = one per task; threads: torch threads per training
-    (the policy presets use 1)."""
+    (the policy presets use 1). encoder_steps: train one shared `vla` end to end for this many steps (the
+    `encoder` stage, once per experiment) and give every method its frozen prefix, trained on cached
+    features (policy.family.frozen_prefix); None: every method trains end to end. feature_copies: augmented
+    copies per frame in that cache (None: the training preset's)."""
 
     preset: str
     steps: dict = field(default_factory=dict)
     per_task: bool = False
     threads: int = 1  # torch threads of a training (not part of a stage's key: it changes speed, not the recipe)
+    encoder_steps: int | None = None
+    feature_copies: int | None = None
 
     def steps_for(self, method: str) -> int | None:
         return self.steps.get(method, self.steps.get("default"))

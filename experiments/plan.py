@@ -53,12 +53,17 @@ def _train_inputs(kind: str, preset: str, steps: int | None, seed: int) -> dict:
             "model": C.to_dict(model), "train": C.to_dict(C.replace(train, steps=steps, seed=seed))}
 
 
-def _policy_inputs(method: str, preset: str, steps: int | None, seed: int, task: str | None) -> dict:
+def _policy_inputs(method: str, preset: str, steps: int | None, seed: int, task: str | None,
+                   frozen_prefix: bool = False, feature_copies: int | None = None) -> dict:
     # The resolved model and training configs, so a changed preset default is a new policy stage.
     from policy.family import config as PC
 
     model = PC.method_config(method, preset)
     train = PC.replace(PC.train_preset(preset), seed=seed)
+    if frozen_prefix:
+        model = PC.replace(model, prefix="frozen")
+        if feature_copies is not None:
+            train = PC.replace(train, feature_copies=feature_copies)
     return {"method": method, "preset": preset, "steps": train.steps if steps is None else steps, "seed": seed,
             "task": task, "model": PC.to_dict(model), "train": PC.to_dict(train)}
 
@@ -110,17 +115,27 @@ class Planner:
         return self._add(Stage("cmp", f"cmp-{t.preset}", inputs, deps, units=inputs["steps"]))
 
     # -- policies and their evaluations ----------------------------------------------------------
+    def encoder(self) -> Stage:
+        """The shared observation side: one `vla` trained end to end on the demos (policy.family.frozen_prefix)."""
+        p = self.cfg.policy
+        inputs = _policy_inputs("vla", p.preset, p.encoder_steps, 0, None)
+        return self._add(Stage("encoder", f"encoder-vla-{p.preset}", inputs, (("data", self.demos()),),
+                               units=inputs["steps"], params={"threads": p.threads}))
+
     def policy(self, method: str, seed: int, task: str | None = None) -> Stage:
         p = self.cfg.policy
         task = task if p.per_task else None
         steps = p.steps_for(method)
         deps = [("data", self.demos())]
+        frozen = p.encoder_steps is not None
+        if frozen:
+            deps.append(("encoder", self.encoder()))
         if method in NEEDS_CMP:
             deps.append(("cmp", self.cmp()))
         if method in NEEDS_TACTILE_AE:
             deps.append(("tactile_ae", self.tactile_ae()))
         label = f"{method}-s{seed}" + (f"-{task.split('/')[-1]}" if task else "")
-        inputs = _policy_inputs(method, p.preset, steps, seed, task)
+        inputs = _policy_inputs(method, p.preset, steps, seed, task, frozen, p.feature_copies)
         return self._add(Stage("policy", label, inputs, tuple(deps), units=inputs["steps"], group=method,
                                params={"threads": p.threads}))
 

@@ -33,11 +33,14 @@ from typing import Callable
 # default again, now that it holds a grasp steady (issue 17; between 3 and 4 the default was the penalty).
 # demos / cmp-corpus 5, eval 2: issue 29's success test (tasks.outcome.SUCCESS_TEST_VERSION 2: a part let go
 # that fell into place is dropped_part; PegTransfer's red target post and its expert's slower, held lift).
-# demos / cmp-corpus 6: every frame records observation.controller_target (issue 30).
+# demos / cmp-corpus 6: every frame records observation.controller_target (issue 30). 7: camera video is
+# stored lossless (libx264rgb crf 0), so policies and the CMP train on the pixels evaluation renders (issue 30).
 # policy 2, eval 3: policies predict controller targets and a gripper bit, with per-task stats (issue 30).
-STAGE_VERSIONS = {"demos": 6, "cmp-corpus": 6, "tactile-ae": 1, "cmp": 1, "policy": 2, "eval": 3, "primitives": 1}
+# encoder 1: the shared end-to-end `vla` whose observation side the methods freeze (issue 30).
+STAGE_VERSIONS = {"demos": 7, "cmp-corpus": 7, "tactile-ae": 1, "cmp": 1, "encoder": 1, "policy": 2, "eval": 3,
+                  "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
-OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt",
+OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt", "encoder": "policy.pt",
            "policy": "policy.pt", "eval": "eval", "primitives": "primitives.npz"}
 RECORD = "stage.json"
 RUNNING = "running.json"

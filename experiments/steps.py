@@ -74,19 +74,20 @@ def run_cmp(st: Stage, work: Path, deps: dict) -> dict:
 
 
 def run_policy(st: Stage, work: Path, deps: dict) -> dict:
+    """A policy, or the shared encoder (a `vla` trained end to end): the stage's resolved model config, the
+    training recipe train_policy resolves from the preset, steps and seed, with the stage's thread count and
+    the frozen prefix's cache copies."""
     import policy
+    from policy.family import config as PC
+    from policy.family.trainer import resolve_train_config
 
     i = st.inputs
-    kw = {}
-    threads = st.params.get("threads", 1)
-    if threads != 1:  # the recipe train_policy resolves itself, with another thread count only
-        from policy.family import config as PC
-        from policy.family.trainer import resolve_train_config
-
-        kw["train_cfg"] = PC.replace(resolve_train_config(i["preset"], i["steps"], i["seed"]), num_threads=threads)
+    train = PC.replace(resolve_train_config(i["preset"], i["steps"], i["seed"]),
+                       num_threads=st.params.get("threads", 1), feature_copies=i["train"].get("feature_copies", 1))
     m = policy.train_policy(deps["data"], work / OUTPUTS[st.kind], i["method"], preset=i["preset"],
-                            cmp=deps.get("cmp"), tactile_ae=deps.get("tactile_ae"), steps=i["steps"], seed=i["seed"],
-                            task=i["task"], progress=PROGRESS["on"], **kw)
+                            cmp=deps.get("cmp"), tactile_ae=deps.get("tactile_ae"), encoder=deps.get("encoder"),
+                            steps=i["steps"], seed=i["seed"], task=i["task"], progress=PROGRESS["on"],
+                            model_cfg=PC.from_dict(PC.PolicyConfig, i["model"]), train_cfg=train)
     return _plain(m)
 
 
@@ -166,4 +167,4 @@ def _plain(d):
 
 
 STAGE_FUNCTIONS = {"demos": run_corpus, "cmp-corpus": run_corpus, "tactile-ae": run_tactile_ae, "cmp": run_cmp,
-                   "policy": run_policy, "eval": run_eval, "primitives": run_primitives}
+                   "encoder": run_policy, "policy": run_policy, "eval": run_eval, "primitives": run_primitives}

@@ -66,6 +66,10 @@ def register(sub) -> None:
     pol.add_argument("--cmp", default=None,
                      help="frozen CMP checkpoint (default: none; restacvla*, dp-restac need one)")
     pol.add_argument("--tactile-ae", default=None, help="frozen tactile-AE checkpoint (default: none; vla-tunit needs one)")
+    pol.add_argument("--encoder", default=None,
+                     help="a `vla` checkpoint trained end to end on the corpus: its observation side becomes this "
+                          "method's frozen prefix, and the method trains on cached per-frame features (default: none, "
+                          "everything trains)")
     pol.add_argument("--preset", choices=PRESETS, default="cpu",
                      help="model and training sizes (cpu: this 2-core machine; paper: openpi-like widths, GPU)")
     pol.add_argument("--steps", type=int, default=None,
@@ -206,7 +210,7 @@ def run_train_policy(args) -> int:
         from policy.family.trainer import resolve_train_config
         train_cfg = PC.replace(resolve_train_config(args.preset, args.steps, args.seed), num_threads=args.threads)
     m = train_policy(args.data, args.out, args.method, args.preset, cmp=args.cmp, tactile_ae=args.tactile_ae,
-                     steps=args.steps, seed=args.seed, task=args.task, fresh=args.fresh, progress=not args.quiet,
+                     encoder=args.encoder, steps=args.steps, seed=args.seed, task=args.task, fresh=args.fresh, progress=not args.quiet,
                      model_cfg=cfg, train_cfg=train_cfg)
     _print(m)
     print(f"checkpoint: {args.out}  metrics: {args.out}.metrics.json")

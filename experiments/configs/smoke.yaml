@@ -28,6 +28,7 @@ cmp: {preset: smoke, steps: 4, seed: 0, use_tactile_ae: true}
 policy:
   preset: smoke
   steps: {default: 4}
+  encoder_steps: 4           # the shared vla whose frozen prefix every method trains on (cached features)
 eval:
   episodes: {default: 1}
   seed: 1000
@@ -40,5 +41,6 @@ estimates:
   tactile-ae: 0.2
   cmp: 0.3
   policy: 1.0
+  encoder: 1.0
   eval: 8
   primitives: 0.1

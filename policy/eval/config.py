@@ -25,6 +25,9 @@ class EvalConfig:
         workers: worker processes (1: this process).
         backend: "local" (spawned processes) or "ray".
         execute: actions executed per chunk before re-planning; None: the policy's n_action_steps.
+        execute_contact: while the held part (or tool) presses on the world (the wrist force reading
+            ``ft_force_n`` above the factory's contact.environment threshold), re-plan after at most this
+            many actions of a chunk; None: every chunk runs ``execute`` actions.
         video_episodes: record MP4s of the first V episodes of each task.
         max_steps: cap on control steps per episode; None: the task's evaluation limit
             (``Task.eval_max_steps``: twice the p95 of its expert's episode lengths).
@@ -41,6 +44,7 @@ class EvalConfig:
     workers: int = 1
     backend: str = "local"
     execute: int | None = None
+    execute_contact: int | None = None
     video_episodes: int = 0
     max_steps: int | None = None
     placement_scale: float = 1.0
@@ -56,7 +60,8 @@ class EvalConfig:
                             ("--video-episodes", self.video_episodes, 0), ("--seed", self.seed, 0)):
             if not isinstance(v, int) or isinstance(v, bool) or v < lo:
                 raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-        for name, v in (("--execute", self.execute), ("--max-steps", self.max_steps)):
+        for name, v in (("--execute", self.execute), ("--max-steps", self.max_steps),
+                        ("--execute-contact", self.execute_contact)):
             if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 1):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
         if self.backend not in BACKENDS:

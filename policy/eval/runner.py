@@ -101,6 +101,8 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     identity = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
     if identity.get("placement_scale") == 1.0:
         del identity["placement_scale"]  # added later: folders written before it ran at 1 and still resume
+    if identity.get("execute_contact") is None:
+        identity.pop("execute_contact", None)  # likewise
     identity.update({"format": "tacsim-eval-1", "policy": {**ident, "name": policy.name}, "tasks": ids,
                      "suite": suite.to_dict(), "execute": execute})
     return {"config": cfg.to_dict(), "identity": identity, "tasks": ids, "suite": suite.to_dict(),
@@ -272,6 +274,10 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         return env_action(entry[:6], raw_obs[CONTROLLER_TARGET], entry[6], action_space).astype(np.float32)
 
     last_chunk: dict = {}
+    from randomization.factory import ENV_CONTACT_N
+
+    execute_contact = cfg.get("execute_contact")
+    since, contact_replans = 0, 0
     steps = 0
     try:
         for steps in range(1, max_steps + 1):
@@ -289,6 +295,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 # Targets become env actions step by step, from the controller target observed then.
                 to_env = None if out.targets is None else target_converter
                 queue = list(actions[:execute])
+                since = 0
                 last_chunk = {"step": steps - 1, **_plain(out.info)}
                 chunks.append(last_chunk)
             else:
@@ -301,6 +308,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 env.unwrapped.render_cameras_next(len(queue) - 1 < history)
             entry = queue.pop(0)
             obs, _, terminated, truncated, info = env.step(entry if to_env is None else to_env(entry, obs))
+            since += 1
+            if execute_contact and queue and since >= execute_contact and _f(info.get("ft_force_n")) > ENV_CONTACT_N:
+                queue, contact_replans = [], contact_replans + 1  # in contact: plan again from what is seen now
             phases.append(info["phase"])
             ft.append(_f(info.get("ft_force_n")))
             gel.append(_f(info["tactile_normal_force_n"]))
@@ -338,7 +348,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         "phases_reached": reached, "phase_per_step": phases, "ft_force_per_step": ft,
         "gel_force_per_step": gel, **({"lateral_error_mm_per_step": lateral} if lateral is not None else {}),
         "steps": int(steps), "failure": failure_reason(info, touching), "success_test": SUCCESS_TEST_VERSION,
-        "policy_queries": len(chunks), "chunks": chunks, "video": str(video_path.name) if video_path else None,
+        "policy_queries": len(chunks), "contact_replans": contact_replans, "chunks": chunks, "video": str(video_path.name) if video_path else None,
         "wall_s": round(time.perf_counter() - t0, 3),
     }
 

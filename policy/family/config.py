@@ -139,6 +139,8 @@ class DPConfig:
     num_train_timesteps, beta_schedule, prediction_type, clip_sample, clip_sample_range, beta_start,
       beta_end: DDPMScheduler's arguments (all passed: the library's defaults differ).
     num_inference_steps: DDIM steps at inference.
+    keypoints: spatial-softmax keypoints per view (robomimic's SpatialSoftmax, which Diffusion Policy's image
+      encoder uses in place of global average pooling, so the image features keep where things are).
     """
 
     down_dims: tuple[int, ...] = (512, 1024, 2048)
@@ -154,6 +156,7 @@ class DPConfig:
     clip_sample: bool = True
     clip_sample_range: float = 1.0
     num_inference_steps: int = 10
+    keypoints: int = 32
 
     def __post_init__(self):
         object.__setattr__(self, "down_dims", tuple(self.down_dims))
@@ -171,7 +174,9 @@ class PolicyTrainConfig:
     weights (evaluated and saved for inference with EMA). image_shift_px: random shift (pad + crop) of
     the camera images, each way; color_jitter: brightness / contrast / saturation jitter amplitude
     (0 = off); touch is never augmented. val_fraction: share of episodes held out (by index) for the
-    validation loss; val_frames: frames the sampled-chunk MSE is evaluated on.
+    validation loss; val_frames: frames the sampled-chunk MSE is evaluated on. feature_copies: with a frozen
+    prefix (PolicyConfig.prefix), augmented copies of each frame's cached features beside the plain one (the
+    augmentation is then drawn once per copy, not per step).
     """
 
     steps: int = 30000
@@ -190,8 +195,11 @@ class PolicyTrainConfig:
     image_shift_px: int = 8
     color_jitter: float = 0.2
     num_threads: int = 1
+    feature_copies: int = 1
 
     def __post_init__(self):
+        if self.feature_copies < 0:
+            raise ConfigError(f"feature_copies must be >= 0, got {self.feature_copies}")
         if self.steps < 0 or self.batch_size < 1:
             raise ConfigError("steps must be >= 0 and batch_size >= 1")
         if self.lr <= 0:
@@ -203,6 +211,7 @@ class PolicyTrainConfig:
 
 
 ACTION_SPACES = ("target", "delta")
+PREFIXES = ("trained", "frozen")
 # The state each action space reads: policy.family.action_space.policy_state (TCP, gripper, preload) or the
 # env's observation.state.
 STATE_DIMS = {"target": 13, "delta": 7}
@@ -218,6 +227,11 @@ class PolicyConfig:
         13-d state with the preload; "delta": the env's own 7-d delta action and the 7-d state (the
         interface before issue 30, kept to measure the two against each other).
     gripper_open_above, gripper_close_below: the gripper snap's hysteresis ("target" only).
+    prefix: "trained": every weight trains (end to end); "frozen": the observation side comes from a shared
+        encoder checkpoint (`--encoder`, a `vla` trained end to end on the corpus: the stand-in for the paper's
+        pre-trained VLM) and does not train: for the VLA the cameras' ResNet, the instruction and state
+        embeddings and every layer's prefix weights, for DP the ResNet. Each method then trains on cached
+        per-frame prefix keys / values (VLA) or ResNet maps (DP) (policy.family.frozen_prefix).
     """
 
     method: str = "vla"
@@ -233,8 +247,11 @@ class PolicyConfig:
     action_space: str = "target"
     gripper_open_above: float = 0.7
     gripper_close_below: float = 0.3
+    prefix: str = "trained"
 
     def __post_init__(self):
+        if self.prefix not in PREFIXES:
+            raise ConfigError(f"prefix must be one of {PREFIXES}, got {self.prefix!r}")
         if self.action_space not in ACTION_SPACES:
             raise ConfigError(f"action_space must be one of {ACTION_SPACES}, got {self.action_space!r}")
         want = STATE_DIMS[self.action_space]

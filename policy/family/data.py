@@ -313,12 +313,45 @@ class PolicyData:
             return {"tactile": normalize_tactile(self.tactile_frames[idx], bg, self.tresnet_norm)}
         return {k: v[idx] for k, v in self.tactile.items()}
 
-    def batch(self, idx, model, augment=None) -> dict:
-        """A model batch for frame rows `idx` (normalised with `model`'s stats); `augment` maps images."""
+    def use_stats_tasks(self, tasks: list[str]) -> None:
+        """Normalise with another task order (a frozen prefix's encoder's): every task here must be among them."""
+        missing = [t for t in self.stats_tasks if t not in tasks]
+        if missing:
+            raise StreamMismatchError(f"{self.root}: the encoder was trained on {tasks}, not on {missing}: train the "
+                                      "encoder on this corpus")
+        where = torch.tensor([tasks.index(t) for t in self.stats_tasks], dtype=torch.long)
+        self.stats_row = where[self.stats_row]
+        self.stats_tasks = list(tasks)
+
+    def _instruction_ids(self, idx: torch.Tensor, model, length: int | None = None) -> torch.Tensor:
+        ids = [self._instr[int(t)] for t in self.task[idx.numpy()]]
+        if length is None:
+            length = min(max(len(i) for i in ids), model.instruction.max_bytes)
+        instr = torch.zeros((len(ids), length), dtype=torch.long)
+        for i, x in enumerate(ids):
+            instr[i, :min(len(x), length)] = x[:length]
+        return instr
+
+    def prefix_batch(self, idx: torch.Tensor, model, images: torch.Tensor) -> dict:
+        """The VLA prefix's inputs for rows `idx` (a frozen prefix's cache): every instruction padded to one length,
+        so that every frame's cached prefix has the same number of tokens."""
+        length = min(max(len(i) for i in self._instr.values()), model.instruction.max_bytes)
+        instr = self._instruction_ids(idx, model, length)
+        return {"images": images, "state": model.normalize_state(self.state[idx], self.stats_row[idx]),
+                "instr_ids": instr, "instr_valid": instr != 0}
+
+    def batch(self, idx, model, augment=None, copies=None) -> dict:
+        """A model batch for frame rows `idx` (normalised with `model`'s stats); `augment` maps images.
+
+        With a frozen prefix's cache (`frozen_cache`, policy.family.frozen_prefix) the batch holds the cached
+        prefix (VLA) or ResNet maps (DP) of each row's copy `copies` (default 0, the plain one) instead of images."""
         idx = torch.as_tensor(np.asarray(idx), dtype=torch.long)
         cfg = self.cfg
         rows, _ = self.chunk_rows(idx)
         srow = self.stats_row[idx]
+        cache = getattr(self, "frozen_cache", None)
+        if cache is not None:
+            return self._cached_batch(idx, rows, srow, model, cache, copies)
         if cfg.trunk == "dp":
             obs_rows = torch.stack([self.prev_row[idx], idx], 1)  # n_obs_steps = 2: t-1, t
             images = self.images[obs_rows].float() / 255.0
@@ -328,10 +361,26 @@ class PolicyData:
             state = model.normalize_state(self.state[idx], srow)
         if augment is not None:
             images = augment(images)
-        ids = [self._instr[int(t)] for t in self.task[idx.numpy()]]
-        length = min(max(len(i) for i in ids), model.instruction.max_bytes)
-        instr = torch.zeros((len(ids), length), dtype=torch.long)
-        for i, x in enumerate(ids):
-            instr[i, :min(len(x), length)] = x[:length]
+        instr = self._instruction_ids(idx, model)
         return {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0, "stats_row": srow,
                 "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.action[rows], srow)}
+
+    def _cached_batch(self, idx, rows, srow, model, cache: dict, copies) -> dict:
+        from policy.family.vla import PrefixCache
+
+        c = torch.zeros(len(idx), dtype=torch.long) if copies is None else torch.as_tensor(copies, dtype=torch.long)
+        cfg = self.cfg
+        out = {"stats_row": srow, "tactile": self.tactile_features(idx),
+               "actions": model.normalize_actions(self.action[rows], srow)}
+        if cfg.trunk == "dp":
+            obs_rows = torch.stack([self.prev_row[idx], idx], 1)
+            out["maps"] = cache["maps"][c[:, None], obs_rows].float()
+            out["state"] = model.normalize_state(self.state[obs_rows], srow)
+            instr = self._instruction_ids(idx, model)
+            out.update(instr_ids=instr, instr_valid=instr != 0)
+        else:
+            kv = cache["kv"][c, idx].float()  # B L 2 h P d
+            out["prefix_cache"] = PrefixCache([(kv[:, i, 0], kv[:, i, 1]) for i in range(kv.shape[1])],
+                                              cache["valid"][idx])
+            out["state"] = model.normalize_state(self.state[idx], srow)
+        return out

@@ -53,7 +53,7 @@ class PolicyModel(nn.Module):
         self.cfg = cfg
         self.is_vla = cfg.trunk == "vla"
         w = cfg.token_width
-        self.obs = ObservationEncoder(cfg.obs, w if self.is_vla else None)
+        self.obs = ObservationEncoder(cfg.obs, w if self.is_vla else None, 0 if self.is_vla else cfg.dp.keypoints)
         self.tactile = make_pathway(cfg.tactile, w, latent_shape=latent_shape, primitive_dim=primitive_dim)
         self.frozen = frozen
         a, s = cfg.action_dim, cfg.state_dim
@@ -65,7 +65,7 @@ class PolicyModel(nn.Module):
             self.vla = VLATransformer(cfg.vla, cfg.horizon, a, extra_suffix_tokens=int(self.tactile.has_token))
         else:
             self.instruction = InstructionEmbedding(cfg.dp.step_embed_dim, 64)
-            cond = (cfg.dp.n_obs_steps * (self.obs.pooled_dim + s) + cfg.dp.step_embed_dim
+            cond = (cfg.dp.n_obs_steps * (self.obs.keypoint_dim + s) + cfg.dp.step_embed_dim
                     + (w if self.tactile.has_token else 0))
             self.dp = DiffusionHead(cfg.dp, a, cfg.horizon, cond)
 
@@ -116,10 +116,18 @@ class PolicyModel(nn.Module):
         return torch.cat([img, txt, st], dim=1), valid
 
     def dp_condition(self, batch: dict, token: torch.Tensor | None) -> torch.Tensor:
-        """DP's global conditioning: per observation step [pooled views, state], the instruction, the token."""
-        imgs = batch["images"]  # B T V 3 S S
-        b, t = imgs.shape[:2]
-        feats = self.obs.pooled(imgs.flatten(0, 1)).view(b, t, -1)
+        """DP's global conditioning: per observation step [views' keypoints, state], the instruction, the token.
+
+        The images come as `images` (B, T, V, 3, S, S), or, with a frozen trunk, as its cached feature `maps`
+        (B, T, V, C, g, g)."""
+        if "maps" in batch:
+            maps = batch["maps"]
+            b, t = maps.shape[:2]
+            feats = self.obs.keypoints_from_maps(maps.flatten(0, 1)).view(b, t, -1)
+        else:
+            imgs = batch["images"]  # B T V 3 S S
+            b, t = imgs.shape[:2]
+            feats = self.obs.keypoints(imgs.flatten(0, 1)).view(b, t, -1)
         obs = torch.cat([feats, batch["state"]], dim=-1).flatten(1)
         e = self.instruction(batch["instr_ids"])
         m = batch["instr_valid"][..., None].float()
@@ -134,8 +142,15 @@ class PolicyModel(nn.Module):
         token, _ = self.tactile_token(batch)
         actions = batch["actions"]
         if self.is_vla:
-            prefix, valid = self.prefix(batch)
             extra = None if token is None else token[:, None]
+            if "prefix_cache" in batch:  # a frozen prefix: its keys and values were computed once
+                cache = batch["prefix_cache"]
+
+                def velocity(x_t, t):
+                    return self.vla.velocity(cache, x_t, t, extra)
+
+                return {"loss": flow_matching_loss(velocity, actions)}
+            prefix, valid = self.prefix(batch)
 
             def velocity(x_t, t):
                 return self.vla.forward_joint(prefix, valid, x_t, t, extra)[0]
@@ -153,8 +168,10 @@ class PolicyModel(nn.Module):
         token, diag = self.tactile_token(batch)
         b = len(batch["state"])
         if self.is_vla:
-            prefix, valid = self.prefix(batch)
-            cache = self.vla.encode_prefix(prefix, valid)
+            cache = batch.get("prefix_cache")
+            if cache is None:
+                prefix, valid = self.prefix(batch)
+                cache = self.vla.encode_prefix(prefix, valid)
             extra = None if token is None else token[:, None]
             noise = torch.randn((b, self.cfg.horizon, self.cfg.action_dim), generator=generator)
             out = euler_sample(lambda x, t: self.vla.velocity(cache, x, t, extra), noise, self.cfg.vla.euler_steps)

@@ -176,7 +176,11 @@ def build_model(cfg: PC.PolicyConfig, frozen: FrozenTactile | None, frozen_info:
     if frozen_info is not None:
         kw["latent_shape"] = tuple(frozen_info["latent_shape"])
         kw["primitive_dim"] = frozen_info.get("primitive_dim")
-    return PolicyModel(cfg, frozen, **kw)
+    model = PolicyModel(cfg, frozen, **kw)
+    if cfg.prefix == "frozen":  # the encoder's weights (frozen_prefix.adopt_prefix); training never moves them
+        from policy.family.frozen_prefix import freeze_prefix
+        freeze_prefix(model)
+    return model
 
 
 @torch.no_grad()
@@ -206,7 +210,7 @@ def resolve_train_config(preset: str, steps: int | None, seed: int) -> PC.Policy
 
 
 def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "cpu", *, cmp=None, tactile_ae=None,
-                 steps: int | None = None, seed: int = 0, task: str | None = None, fresh: bool = False,
+                 encoder=None, steps: int | None = None, seed: int = 0, task: str | None = None, fresh: bool = False,
                  progress: bool = True, train_cfg: PC.PolicyTrainConfig | None = None,
                  model_cfg: PC.PolicyConfig | None = None) -> dict:
     """Train one method by behaviour cloning on a dataset; returns the final metrics.
@@ -217,6 +221,8 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         method: one of policy.METHODS.
         preset: smoke | cpu | paper (model and training sizes).
         cmp, tactile_ae: the frozen checkpoints restac* / dp-restac and vla-tunit read.
+        encoder: a `vla` checkpoint trained end to end whose observation side becomes this method's frozen
+            prefix (policy.family.frozen_prefix; sets PolicyConfig.prefix to "frozen").
         steps, seed: override the preset's.
         task: train on this task's episodes only (default: one multi-task policy over all of them).
         train_cfg, model_cfg: full overrides of the resolved configs (tests, benchmarks).
@@ -228,6 +234,11 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     """
     PC.check_method(method)
     cfg = model_cfg or PC.method_config(method, preset)
+    if encoder is not None and cfg.prefix != "frozen":
+        cfg = PC.replace(cfg, prefix="frozen")
+    if cfg.prefix == "frozen" and encoder is None:
+        raise MissingCheckpointError(f"a frozen prefix needs the encoder it is taken from: pass --encoder CKPT (a `vla` "
+                                     "trained end to end on the corpus)")
     t = train_cfg or resolve_train_config(preset, steps, seed)
     out = Path(out)
     if t.num_threads:
@@ -247,9 +258,22 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     _check_tactile_size(finfo, pdata.tactile_hw)
     tr, va = split_episodes(pdata.episode, t.val_fraction, t.seed)
     va = va if len(va) else tr
-    model = build_model(cfg, frozen, finfo, len(pdata.stats_tasks) + 1)
-    stats = pdata.stats(tr)
-    model.set_stats(stats)
+    einfo = None
+    if encoder is not None:
+        from policy.family.frozen_prefix import adopt_prefix, load_encoder
+
+        enc_model, einfo = load_encoder(encoder, cfg)
+        # The prefix was trained on the encoder's normalisation: its stats (and task order) are this method's.
+        pdata.use_stats_tasks(einfo["stats_tasks"])
+        stats = {k: np.asarray(v, np.float32) for k, v in einfo["stats"].items()}
+        model = build_model(cfg, frozen, finfo, len(pdata.stats_tasks) + 1)
+        model.set_stats(stats)
+        einfo["frozen_params"] = adopt_prefix(model, enc_model)
+        del enc_model
+    else:
+        model = build_model(cfg, frozen, finfo, len(pdata.stats_tasks) + 1)
+        stats = pdata.stats(tr)
+        model.set_stats(stats)
     if cfg.tactile.kind == "restac":
         model.tactile.set_logvar_stats(pdata.tactile["logvar"][torch.as_tensor(tr)])
     views = [v for v in ("base", "side", "wrist") if v in set(cfg.obs.views) | set(finfo["views"] if finfo else [])]
@@ -259,7 +283,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
                        "episode_indices": pdata.episode_list, "frames": len(pdata),
                        "global_seeds": sorted({d[0] for d in draws}), "draws": [list(d) for d in draws],
                        "sensor_model": corpus_sensor_model(data)},
-           "frozen": finfo, "camera_size": pdata.camera_size, "views": views,
+           "frozen": finfo, "encoder": einfo, "camera_size": pdata.camera_size, "views": views,
            "tactile_hw": list(pdata.tactile_hw) if pdata.tactile_hw else None,
            "prev_action_source": pdata.prev_action_source, "instructions": pdata.instructions,
            "train_frames": int(len(tr)), "val_frames": int(len(va)),
@@ -286,6 +310,14 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     else:
         ws.init_ema()
     log = _Log(out, fresh or ws.step == 0)
+    n_copies = 0
+    if encoder is not None:
+        from policy.family.frozen_prefix import build_cache, cache_bytes
+
+        pdata.frozen_cache = build_cache(pdata, model, t.feature_copies, make_augment(t), t.seed)
+        n_copies = t.feature_copies + 1
+        log.write({"event": "prefix_cache", "seconds": pdata.frozen_cache["seconds"], "copies": n_copies,
+                   "bytes": cache_bytes(pdata.frozen_cache)})
     ev = _eval_subset(va, t.val_frames)
     mean_action = model.normalize_actions(pdata.action[torch.as_tensor(tr)],
                                           pdata.stats_row[torch.as_tensor(tr)]).mean(0)
@@ -312,7 +344,11 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
             g["lr"] = lr
         idx = tr[ws.sampler.choice(n_train, size=t.batch_size, replace=n_train < t.batch_size)]
         model.train()
-        terms = model.loss(pdata.batch(idx, model, augment))
+        if n_copies:  # cached features: each sample reads one of its frame's copies (the augmentation drawn once)
+            b = pdata.batch(idx, model, copies=ws.sampler.integers(0, n_copies, len(idx)))
+        else:
+            b = pdata.batch(idx, model, augment)
+        terms = model.loss(b)
         opt.zero_grad(set_to_none=True)
         terms["loss"].backward()
         if t.grad_clip > 0:
@@ -336,7 +372,8 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     final = eval_ema()
     final.update(step=ws.step, train_seconds_this_run=time.perf_counter() - t0, method=method,
                  params=count_parameters(model), feature_seconds=pdata.feature_seconds,
-                 feature_cache_hit=pdata.cache_hit)
+                 feature_cache_hit=pdata.cache_hit,
+                 prefix_cache_seconds=pdata.frozen_cache["seconds"] if n_copies else None)
     log.write({"event": "final", **final})
     ws.save(out)
     Path(str(out) + ".metrics.json").write_text(json.dumps({"config": ws.config(), "metrics": final}, indent=2))

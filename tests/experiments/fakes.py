@@ -88,6 +88,7 @@ def fake_primitives(st, work, deps):
 
 
 FUNCTIONS = {"demos": fake_corpus, "cmp-corpus": fake_corpus, "tactile-ae": fake_checkpoint, "cmp": fake_checkpoint,
+             "encoder": fake_checkpoint,
              "policy": fake_checkpoint, "eval": fake_eval, "primitives": fake_primitives}
 
 

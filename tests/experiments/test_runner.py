@@ -121,8 +121,8 @@ def test_status_and_report_on_a_partial_run(tmp_path):
     assert "- (" in (out / "table1.md").read_text(), "a failed run still writes up what it finished"
     s = runner.status(out)
     n = len(P.plan("table1", load_preset("smoke"), 1))
-    # Table I runs vla first: the demos, vla's policy and its first three evaluations are done.
-    assert s["totals"] == {"done": 5, "running": 0, "left": n - 5}
+    # Table I runs vla first: the demos, the shared encoder, vla's policy and its first three evaluations are done.
+    assert s["totals"] == {"done": 6, "running": 0, "left": n - 6}
     text = runner.format_status(s)
     assert "resumes a partial run" in text and "left" in text and "to go" in text
     left = [r for r in s["stages"] if r["state"] == "left"]
@@ -135,7 +135,7 @@ def test_status_and_report_on_a_partial_run(tmp_path):
     # The same command finishes the rest without redoing anything.
     fakes.calls.clear()
     res = _run("table1", out)
-    assert res["ran"] == n - 5 and fakes.calls.get("demos", 0) == 0
+    assert res["ran"] == n - 6 and fakes.calls.get("demos", 0) == 0 and fakes.calls.get("encoder", 0) == 0
     assert runner.status(out)["totals"] == {"done": n, "running": 0, "left": 0}
 
 

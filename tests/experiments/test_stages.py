@@ -118,7 +118,8 @@ def test_worker_counts_are_not_part_of_a_key():
     assert [s.key for s in plan("all", cfg, 1)] == [s.key for s in plan("all", other, 1)]
     more = dataclasses.replace(cfg, demos=dataclasses.replace(cfg.demos, episodes_per_task=2))
     changed = {s.kind for s, t in zip(plan("all", cfg, 1), plan("all", more, 1)) if s.key != t.key}
-    assert changed == {"demos", "tactile-ae", "cmp", "policy", "eval", "primitives"}, "everything downstream changes"
+    assert changed == {"demos", "tactile-ae", "cmp", "encoder", "policy", "eval", "primitives"}, \
+        "everything downstream changes"
 
 
 def test_placement_scale_reaches_every_corpus_and_evaluation_and_is_checked():
@@ -136,7 +137,7 @@ def test_placement_scale_reaches_every_corpus_and_evaluation_and_is_checked():
     # The tasks' own spread keeps the keys stages had before the option (no field in their inputs).
     assert all("placement_scale" not in s.inputs for s in plan("all", cfg, 1))
     assert {s.kind for s, t in zip(plan("all", cfg, 1), stages) if s.key != t.key} == \
-        {"demos", "tactile-ae", "cmp", "policy", "eval", "primitives"}
+        {"demos", "tactile-ae", "cmp", "encoder", "policy", "eval", "primitives"}
     with pytest.raises(ExperimentConfigError, match=r"placement_scale: placement scale must be a number in \[0, 1\]"):
         from_dict({**cfg.to_dict(), "placement_scale": 2})
 
@@ -187,8 +188,30 @@ def test_policy_threads_change_only_the_thread_count(tmp_path, monkeypatch):
         st = Planner(c).policy("vla", 0)
         seen.clear()
         steps.run_policy(st, tmp_path, {"data": tmp_path})
-        if threads == 1:
-            assert "train_cfg" not in seen
-        else:
-            want = dataclasses.replace(resolve_train_config("smoke", st.inputs["steps"], 0), num_threads=2)
-            assert seen["train_cfg"] == want
+        want = dataclasses.replace(resolve_train_config("smoke", st.inputs["steps"], 0), num_threads=threads)
+        assert seen["train_cfg"] == want and seen["encoder"] is None
+
+
+def test_an_encoder_stage_gives_every_method_its_frozen_prefix(tmp_path, monkeypatch):
+    """policy.encoder_steps: one shared `vla` trained end to end (the encoder stage, once per experiment), and each
+    method's stage depends on it and trains with a frozen prefix."""
+    import dataclasses
+
+    import policy
+    from experiments import steps
+    from experiments.config import load_preset
+    from experiments.plan import Planner
+
+    cfg = load_preset("smoke")
+    c = dataclasses.replace(cfg, policy=dataclasses.replace(cfg.policy, encoder_steps=3, feature_copies=2))
+    plan = Planner(c)
+    a, b = plan.policy("vla", 0), plan.policy("dp", 1)
+    enc = dict(a.deps)["encoder"]
+    assert enc is dict(b.deps)["encoder"] and enc.kind == "encoder" and enc.inputs["steps"] == 3
+    assert enc.inputs["model"]["prefix"] == "trained" and a.inputs["model"]["prefix"] == "frozen"
+    assert Planner(cfg).policy("vla", 0).key != a.key, "a frozen prefix is another policy stage"
+    seen = {}
+    monkeypatch.setattr(policy, "train_policy", lambda *a, **kw: seen.update(kw) or {"val_action_mse": 1.0})
+    steps.run_policy(a, tmp_path, {"data": tmp_path, "encoder": tmp_path / "enc.pt"})
+    assert seen["encoder"] == tmp_path / "enc.pt" and seen["model_cfg"].prefix == "frozen"
+    assert seen["train_cfg"].feature_copies == 2

@@ -51,6 +51,15 @@ class FixedChunkPolicy:
         return PolicyOutput(a, {"gate": float(self._rng.uniform()), "sigma": 0.5, "code": int(self._n % 7)})
 
 
+class PressingPolicy(FixedChunkPolicy):
+    """FixedChunkPolicy moving straight down at full speed: the held part soon presses on the world."""
+
+    def act(self, obs):
+        out = super().act(obs)
+        out.actions[:, 2] = -1.0
+        return out
+
+
 def overlapping():
     """A policy 'trained' on seed 1000, PegInHole episodes 0-2, and seed 1001 episode 1."""
     draws = [(1000, "tacsim/PegInHole-v0", e) for e in range(3)] + [(1001, "tacsim/PegInHole-v0", 1)]

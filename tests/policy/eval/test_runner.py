@@ -175,6 +175,27 @@ def test_chunks_executed_and_diagnostics_recorded(monkeypatch, tmp_path):
     assert [c["step"] for c in read_records(tmp_path / "k4" / "episodes.jsonl")[0]["chunks"]] == [0, 4, 8]
 
 
+def test_in_contact_a_chunk_is_cut_to_execute_contact_actions(monkeypatch, tmp_path):
+    """--execute-contact K: once the held part presses on the world, the evaluator re-plans every K actions."""
+    from policy.eval import policies
+    from tests.policy.eval.doubles import PressingPolicy
+
+    monkeypatch.setattr(policies, "load_policy", lambda spec: PressingPolicy(horizon=4, n_action_steps=4))
+    recs = {}
+    for k in (None, 1):
+        out = tmp_path / f"k{k}"
+        run_eval(EvalConfig(policy="double", tasks=("PegInHole",), episodes=1, out=str(out), max_steps=24,
+                            execute_contact=k), progress=False)
+        recs[k] = read_records(out / "episodes.jsonl")[0]
+    plain, cut = recs[None], recs[1]
+    assert plain["contact_replans"] == 0 and [c["step"] for c in plain["chunks"]] == list(range(0, plain["steps"], 4))
+    ft = cut["ft_force_per_step"]  # ft[i + 1]: the reading after the action of step i (ft[0]: the reset's)
+    steps = [c["step"] for c in cut["chunks"]]
+    assert steps[:2] == [0, 4] and cut["contact_replans"] > 0, "the part never pressed on the board"
+    for a, b in zip(steps, steps[1:]):
+        assert b == a + 1 if ft[a + 1] > 0.05 else b > a + 1 or b == cut["steps"], (a, b, ft)
+
+
 @pytest.mark.parametrize("history", [1, 2])
 def test_cameras_render_only_where_the_policy_reads_them(monkeypatch, tmp_path, history):
     """A policy that reads the images of its last `history` observations before each act gets rendered
