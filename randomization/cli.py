@@ -27,8 +27,8 @@ def register(sub) -> None:
     g.add_argument("--camera-size", type=int, default=96, help="RGB camera size (square, pixels)")
     g.add_argument("--tactile-scale", type=float, default=1.0, help="GelSight image size relative to 240x320")
     g.add_argument("--tactile-compression", choices=("fast", "small"), default="fast",
-                   help="lossless touch video: fast (x264 ultrafast, ~4x quicker to encode) or small (~13 %% "
-                        "fewer bytes)")
+                   help="lossless video (touch, and the cameras): fast (x264 ultrafast, ~4x quicker to encode "
+                        "touch) or small (~13 %% fewer bytes)")
     g.add_argument("--max-steps", type=int, default=None, help="cap on control steps per episode (default: the task's)")
     g.add_argument("--max-draws", type=int, default=None,
                    help="draws per task at most: failed expert episodes are replaced by further draws until "

@@ -19,7 +19,8 @@ import numpy as np
 
 from randomization.dataset import layout
 from randomization.dataset.manifest import write_json_atomic
-from randomization.dataset.video import LOSSLESS_PRESETS, MIN_LOSSY_SIDE_PX
+from randomization.dataset.validate import lossy_camera_shards
+from randomization.dataset.video import LOSSLESS_PRESETS
 from randomization.dataset.writer import EpisodeRecord, clean_partial, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.sampling import draw_episode
 from randomization.specs import RandomizationSpec
@@ -73,9 +74,6 @@ class GenerateConfig:
             raise ValueError(f"--backend must be local or ray, got {self.backend!r}")
         if self.workers < 1 or self.shard_size < 1:
             raise ValueError("--workers and shard size must be >= 1")
-        if self.camera_size < MIN_LOSSY_SIDE_PX:
-            raise ValueError(f"--camera-size must be at least {MIN_LOSSY_SIDE_PX} px, got {self.camera_size}: "
-                             "smaller H.264 camera videos are not reproducible (libx264 reads uninitialised memory)")
         if self.tactile_compression not in LOSSLESS_PRESETS:
             raise ValueError(f"--tactile-compression must be one of {', '.join(LOSSLESS_PRESETS)}, "
                              f"got {self.tactile_compression!r}")
@@ -418,6 +416,11 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
         # ones that record the target, a corpus LeRobot cannot load (validate names it).
         raise ValueError(f"{cfg.out} holds shards made before {CONTROLLER_TARGET} was recorded (issue 30); use "
                          "another --out (new shards would record it, these do not)")
+    if lossy_camera_shards(manifests):
+        # Resumed, its lossy camera shards would sit beside lossless ones: a corpus that trains on two kinds
+        # of pixels (validate notes it).
+        raise ValueError(f"{cfg.out} holds shards whose camera video is lossy H.264 (made before issue 30); use "
+                         "another --out (new shards store lossless camera video, these do not)")
 
 
 # Written first into a new output folder: from then on the folder is tacsim's, even before its first

@@ -1,5 +1,7 @@
-"""MP4 streams with PyAV, pinned so the same frames give the same bytes in any process: H.264 yuv420p
-for cameras, lossless RGB H.264 for touch. The one writer of datasets, rollouts and evaluation videos."""
+"""MP4 streams with PyAV, pinned so the same frames give the same bytes in any process: lossless RGB
+H.264 for every stream of a dataset (touch and, since issue 30, cameras: what a policy trains on is what
+the env renders), H.264 yuv420p for videos people watch (rollouts, evaluations, `dataset view`). The
+one writer of datasets, rollouts and evaluation videos."""
 
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ MIN_LOSSY_SIDE_PX = 32
 # is byte-identical, on every x86-64 machine, for ~10 % more encode time (4.1 vs 3.7 ms a 224 px frame).
 X264_PARAMS = {"x264-params": "asm=MMX2,SSE,SSE2"} if platform.machine().lower() in ("x86_64", "amd64") else {}
 
-# The lossless (touch) stream's x264 preset, by what the user trades. The GelSight sensor noise does not
+# The lossless streams' x264 preset, by what the user trades; it matters for the touch (the cameras' 96 px
+# renders take ~1 KB and ~0.15 ms a frame either way). The GelSight sensor noise does not
 # compress, so entropy coding is most of the cost: "small" (veryfast, CABAC) takes ~10 ms a 240 x 320
 # frame on one x86 core, "fast" (ultrafast, CAVLC) ~2.5 ms for ~15 % more bytes (99 vs 114 KB a frame).
 # Both are bit-exact lossless; readers need not know which one wrote a file.
@@ -43,8 +46,8 @@ class VideoWriter:
         if not lossless and min(height, width) < MIN_LOSSY_SIDE_PX:
             raise ValueError(f"{Path(path).name}: a {width}x{height} lossy video is not reproducible (libx264 "
                              f"reads uninitialised memory below {MIN_LOSSY_SIDE_PX} px); use frames of at least "
-                             f"{MIN_LOSSY_SIDE_PX}x{MIN_LOSSY_SIDE_PX} (generate: --camera-size {MIN_LOSSY_SIDE_PX} or more; "
-                             "imported recordings: resize the camera frames)")
+                             f"{MIN_LOSSY_SIDE_PX}x{MIN_LOSSY_SIDE_PX} (rollout --video: --camera-size {MIN_LOSSY_SIDE_PX} "
+                             "or more), or a lossless video")
         self.path = Path(path)
         self.container = av.open(str(self.path), "w", format="mp4")
         if mark:

@@ -11,9 +11,12 @@
     videos/<key>/chunk-CCC/file-FFF.mp4          the shard's episodes back to back
 
 A shard is the unit of work and of crash safety; shard s is file s % 1000 of chunk s // 1000.
-Camera videos are H.264 (yuv420p); the tactile video is lossless RGB H.264 (libx264rgb, crf 0, the
-preset by ``GenerateConfig.tactile_compression``): LeRobot's default AV1 at crf 30 smears the
-sub-pixel marker motion that carries shear.
+Every video is lossless RGB H.264 (libx264rgb, crf 0, the preset by ``GenerateConfig.tactile_compression``):
+the touch because LeRobot's default AV1 at crf 30 smears the sub-pixel marker motion that carries shear;
+the cameras (since issue 30) so that a policy trains on the pixels the env renders at evaluation: the
+H.264 yuv420p crf 20 they had decoded 1.2-1.8 DN (mean) and up to ~70 DN away from the render at
+80-96 px, against ~0.2 DN between consecutive frames (docs/factory.md). A shard made before declares
+its lossy camera streams (``video.lossless`` false); ``lossy_video_keys`` reads that.
 
 What LeRobot (v3.0, ``LeRobotDataset``) needs beyond the layout, and tacsim's dataset format 2 writes:
 every video feature names its axes ("height", "width", "channels"); numeric features are 1-D (a 2-D
@@ -34,7 +37,7 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 MANIFEST_PATH = "meta/manifests/shard-{shard:06d}.json"
-LOSSLESS_VIDEO_KEYS = ("observation.tactile.image",)
+TACTILE_VIDEO_KEY = "observation.tactile.image"  # lossless in every tacsim dataset, old or new
 # tacsim's own dataset format marker (meta/info.json "tacsim_format"; absent means 1). 2: LeRobot-loadable
 # metadata (video axis names, flat 2-D features, per-channel video stats, tasks.parquet's index, int fps).
 TACSIM_FORMAT = 2
@@ -105,10 +108,10 @@ class Feature:
     def is_video(self) -> bool:
         return self.dtype == "video"
 
-    def to_info(self, fps: float | None = None) -> dict:
-        """The feature as meta/info.json declares it (LeRobot v3.0's keys)."""
+    def to_info(self, fps: float | None = None, lossless: bool = True) -> dict:
+        """The feature as meta/info.json declares it (LeRobot v3.0's keys). `lossless`: how its video is
+        stored (``writer.write_shard``'s ``lossless_cameras``; the touch stream always is)."""
         if self.is_video:
-            lossless = self.key in LOSSLESS_VIDEO_KEYS
             info = {"video.codec": "h264", "video.pix_fmt": "rgb24" if lossless else "yuv420p",
                     "video.lossless": lossless, "video.height": self.shape[0], "video.width": self.shape[1],
                     "video.channels": 3, "video.is_depth_map": False, "has_audio": False}
@@ -116,6 +119,12 @@ class Feature:
                 info["video.fps"] = info_fps(fps)
             return {"dtype": "video", "shape": list(self.shape), "names": list(VIDEO_NAMES), "info": info}
         return {"dtype": self.dtype, "shape": list(self.shape), "names": list(self.names) if self.names else None}
+
+
+def lossy_video_keys(features: dict) -> list[str]:
+    """The video features a shard's (or info.json's) declarations say are stored lossy: camera streams
+    written before issue 30 (H.264 yuv420p crf 20); today's factory stores none."""
+    return [k for k, f in features.items() if f["dtype"] == "video" and f.get("info", {}).get("video.lossless") is False]
 
 
 def upgrade_feature(key: str, feat: dict, fps: float) -> dict:

@@ -147,6 +147,17 @@ def _mixed_controller_target(manifests: list[dict]) -> list[str]:
             "the older corpus with `tacsim generate` and merge again"]
 
 
+def lossy_camera_shards(manifests: list[dict]) -> dict[int, list[str]]:
+    """{shard: its video keys stored lossy} over the shards with frames that store any (camera streams
+    written before issue 30, H.264 yuv420p crf 20); empty for a corpus today's factory made."""
+    out = {}
+    for m in manifests:
+        keys = layout.lossy_video_keys(m.get("features", {})) if m.get("frames") else []
+        if keys:
+            out[m["shard"]] = keys
+    return out
+
+
 def notes(root: str | Path) -> list[str]:
     """What a dataset lacks that today's factory records, as 'path: what': not problems (it is still a
     valid LeRobot dataset), but what it cannot be used for.
@@ -154,12 +165,25 @@ def notes(root: str | Path) -> list[str]:
     A corpus the factory made before issue 30 has no `observation.controller_target`. That is a note,
     not a problem: a CMP pre-training corpus never reads it, and `validate` failing would also refuse it
     to `dataset merge` and make `dataset info` exit 1; policy training is what needs it. Imported real
-    recordings lack it legitimately and are not named."""
+    recordings lack it legitimately and are not named. Camera streams stored lossy (before issue 30) are
+    named too: a policy or CMP trained on them learns from codec error the renders it is evaluated on lack."""
     from tasks.env import CONTROLLER_TARGET
     root = Path(root)
-    have, lack = controller_target_shards(list_manifests(root, []))
-    if not lack or have:  # all current, or a mixed corpus (a problem, from validate)
-        return []
-    return [f"meta/info.json: made before {CONTROLLER_TARGET} was recorded (issue 30): policies cannot train on "
-            "it (CMP pre-training can); regenerate it with `tacsim generate` into a new --out (in this folder "
-            "its old shards count as done)"]
+    manifests = list_manifests(root, [])
+    out = []
+    have, lack = controller_target_shards(manifests)
+    if lack and not have:  # not all current, nor a mixed corpus (a problem, from validate)
+        out.append(f"meta/info.json: made before {CONTROLLER_TARGET} was recorded (issue 30): policies cannot train "
+                   "on it (CMP pre-training can); regenerate it with `tacsim generate` into a new --out (in this "
+                   "folder its old shards count as done)")
+    lossy = lossy_camera_shards(manifests)
+    if lossy:
+        keys = ", ".join(sorted({k for ks in lossy.values() for k in ks}))
+        shards = sorted(lossy)
+        where = "meta/info.json" if len(shards) == sum(1 for m in manifests if m.get("frames")) else (
+            f"{layout.manifest_path(shards[0])}: shard(s) {shards[:5]}{' ...' if len(shards) > 5 else ''} "
+            f"({len(shards)} of {len(manifests)})")
+        out.append(f"{where}: camera video stored lossy ({keys}: H.264 yuv420p, made before issue 30): what a "
+                   "policy or CMP trains on differs from the renders it is evaluated on (~1.5 DN mean, tens of DN "
+                   "at edges); regenerate it with `tacsim generate` into a new --out for lossless camera video")
+    return out

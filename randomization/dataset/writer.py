@@ -94,15 +94,20 @@ def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -
 
 
 def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features: list[layout.Feature],
-                fps: float, manifest_extra: dict, tactile_compression: str = "fast") -> dict:
+                fps: float, manifest_extra: dict, tactile_compression: str = "fast",
+                lossless_cameras: bool = True) -> dict:
     """Write one shard of finished episodes (possibly none, if all failed) and its manifest.
 
-    ``tactile_compression``: the lossless streams' x264 preset, "fast" or "small" (``video.LOSSLESS_PRESETS``)."""
+    ``tactile_compression``: the lossless streams' x264 preset, "fast" or "small" (``video.LOSSLESS_PRESETS``).
+    ``lossless_cameras`` False stores the camera streams as tacsim did before issue 30 (H.264 yuv420p crf 20,
+    a few times fewer camera bytes, decoded frames off the render by ~1.5 DN), declared as such; the touch
+    stream is lossless either way."""
     root = Path(root)
     rels: list[str] = []
     feats = {f.key: f for f in features}
     chunk, file_index = layout.shard_location(shard)
     total = sum(e.length for e in episodes)
+    lossless = {f.key: lossless_cameras or f.key == layout.TACTILE_VIDEO_KEY for f in features if f.is_video}
     if episodes:
         # Frames: the provisional `index` is shard-local; finalize() makes it global.
         cols: dict[str, list] = {k: [] for k in layout.INDEX_COLUMNS}
@@ -132,8 +137,7 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
             path = root / rel
             path.parent.mkdir(parents=True, exist_ok=True)
             h, w = f.shape[:2]
-            vw = VideoWriter(_tmp(path), fps, h, w, lossless=f.key in layout.LOSSLESS_VIDEO_KEYS,
-                             lossless_compression=tactile_compression)
+            vw = VideoWriter(_tmp(path), fps, h, w, lossless=lossless[f.key], lossless_compression=tactile_compression)
             spans[f.key] = []
             for e in episodes:
                 start = vw.frames
@@ -174,7 +178,7 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
                       "instruction": e.instruction, "success": bool(e.meta.get("success", True)),
                       **({"draw_index": e.draw_index} if e.draw_index is not None else {})}
                      for e in episodes],
-        "features": {k: f.to_info(fps) for k, f in feats.items()},
+        "features": {k: f.to_info(fps, lossless.get(k, True)) for k, f in feats.items()},
         "stats": shard_stats(episodes, features) if episodes else {},
         "files": [file_entry(root, r) for r in rels],
         "index_offset": 0,
@@ -317,7 +321,11 @@ def finalize(root: Path, info_extra: dict | None = None, *, frames_untouched: bo
         episodes += len(m["episodes"])
         for e in m["episodes"]:
             tasks[e["task_index"]] = e["instruction"]
-        features.update(m["features"])
+        for k, f in m["features"].items():
+            # A video some shard stores lossy (merged from before issue 30) is declared lossy: what
+            # info.json says of a stream holds for all of its files.
+            if k not in layout.lossy_video_keys(features):
+                features[k] = f
     total_frames = offset
     # LeRobot finds task i's text at row i of tasks.parquet, so every index up to the last has a row: a task
     # whose every draw failed (no episode carries its index) gets its name from its shards' manifests.

@@ -15,11 +15,12 @@ FEATURES = [layout.Feature("observation.state", "float32", (7,)),
 
 
 def fake_shards(monkeypatch, fails: dict[str, set[int]], calls: list, views: tuple[str, ...] = (),
-                before_issue_30: bool = False):
+                before_issue_30: bool = False, lossy_cameras: bool = False):
     """run_shard without simulation: draw `ep` of `task` fails (timeout) iff it is in fails[task]; the rest
     is the real writer, planner and finalizer. Runs in-process (workers 1). `views`: camera streams
     (32 px, black frames) to add, for consumers that need them (policies). `before_issue_30`: shards as the
-    factory wrote them before it recorded observation.controller_target."""
+    factory wrote them before it recorded observation.controller_target; `lossy_cameras`: before it stored
+    the camera streams losslessly (issue 30, requirement 5)."""
     features = [f for f in FEATURES if not (before_issue_30 and f.key == CONTROLLER_TARGET)]
     features += [layout.Feature(f"observation.images.{v}", "video", (32, 32, 3)) for v in views]
 
@@ -44,7 +45,7 @@ def fake_shards(monkeypatch, fails: dict[str, set[int]], calls: list, views: tup
                                              f"do {plan.task}", frames, meta, draw_index=ep))
         write_shard(factory.Path(cfg.out), plan.shard, records, features, 20.0,
                     {"task": plan.task, "planned_episodes": list(plan.episodes), "failed": failed, "config": cfg_dict,
-                     "versions": factory._package_versions(cfg)})
+                     "versions": factory._package_versions(cfg)}, lossless_cameras=not lossy_cameras)
         return {"shard": plan.shard, "episodes": len(records), "failed": len(failed),
                 "frames": sum(r.length for r in records), "seconds": 0.0}
 

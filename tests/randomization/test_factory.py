@@ -114,6 +114,30 @@ def test_every_frame_records_the_controller_target_that_the_actions_move(referen
     assert free_steps > 10, free_steps
 
 
+def test_a_recorded_frame_decodes_to_exactly_what_the_env_rendered(reference):
+    """Issue 30: no train/eval skew. A policy is evaluated on the env's renders, so the frames it trains on,
+    decoded by the dataset reader, must be those renders: the first kept episode is replayed with the env
+    directly (its draw, the factory's own loop) and every camera and touch frame compared, pixel for pixel.
+    With the cameras' old H.264 yuv420p crf 20 this failed (decoded 1.2-1.8 DN off on average)."""
+    out, _ = reference
+    r = DatasetReader(out)
+    first = sorted(r.episodes)[0]
+    draw = r.episodes[first]["draw_index"]
+    cfg = _config(out)
+    env = factory.make_env(cfg, TASK)
+    try:
+        rec, _ = factory.run_episode(env, cfg, factory.plan_round(cfg, 0, {TASK: range(draw, draw + 1)})[0], draw)
+    finally:
+        env.close()
+    stored = r.episode(first)
+    np.testing.assert_array_equal(stored["observation.state"], rec.frames["observation.state"])  # the same episode
+    assert len(stored["observation.state"]) > 15  # past the first GOP: P-frames are compared, not only a key frame
+    for key in r.video_keys:
+        assert stored[key].shape == rec.frames[key].shape, key
+        diff = np.abs(stored[key].astype(int) - rec.frames[key].astype(int))
+        assert diff.max() == 0, f"{key}: decoded frames differ from the renders by up to {diff.max()} DN"
+
+
 # `tacsim generate` that kills itself with SIGKILL in the middle of writing shard 1: shard 0 has
 # landed (files and manifest), shard 1's frames parquet is already renamed into place, its next file
 # is still under its temporary name and it has no manifest. (A shard of failed episodes has only
@@ -198,9 +222,9 @@ def test_bad_generate_arguments_are_refused(capsys):
     assert "unknown perturbation 'wind'" in capsys.readouterr().err
     assert main(["generate", "--task", "Juggling", "--episodes", "1", "--out", "/tmp/x"]) == 2
     assert "unknown task" in capsys.readouterr().err
-    # Tiny H.264 frames are not reproducible (libx264 reads uninitialised memory below 32 px).
-    assert main(["generate", "--task", "PegInHole", "--episodes", "1", "--camera-size", "16", "--out", "/tmp/x"]) == 2
-    assert "--camera-size must be at least 32" in capsys.readouterr().err
+    # The env's own bound (lossless camera video has none of lossy H.264's 32 px floor).
+    assert main(["generate", "--task", "PegInHole", "--episodes", "1", "--camera-size", "4", "--out", "/tmp/x"]) == 2
+    assert "--camera-size must be an integer in [8, 2048] pixels, got 4" in capsys.readouterr().err
     with pytest.raises(ValueError, match="--tactile-compression must be one of fast, small"):
         GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out="/tmp/x", tactile_compression="zip")
 

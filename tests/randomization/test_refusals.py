@@ -80,3 +80,14 @@ def test_a_folder_of_shards_from_before_issue_30_is_not_resumed(tmp_path, monkey
     with pytest.raises(ValueError, match=r"holds shards made before observation.controller_target was recorded "
                                          r"\(issue 30\); use another --out"):
         generate(cfg, progress=False)
+
+
+def test_a_folder_of_shards_with_lossy_camera_video_is_not_resumed(tmp_path, monkeypatch):
+    # Same command and versions, older code: its lossy camera shards would sit beside lossless ones.
+    cfg = GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=2, out=str(tmp_path / "g"), shard_size=1)
+    fake_shards(monkeypatch, {}, [], views=("wrist",), lossy_cameras=True)
+    generate(cfg, progress=False)
+    fake_shards(monkeypatch, {}, [], views=("wrist",))
+    with pytest.raises(ValueError, match=r"holds shards whose camera video is lossy H.264 \(made before issue 30\); "
+                                         r"use another --out"):
+        generate(cfg, progress=False)

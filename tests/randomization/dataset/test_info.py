@@ -77,6 +77,39 @@ def test_a_corpus_mixing_shards_from_before_and_after_issue_30_does_not_validate
     assert notes(root) == []  # the problem says it; no second line
 
 
+LOSSY = ("camera video stored lossy (observation.images.wrist: H.264 yuv420p, made before issue 30): what a policy "
+         "or CMP trains on differs from the renders it is evaluated on")
+
+
+def test_a_corpus_with_lossy_camera_video_is_named_but_still_valid(tmp_path, monkeypatch, capsys):
+    fake_shards(monkeypatch, {}, [], views=("wrist",), lossy_cameras=True)
+    old = tmp_path / "old"
+    generate(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=2, out=str(old)), progress=False)
+    assert main(["dataset", "validate", str(old)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith(f"note: meta/info.json: {LOSSY}")
+    assert json.loads(out[-1]) == {"dir": str(old), "valid": True, "problems": 0, "notes": 1}
+    # Declared as it is stored (LeRobot's info.json keys).
+    info = json.loads((old / "meta" / "info.json").read_text())["features"]
+    assert info["observation.images.wrist"]["info"]["video.pix_fmt"] == "yuv420p"
+
+
+def test_a_merge_of_lossy_and_lossless_camera_corpora_names_the_lossy_shards_and_declares_them(tmp_path, monkeypatch):
+    from randomization.dataset.merge import merge
+    for name, lossy in (("old", True), ("new", False)):
+        fake_shards(monkeypatch, {}, [], views=("wrist",), lossy_cameras=lossy)
+        generate(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out=str(tmp_path / name)),
+                 progress=False)
+    assert notes(tmp_path / "new") == []
+    merge(tmp_path / "m", [tmp_path / "new", tmp_path / "old"])
+    assert validate(tmp_path / "m") == []  # LeRobot decodes each file as it is
+    (note,) = notes(tmp_path / "m")
+    assert note.startswith("meta/manifests/shard-000001.json: shard(s) [1] (1 of 2): " + LOSSY)
+    # info.json says what holds for every file of the stream: not lossless (the last shard's word was).
+    wrist = json.loads((tmp_path / "m" / "meta" / "info.json").read_text())["features"]["observation.images.wrist"]
+    assert wrist["info"]["video.lossless"] is False
+
+
 def test_imported_episodes_are_counted_by_instruction_with_no_success_rate(tmp_path, capsys):
     feats = [layout.Feature("observation.state", "float32", (7,)), layout.Feature("action", "float32", (7,))]
     eps = [EpisodeRecord(i, 0, "insert the plug", {"observation.state": np.zeros((3, 7), np.float32),
