@@ -83,6 +83,9 @@ def register(sub) -> None:
                      help="target: the controller target after each action and a gripper bit, with the preload in "
                           "the state (default; docs/policy.md); delta: the env's delta action (the interface before "
                           "issue 30, to compare)")
+    pol.add_argument("--keep-every", type=int, default=None,
+                     help="also keep the checkpoint of every N-th step as OUT.stepN.pt (a learning curve; default: "
+                          "only the latest)")
     pol.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint at --out and start over")
     pol.add_argument("--quiet", action="store_true", help="no progress bar")
     pol.set_defaults(func=run_train_policy)
@@ -206,9 +209,10 @@ def run_train_policy(args) -> int:
     if over:
         cfg = PC.replace(cfg, **over)
     train_cfg = None
-    if args.threads is not None:
+    extra = {k: v for k, v in (("num_threads", args.threads), ("keep_every", args.keep_every)) if v is not None}
+    if extra:
         from policy.family.trainer import resolve_train_config
-        train_cfg = PC.replace(resolve_train_config(args.preset, args.steps, args.seed), num_threads=args.threads)
+        train_cfg = PC.replace(resolve_train_config(args.preset, args.steps, args.seed), **extra)
     m = train_policy(args.data, args.out, args.method, args.preset, cmp=args.cmp, tactile_ae=args.tactile_ae,
                      encoder=args.encoder, steps=args.steps, seed=args.seed, task=args.task, fresh=args.fresh, progress=not args.quiet,
                      model_cfg=cfg, train_cfg=train_cfg)

@@ -176,7 +176,8 @@ class PolicyTrainConfig:
     (0 = off); touch is never augmented. val_fraction: share of episodes held out (by index) for the
     validation loss; val_frames: frames the sampled-chunk MSE is evaluated on. feature_copies: with a frozen
     prefix (PolicyConfig.prefix), augmented copies of each frame's cached features beside the plain one (the
-    augmentation is then drawn once per copy, not per step).
+    augmentation is then drawn once per copy, not per step). keep_every: also keep the checkpoint of every
+    keep_every-th step as OUT.stepN.pt (a learning curve's evaluations; 0: only the latest).
     """
 
     steps: int = 30000
@@ -196,10 +197,13 @@ class PolicyTrainConfig:
     color_jitter: float = 0.2
     num_threads: int = 1
     feature_copies: int = 1
+    keep_every: int = 0
 
     def __post_init__(self):
         if self.feature_copies < 0:
             raise ConfigError(f"feature_copies must be >= 0, got {self.feature_copies}")
+        if self.keep_every < 0:
+            raise ConfigError(f"keep_every must be >= 0, got {self.keep_every}")
         if self.steps < 0 or self.batch_size < 1:
             raise ConfigError("steps must be >= 0 and batch_size >= 1")
         if self.lr <= 0:

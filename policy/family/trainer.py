@@ -161,6 +161,12 @@ def _episodes_for_task(root, task: str | None) -> list[int] | None:
     return eps
 
 
+def kept_checkpoint(out: str | Path, step: int) -> Path:
+    """Where PolicyTrainConfig.keep_every keeps the checkpoint of `step`: OUT.stepN.pt beside OUT."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.step{step}{out.suffix}")
+
+
 def _saved_config(ck: dict):
     """The checkpoint's model config, or None where this version cannot read it (one from before issue 30)."""
     try:
@@ -296,6 +302,9 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     ws = PolicyWorkspace(KIND, cfg, t, run, model, opt, np.random.default_rng(t.seed))
     # Even with --fresh: a file tacsim did not write is never overwritten. Read once, also to resume.
     ck = own_checkpoint(out) if out.exists() else None
+    for step in range(t.keep_every, t.steps + 1, t.keep_every) if t.keep_every else ():
+        if kept_checkpoint(out, step).exists():
+            own_checkpoint(kept_checkpoint(out, step))  # a file tacsim did not write is refused before any step
     if ck is not None and not fresh:
         if ck["kind"] != KIND:
             raise CheckpointError(f"{out} holds a {ck['kind']} checkpoint, not a policy: use another --out")
@@ -367,6 +376,8 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
             log.write({"event": "eval", "step": ws.step, **eval_ema()})
         if ws.step % t.save_every == 0 or ws.step == t.steps:
             ws.save(out)
+        if t.keep_every and ws.step % t.keep_every == 0:
+            ws.save(kept_checkpoint(out, ws.step))
     if bar is not None:
         bar.close()
     final = eval_ema()

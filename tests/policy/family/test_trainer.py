@@ -222,6 +222,24 @@ def test_stats_are_per_task_and_exact_on_constant_dimensions(syn, tmp_path):
     np.testing.assert_allclose(lo[2, :3], np.minimum(lo[0, :3], lo[1, :3]), atol=0.05)
 
 
+def test_keep_every_keeps_a_checkpoint_per_interval_and_never_a_users_file(syn, tmp_path):
+    from policy.family.trainer import kept_checkpoint
+
+    out = tmp_path / "p.pt"
+    root, cmp, ae = syn
+    train_policy(root, out, "vla", "smoke", model_cfg=wrist_config("vla"),
+                 train_cfg=smoke_train(4, keep_every=2), progress=False)
+    kept = [kept_checkpoint(out, s) for s in (2, 4)]
+    assert [k.name for k in kept] == ["p.step2.pt", "p.step4.pt"] and all(k.is_file() for k in kept)
+    assert policy.load(kept[0]).step == 2 and policy.load(kept[1]).step == 4
+    other = tmp_path / "q.pt"
+    kept_checkpoint(other, 2).write_text("my notes")
+    with pytest.raises(CheckpointError, match="not a tacsim checkpoint"):
+        train_policy(root, other, "vla", "smoke", model_cfg=wrist_config("vla"),
+                     train_cfg=smoke_train(4, keep_every=2), progress=False)
+    assert kept_checkpoint(other, 2).read_text() == "my notes" and not other.exists()
+
+
 def test_metrics_are_returned_and_written(syn, tmp_path):
     import json
 
