@@ -8,7 +8,8 @@ error, and the sim-to-real gain of pre-training. Readable top to bottom; one JSO
     python bench/bench_policy.py bounds CKPT --data DIR       # where the held-out reconstruction is lost
     python bench/bench_policy.py latency                      # every policy method at cpu: ms per chunk, params, step time
     python bench/bench_policy.py feature-cache                # frozen-feature cache: compute vs load, on a synthetic corpus
-    python bench/bench_policy.py interface --draws 4          # delta vs TCP-relative target actions under action error
+    python bench/bench_policy.py interface --draws 4          # delta vs absolute target actions under action error
+    python bench/bench_policy.py oracle --draws 10            # the expert's own labels through the policy data path
 """
 
 from __future__ import annotations
@@ -374,13 +375,15 @@ def _med(rows: list, key: str):
 def interface(args) -> None:
     """Success under i.i.d. action error through the two action interfaces, per task and error size.
 
-    Per task: the scripted expert on --draws seeds (the recording; its q01/q99 give one normalised unit per
-    dimension: (q99 - q01) / 2 of the expert's env actions for the old interface, of its H-step target chunks
-    relative to the query TCP for the new), the oracle replay of each recording through the new interface
-    (policy.family.action_space.replay_through_interface: H = --chunk targets re-planned every --execute steps,
-    normalised and back, in each of --oracle-frames), then each sigma: the same N(0, sigma) draws in normalised units added to what the
-    closed-loop expert sends, through the old and the new interface
-    (policy.family.action_space.expert_through_interface)."""
+    Per task: the scripted expert on --draws env seeds (the recordings). One normalised unit per dimension is
+    (q99 - q01) / 2 over the recordings, as the policy model normalises: of the expert's env actions for the old
+    interface (an error of e units adds e x unit x max_delta_pos_m to the hidden controller target, every step), of
+    its frame "base" labels for the new (``frame_labels``: absolute targets over the task's draws, so one unit is
+    centimetres; the `interface_units` line gives both in mm). Then per sigma the same N(0, sigma) draws in
+    normalised units are added to what the closed-loop expert sends, through the old and the new interface
+    (policy.family.oracle.expert_through_interface). With --oracle-frames, each recording is also replayed open loop
+    through the new interface (policy.family.oracle.replay_through_interface: H = --chunk targets re-planned every
+    --execute steps, normalised and back) in each frame."""
     import os
 
     import tasks
@@ -389,14 +392,14 @@ def interface(args) -> None:
     from tasks.base import MAX_STEPS, resolve_task
 
     cfg = A.ActionSpaceConfig()
-    env_cfg = tasks.EnvConfig(cameras=False, tactile=True, tactile_scale=0.25)
+    env_cfg = tasks.EnvConfig(cameras=False, tactile=True, tactile_scale=args.tactile_scale)
     seeds = [args.seed + i for i in range(args.draws)]
     print(json.dumps({"name": "interface_setup", "tasks": args.tasks, "sigmas": args.sigmas, "seeds": seeds,
                       "chunk": args.chunk, "execute": args.execute, "env": env_cfg.to_dict(),
                       "action_space": {k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
                       "expert_sees_target": args.expert_sees_target, "load_1min": round(os.getloadavg()[0], 2)}),
           flush=True)
-    table, oracle = [], []
+    table, oracle, units = [], [], {}
     t_all = time.perf_counter()
     for task in args.tasks:
         env_id = resolve_task(task)
@@ -404,14 +407,17 @@ def interface(args) -> None:
         try:
             recs = [O.record_expert(env, s) for s in seeds]
             scale = {"old": _half_range(np.concatenate([r.action for r in recs])),
-                     "new": _half_range(np.concatenate([r.chunks(args.chunk, "tcp") for r in recs]))}
+                     "new": _half_range(np.concatenate([A.frame_labels(r.controller_target, r.action) for r in recs]))}
+            units[env_id] = {"old_mm_per_step": 1000 * cfg.max_delta_pos_m * scale["old"][:3],
+                             "new_mm": 1000 * scale["new"][:3], "new_mrad": 1000 * scale["new"][3:6]}
             print(json.dumps({"name": "interface_units", "task": env_id,
                               "expert_successes": sum(r.success for r in recs), "draws": len(recs),
                               "expert_steps": [len(r) for r in recs],
                               "old_unit": scale["old"].round(4).tolist(),
-                              "old_unit_mm_per_step": (1000 * cfg.max_delta_pos_m * scale["old"][:3]).round(3).tolist(),
+                              "old_unit_mm_per_step": units[env_id]["old_mm_per_step"].round(3).tolist(),
                               "new_unit": scale["new"].round(5).tolist(),
-                              "new_unit_mm": (1000 * scale["new"][:3]).round(3).tolist()}), flush=True)
+                              "new_unit_mm": units[env_id]["new_mm"].round(3).tolist(),
+                              "new_unit_mrad": units[env_id]["new_mrad"].round(3).tolist()}), flush=True)
             for frame in args.oracle_frames:
                 fc = A.ActionSpaceConfig(frame=frame)
                 stats = A.quantile_stats(np.concatenate([r.chunks(args.chunk, frame) for r in recs]))
@@ -431,7 +437,8 @@ def interface(args) -> None:
                         print(json.dumps({"name": "interface_episode", "task": env_id, "seed": r.seed, "sigma": sigma,
                                           "interface": kind, "expert_success": r.success, **out}), flush=True)
                 for kind, rs in rows.items():
-                    agg = {"task": env_id, "sigma": sigma, "interface": kind, "successes": sum(x["success"] for x in rs),
+                    agg = {"task": env_id, "sigma": sigma, "interface": kind,
+                           "successes": sum(x["success"] for x in rs),
                            "draws": len(rs), "expert_successes": sum(r.success for r in recs),
                            **{k: _med(rs, k) for k in ("median_gel_force_n", "median_part_force_n", "max_part_force_n",
                                                        "final_drift_mm", "final_hidden_error_mm", "steps")}}
@@ -441,20 +448,28 @@ def interface(args) -> None:
             env.close()
     print(json.dumps({"name": "interface_done", "seconds": round(time.perf_counter() - t_all, 1),
                       "load_1min": round(os.getloadavg()[0], 2)}), flush=True)
-    _interface_markdown(table, oracle)
+    _interface_markdown(table, oracle, units)
 
 
-def _interface_markdown(table: list, oracle: list) -> None:
-    """The figures as Markdown: one row per task and sigma, old | new side by side (medians over the draws)."""
+def _interface_markdown(table: list, oracle: list, units: dict) -> None:
+    """The figures as Markdown: one row per task and sigma, old | new side by side (medians over the draws), with
+    what sigma is in mm: per control step on the hidden target (old; it accumulates), on the absolute target (new)."""
     by = {(r["task"], r["sigma"], r["interface"]): r for r in table}
-    print("\n| task | sigma | expert | success old | success new | gel force old / new (N) | part force old / new (N) "
-          "| final drift old / new (mm) | hidden target error old / new (mm) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("\n| task | sigma | sigma old: mm a step x, y, z | sigma new: mm x, y, z | expert | success old "
+          "| success new "
+          "| gel force old / new (N) | part force old / new (N) | final drift old / new (mm) "
+          "| hidden target error old / new (mm) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for task, sigma in dict.fromkeys((r["task"], r["sigma"]) for r in table):
         o, n = by[(task, sigma, "old")], by[(task, sigma, "new")]
-        print(f"| {task.split('/')[-1]} | {sigma} | {o['expert_successes']}/{o['draws']} | {o['successes']}/{o['draws']} "
+        u = units[task]
+        mm_old = ", ".join(f"{sigma * x:.2f}" for x in u["old_mm_per_step"])
+        mm_new = ", ".join(f"{sigma * x:.2f}" for x in u["new_mm"])
+        print(f"| {task.split('/')[-1]} | {sigma} | {mm_old} | {mm_new} | {o['expert_successes']}/{o['draws']} "
+              f"| {o['successes']}/{o['draws']} "
               f"| {n['successes']}/{n['draws']} | {o['median_gel_force_n']} / {n['median_gel_force_n']} "
-              f"| {o['median_part_force_n']} / {n['median_part_force_n']} | {o['final_drift_mm']} / {n['final_drift_mm']} "
+              f"| {o['median_part_force_n']} / {n['median_part_force_n']} "
+              f"| {o['final_drift_mm']} / {n['final_drift_mm']} "
               f"| {o['final_hidden_error_mm']} / {n['final_hidden_error_mm']} |")
     if oracle:
         print("\n| task | frame | oracle replay success | expert success | diverged (> 1 um) / first step (median) "
@@ -467,6 +482,86 @@ def _interface_markdown(table: list, oracle: list) -> None:
                   f"| {sum(r['expert_success'] for r in rs)}/{len(rs)} "
                   f"| {len(div)}/{len(rs)} / {int(np.median(div)) if div else '-'} "
                   f"| {_med(rs, 'max_target_error_mm')} | {sum(r['norm_clipped'] for r in rs)} |")
+
+
+ORACLE_TASKS = ("PegInHole", "PlugInsertion", "LightbulbScrewing", "PegTransfer", "PlateWiping")
+
+
+def oracle(args) -> None:
+    """The closed-loop oracle test of the policy data path: per task, the scripted expert and the oracle policy
+    (policy.family.oracle.OraclePolicy: the expert's own next --chunk frame labels from the current state, found in
+    a shadow env, through the per-task q01 / q99 normalisation and back as float32, from_policy_pose and the gripper
+    snap) on the same --draws evaluation draws, both through the evaluator's episode (policy.eval.runner.run_episode:
+    the nominal suite, eval seed --seed, episodes 0..draws-1; the oracle's targets become env actions there, from
+    the controller target observed at each step). The oracle's stats come from --stats-draws other expert episodes
+    (env seeds --stats-seed onwards). One JSON line per episode, then a Markdown table."""
+    import os
+
+    from policy.eval import EvalConfig, runner
+    from policy.eval.policies import ScriptedExpert
+    from policy.family.oracle import OraclePolicy
+    from randomization.suites import load_suite
+    from tasks.base import resolve_task
+
+    pol = OraclePolicy(horizon=args.chunk, n_action_steps=args.execute, tactile_scale=args.tactile_scale,
+                       stats_draws=args.stats_draws, stats_seed=args.stats_seed)
+    suite = load_suite("nominal")
+    req = runner._req_dict(pol.requirements)
+    print(json.dumps({"name": "oracle_setup", "tasks": args.tasks, "seed": args.seed, "draws": args.draws,
+                      "chunk": args.chunk, "execute": args.execute, "requirements": req,
+                      "stats_draws": args.stats_draws, "stats_seed": args.stats_seed,
+                      "action_space": {k: getattr(pol.cfg, k) for k in pol.cfg.__dataclass_fields__},
+                      "load_1min": round(os.getloadavg()[0], 2)}), flush=True)
+    rows, t_all = [], time.perf_counter()
+    try:
+        for task in args.tasks:
+            env_id = resolve_task(task)
+            cfg = EvalConfig(policy="expert", tasks=(env_id,), episodes=args.draws, out="unused", seed=args.seed)
+            plan = {"expert": runner.plan_eval(cfg)[0]}
+            plan["expert"]["requirements"] = req  # the oracle's env: the same touch resolution for both
+            plan["oracle"] = {**plan["expert"], "policy_name": pol.name, "execute": args.execute,
+                              "n_action_steps": args.execute}
+            env, rnd = runner._worker_env(env_id, req, False, suite)
+            for e in range(args.draws):
+                ex = runner.run_episode(env, rnd, ScriptedExpert(), plan["expert"], suite, env_id, e)
+                t0 = time.perf_counter()
+                orc = runner.run_episode(env, rnd, pol, plan["oracle"], suite, env_id, e)
+                wall = time.perf_counter() - t0
+                ch = orc["chunks"]
+                row = {"task": env_id, "episode": e, "env_seed": orc["env_seed"], "expert_success": ex["success"],
+                       "oracle_success": orc["success"], "expert_steps": ex["steps"], "oracle_steps": orc["steps"],
+                       "oracle_failure": orc["failure"], "expert_s": ex["wall_s"], "oracle_s": round(wall, 2),
+                       "shadow_steps": pol.shadow_steps, "shadow_s": round(pol.shadow_seconds, 2),
+                       "queries": len(ch), "clipped": sum(c["clipped"] for c in ch),
+                       "round_trip_um": max(c["round_trip_um"] for c in ch),
+                       "round_trip_urad": max(c["round_trip_urad"] for c in ch),
+                       "load_1min": round(os.getloadavg()[0], 2)}
+                rows.append(row)
+                print(json.dumps({"name": "oracle_episode", **row}), flush=True)
+            lo, hi = pol.stats[env_id]
+            print(json.dumps({"name": "oracle_stats", "task": env_id, "q01": lo.round(5).tolist(),
+                              "q99": hi.round(5).tolist(),
+                              "unit_mm": (500 * (hi - lo)[:3]).round(2).tolist(),
+                              "unit_mrad": (500 * (hi - lo)[3:6]).round(3).tolist()}), flush=True)
+    finally:
+        pol.close()
+        runner.close_worker_envs()
+    print(json.dumps({"name": "oracle_done", "seconds": round(time.perf_counter() - t_all, 1),
+                      "load_1min": round(os.getloadavg()[0], 2)}), flush=True)
+    print("\n| task | oracle successes | expert successes | both / either | steps oracle / expert (median) "
+          "| s an episode: oracle / expert (median) | shadow steps an episode (median) | entries clipped "
+          "| round trip max (um, urad) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for task in dict.fromkeys(r["task"] for r in rows):
+        rs = [r for r in rows if r["task"] == task]
+        both = sum(r["oracle_success"] and r["expert_success"] for r in rs)
+        either = sum(r["oracle_success"] or r["expert_success"] for r in rs)
+        print(f"| {task.split('/')[-1]} | {sum(r['oracle_success'] for r in rs)}/{len(rs)} "
+              f"| {sum(r['expert_success'] for r in rs)}/{len(rs)} | {both} / {either} "
+              f"| {_med(rs, 'oracle_steps')} / {_med(rs, 'expert_steps')} "
+              f"| {_med(rs, 'oracle_s')} / {_med(rs, 'expert_s')} "
+              f"| {_med(rs, 'shadow_steps')} | {sum(r['clipped'] for r in rs)} "
+              f"| {max(r['round_trip_um'] for r in rs)}, {max(r['round_trip_urad'] for r in rs)} |")
 
 
 def main() -> None:
@@ -511,18 +606,30 @@ def main() -> None:
     fc.add_argument("--episodes", type=int, default=4)
     fc.add_argument("--length", type=int, default=100)
     fc.set_defaults(func=feature_cache)
-    it = sub.add_parser("interface", help="success under action error: delta on the hidden target vs target relative to the TCP")
+    it = sub.add_parser("interface", help="success under action error: delta on the hidden target vs absolute target")
     it.add_argument("--tasks", nargs="+", default=list(INTERFACE_TASKS))
     it.add_argument("--sigmas", nargs="+", type=float, default=[0.05, 0.1, 0.2], help="error std in normalised units")
     it.add_argument("--draws", type=int, default=4, help="seeds per task (from --seed)")
     it.add_argument("--seed", type=int, default=6000)
     it.add_argument("--chunk", type=int, default=16, help="H: targets per chunk (oracle replay, normalisation units)")
     it.add_argument("--execute", type=int, default=8, help="chunk entries executed before re-planning (oracle replay)")
-    it.add_argument("--oracle-frames", nargs="*", default=["tcp", "base"], choices=["tcp", "base"],
-                    help="replay each recording through the new interface in these frames (none: skip)")
+    it.add_argument("--oracle-frames", nargs="*", default=[], choices=["tcp", "base"],
+                    help="also replay each recording open loop through the new interface in these frames")
+    it.add_argument("--tactile-scale", type=float, default=0.25, help="the env's tactile image size (touch is physics)")
     it.add_argument("--expert-sees-target", action="store_true",
                     help="the expert plans against the real controller target (undoing each error itself)")
     it.set_defaults(func=interface)
+    orc = sub.add_parser("oracle", help="closed-loop oracle: the expert's own labels through the policy data path and "
+                                        "the evaluator, beside the expert on the same draws")
+    orc.add_argument("--tasks", nargs="+", default=list(ORACLE_TASKS))
+    orc.add_argument("--draws", type=int, default=10, help="evaluation episodes per task (draws of --seed)")
+    orc.add_argument("--seed", type=int, default=7000, help="evaluation seed (tacsim eval --seed)")
+    orc.add_argument("--chunk", type=int, default=16, help="H: labels per chunk")
+    orc.add_argument("--execute", type=int, default=8, help="chunk entries executed before re-planning")
+    orc.add_argument("--tactile-scale", type=float, default=0.25)
+    orc.add_argument("--stats-draws", type=int, default=5, help="expert episodes per task for the q01 / q99 stats")
+    orc.add_argument("--stats-seed", type=int, default=900_000, help="env seed of the first stats episode")
+    orc.set_defaults(func=oracle)
     args = p.parse_args()
     args.func(args)
 

@@ -1,5 +1,5 @@
 """The policy action space (policy.family.action_space): pure functions on synthetic poses, checked against the env's
-own update law (PandaGelSight.apply_action / set_target on a stand-in robot), and one closed-loop oracle replay."""
+own update law (PandaGelSight.apply_action / set_target on a stand-in robot); oracle replays: test_oracle.py."""
 
 from types import SimpleNamespace
 
@@ -8,7 +8,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from policy.family import action_space as A
-from policy.family import oracle as O
 from tacsim.robot import ControllerConfig, PandaGelSight
 from tacsim.transforms import Pose
 
@@ -206,32 +205,3 @@ def test_normalisation_is_the_policy_models():
     np.testing.assert_allclose(A.normalize(x, lo, hi), t, atol=1e-12)
     u = PolicyModel._unnorm(torch.as_tensor(t), torch.as_tensor(lo), torch.as_tensor(hi)).numpy()
     np.testing.assert_allclose(A.unnormalize(t, lo, hi), u, atol=1e-12)
-
-
-def test_oracle_replay_through_the_interface_succeeds_as_the_expert_did():
-    """PegInHole, physics only, one expert episode on one seed.
-
-    Open loop (replay_through_interface: H = 16 target chunks re-planned every 8 steps, the gripper snapped): frame
-    "base" commands the recorded controller targets to 1 um for the whole episode; frame "tcp", through the
-    per-episode q01/q99 normalisation (exact on the constant gripper), reproduces them over its first two chunks
-    (free space; past contact a replay's path is chaotic, see its docstring, so its success is not asserted).
-    Closed loop (expert_through_interface, no error): the expert driving the env through the new interface
-    succeeds as it did through the env's own actions."""
-    import tasks
-
-    env = tasks.make("PegInHole", tasks.EnvConfig(cameras=False, tactile=False))
-    try:
-        rec = O.record_expert(env, seed=6000)
-        assert rec.success, "the expert should succeed on this seed (pick another if the task changed)"
-        base = O.replay_through_interface(env, rec, A.ActionSpaceConfig(frame="base"), chunk=16, execute=8)
-        stats = A.quantile_stats(rec.chunks(16, "tcp"))
-        tcp = O.replay_through_interface(env, rec, A.ActionSpaceConfig(frame="tcp"), chunk=16, execute=8, stats=stats,
-                                         max_steps=16)
-        closed = O.expert_through_interface(env, 6000, "new")
-    finally:
-        env.close()
-    assert base["steps"] == len(rec) and base["first_divergence_step"] is None, base
-    assert tcp["steps"] == 16 and tcp["first_divergence_step"] is None and tcp["max_tcp_error_mm"] < 1e-3, tcp
-    assert tcp["norm_clipped"] == 0 and tcp["norm_max_error"] < 1e-12, tcp
-    assert stats[0][6] == stats[1][6] == 0.0 and base["gripper_changes"] == tcp["gripper_changes"] == 0
-    assert closed["success"] == rec.success and closed["max_hidden_error_mm"] < 1e-3, closed
