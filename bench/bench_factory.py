@@ -100,7 +100,7 @@ STAGES = (
     ("physics (controller + PyBullet)", "tasks/base.py", "run_control_step"),
     ("pictures (SAPIEN render + read-back)", "~", "take_picture"),
     ("pictures (SAPIEN render + read-back)", "~", "get_picture"),
-    ("optics (depth -> GelSight image + markers)", "optics_numpy.py", "render_frame"),
+    ("optics (depth -> GelSight image + markers)", "optics_fast.py", "render_frame"),
     ("video encode", "dataset/video.py", "add"),
     ("pose mirror (sync_render)", "tacsim/world.py", "sync_render"),
 )

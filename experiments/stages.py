@@ -37,7 +37,9 @@ from typing import Callable
 # stored lossless (libx264rgb crf 0), so policies and the CMP train on the pixels evaluation renders (issue 30).
 # policy 2, eval 3: policies predict controller targets and a gripper bit, with per-task stats (issue 30).
 # encoder 1: the shared end-to-end `vla` whose observation side the methods freeze (issue 30).
-STAGE_VERSIONS = {"demos": 7, "cmp-corpus": 7, "tactile-ae": 1, "cmp": 1, "encoder": 1, "policy": 2, "eval": 3,
+# demos / cmp-corpus 8: the sensor renders through the fused fast optics (issue 32; its touch images differ
+# from the numpy reference's by 1 DN on under 0.1 % of their values).
+STAGE_VERSIONS = {"demos": 8, "cmp-corpus": 8, "tactile-ae": 1, "cmp": 1, "encoder": 1, "policy": 2, "eval": 3,
                   "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt", "encoder": "policy.pt",

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -63,6 +64,33 @@ class OpticalConstants:
     @property
     def calibrated(self) -> bool:
         return self.calib_table is not None
+
+    @cached_property
+    def field_kernel_stack(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """field_kernels as one zero-padded (K, longest) float32 array, their lengths and weights."""
+        n = max(len(k) for k in self.field_kernels)
+        stack = np.zeros((len(self.field_kernels), n), np.float32)
+        for i, k in enumerate(self.field_kernels):
+            stack[i, :len(k)] = k
+        return (stack, np.array([len(k) for k in self.field_kernels], np.int64),
+                np.array(self.field_weights, np.float64))
+
+    @cached_property
+    def calib_bilinear(self) -> np.ndarray:
+        """calib_table per cell for a bilinear look-up (the fast path's): (4, 3, (B-1)^2) float32 with
+        t(du, dv) = c0 + du c1 + dv (c2 + du c3) between the cell's corners (du along the first axis)."""
+        t = self.calib_table.astype(np.float64)
+        c = np.stack([t[:-1, :-1], t[1:, :-1] - t[:-1, :-1], t[:-1, 1:] - t[:-1, :-1],
+                      t[1:, 1:] - t[1:, :-1] - t[:-1, 1:] + t[:-1, :-1]])          # (4, B-1, B-1, 3)
+        return np.ascontiguousarray(c.transpose(0, 3, 1, 2).reshape(4, 3, -1), np.float32)
+
+    @cached_property
+    def shade_affine(self) -> np.ndarray:
+        """The analytic shading's colour transform (3 RGB, 3 LEDs + offset): the LED colours folded with
+        the gain, less the flat-gel shading (optics_numpy.shade_height)."""
+        m = self.shading_gain * self.led_colors
+        flat = np.maximum(self.led_dirs[:, 2], 0.0) @ m
+        return np.concatenate([m.T, -flat[:, None]], axis=1).astype(np.float32)
 
 
 def marker_grid(cfg: SensorConfig) -> np.ndarray:

@@ -130,11 +130,17 @@ def coarse_fields(indentation_mm: np.ndarray, const: OpticalConstants) -> tuple[
             falling off over markers.shear_spread_sigma_mm outside it.
     """
     ind_c = area_downsample(indentation_mm)
-    spread = sum(w * blur(ind_c, k) for w, k in zip(const.field_weights, const.field_kernels))
     mask_c = area_downsample((indentation_mm > 0).astype(np.float32))
+    return (ind_c, *fields_from_coarse(ind_c, mask_c, const))
+
+
+def fields_from_coarse(indentation_coarse: np.ndarray, mask_coarse: np.ndarray,
+                       const: OpticalConstants) -> tuple[np.ndarray, np.ndarray]:
+    """coarse_fields' spread and stick from the block-averaged indentation and contact mask."""
+    spread = sum(w * blur(indentation_coarse, k) for w, k in zip(const.field_weights, const.field_kernels))
     # A blurred step is 0.5 at its edge: doubling makes the whole contact patch stick fully.
-    stick = np.minimum(1.0, 2.0 * blur(mask_c, const.shear_kernel))
-    return ind_c, spread.astype(np.float32), stick.astype(np.float32)
+    stick = np.minimum(1.0, 2.0 * blur(mask_coarse, const.shear_kernel))
+    return spread.astype(np.float32), stick.astype(np.float32)
 
 
 def elastic_deformation(indentation_mm: np.ndarray, spread_coarse: np.ndarray) -> np.ndarray:
@@ -200,7 +206,8 @@ def shade_height_calibrated(height_mm: np.ndarray, in_contact: np.ndarray, const
     u = cv2.filter2D(height_mm, cv2.CV_32F, k, delta=off, borderType=cv2.BORDER_REPLICATE)
     v = cv2.filter2D(height_mm, cv2.CV_32F, k.T, delta=off, borderType=cv2.BORDER_REPLICATE)
     # The table as a B x B image: remap's bilinear sampling (between bin centres, edges replicated)
-    # is calibration.lookup_bilinear in one SIMD pass (coordinates to 1/32 of a bin).
+    # is calibration.lookup_bilinear in one pass (OpenCV 5 interpolates float maps exactly; the
+    # 1/32-bin fixed point of older OpenCV is gone: optics_fast relies on it).
     diff = cv2.remap(const.calib_table, v, u, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     outside = np.logical_not(in_contact).view(np.uint8)
     cv2.subtract(diff, (*const.calib_zero.tolist(), 0.0), dst=diff, mask=outside)

@@ -19,7 +19,8 @@ from tacsim.gelsight.config import SensorConfig
 from tacsim.gelsight.constants import build_constants
 from tacsim.gelsight.mechanics import (compliance_update, contact_patch, load_shear, normal_force_n,
                                       shear_limit_mm, twist_limit_rad)
-from tacsim.gelsight.optics_numpy import TactileFrame, indentation_from_depth, reference_frame, render_frame
+from tacsim.gelsight.optics_fast import render_frame  # optics_numpy.render_frame, fused (test_optics_fast)
+from tacsim.gelsight.optics_numpy import TactileFrame, indentation_from_depth, reference_frame
 from tacsim.transforms import Pose
 
 # Camera axes (x forward, y left, z up) expressed in the gel frame (x right, y down, z out).
