@@ -429,9 +429,11 @@ def interface(args) -> None:
             for sigma in args.sigmas:
                 rows = {"old": [], "new": []}
                 for r in recs:
-                    z = np.random.default_rng([r.seed, round(sigma * 1000)]).standard_normal((MAX_STEPS[env_id], 7))
+                    # One draw of width 10 (a frame-"base" label); the old interface's 7-d actions take its first 7.
+                    z = np.random.default_rng([r.seed, round(sigma * 1000)]).standard_normal((MAX_STEPS[env_id], 10))
                     for kind in ("old", "new"):
-                        out = O.expert_through_interface(env, r.seed, kind, sigma * z * scale[kind], cfg,
+                        e = sigma * z[:, :len(scale[kind])] * scale[kind]
+                        out = O.expert_through_interface(env, r.seed, kind, e, cfg,
                                                          args.expert_sees_target)
                         rows[kind].append(out)
                         print(json.dumps({"name": "interface_episode", "task": env_id, "seed": r.seed, "sigma": sigma,

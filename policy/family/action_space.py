@@ -7,11 +7,10 @@ target stays a few millimetres ahead of the TCP, but in contact it sits force / 
 press of 3 N is 2 mm at 1500 N/m), so a policy imitating delta actions integrates each of its errors into a
 force it cannot see or undo. Here a policy predicts instead, per frame of a chunk:
 
-* the controller target after the action (position 3 + rotation 3), in ``frame`` ``"base"`` (the default):
-  absolute in the robot base frame, the rotation as the rotation vector of R_target DOWN^-1 (DOWN: the hand
-  pointing at the table, ``tasks.base.DOWN``), which is small and continuous where every task works; or
-  ``"tcp"``: relative to the TCP observed at the chunk's query step (position difference in the base frame,
-  rotation vector of R_target R_tcp^-1);
+* the controller target after the action, in ``frame`` ``"base"`` (the default): absolute in the robot base
+  frame, position 3 + rotation 6 (the first two columns of R_target, the continuous 6-D representation of
+  Zhou et al. 2019 that Diffusion Policy uses for absolute actions); or ``"tcp"``: relative to the TCP observed
+  at the chunk's query step (position difference in the base frame, rotation vector of R_target R_tcp^-1);
 * the gripper as a bit (1 open, 0 closed), snapped online with hysteresis (``GripperSnap``).
 
 Why "base": replayed open loop through this data path (16-target chunks, 8 executed, q01/q99 normalised and
@@ -20,17 +19,21 @@ back; 10 expert draws a task, seeds 7000-7009, tactile 0.25, cameras off), the r
 "tcp": re-anchoring each chunk on the observed TCP carries every deviation of the physics into all later
 targets (the TCP ends 10-18 mm off the recording in 6 PegInHole draws), while absolute targets pull back
 to the demonstrated path. A policy closes the loop from what it sees either way; the absolute target is
-the one that does not drift when it does not. The rotation is taken from DOWN, not as the absolute
-rotation vector, because that one has norm pi where the hand points down and flips sign between
-neighbouring poses.
+the one that does not drift when it does not. The absolute rotation is not a rotation vector: that one has
+norm pi where the hand points down and flips sign between neighbouring poses, and taken from the hand-down
+pose instead it still wraps at +-pi of yaw, which LightbulbScrewing's turns cross twice an episode and where
+PegTransfer's draws sit (q01 / q99 of -3.01 / 3.13 rad): a policy would average across the jump. The 6-D
+representation has no jump anywhere; ``from_policy_pose`` maps any 6 numbers back to a rotation
+(Gram-Schmidt).
 
 An error in a predicted target is not carried to the next chunk, and ``env_action`` turns a target into the
 env's delta action using the controller target read at that step (``observation.controller_target``).
 ``preload`` (target minus TCP) is the state extension that lets a policy see the force it applies
 (``policy_state``).
 
-Everything below the oracle section's line is pure numpy (batch dimension first); poses are (..., 6)
-arrays (xyz m, rotation vector rad) in the robot base frame, rotations through scipy's ``Rotation``.
+Everything here is pure numpy (batch dimension first); env poses are (..., 6) arrays (xyz m, rotation
+vector rad) in the robot base frame, policy poses in frame "base" (..., 9), rotations through scipy's
+``Rotation``. The gripper bit is always a chunk entry's last column.
 The dataset records ``observation.controller_target`` per frame; ``frame_labels`` and ``policy_state`` are
 what the policy family trains on (policy.family.data) and what its runtime builds online (policy.family.runtime).
 """
@@ -45,8 +48,9 @@ from scipy.spatial.transform import Rotation
 from tacsim.robot import ControllerConfig
 
 FRAMES = ("base", "tcp")
-# Frame "base" rotations are taken from the hand pointing at the table (tasks.base.DOWN: x by pi).
-DOWN = Rotation.from_euler("x", np.pi)
+# Numbers a policy pose has in each frame: xyz + the 6-D rotation ("base"), xyz + a rotation vector ("tcp").
+POSE_DIMS = {"base": 9, "tcp": 6}
+ACTION_DIM = POSE_DIMS["base"] + 1  # a frame-"base" target and the gripper bit: what the policies predict
 # The policy model's normalisation (policy.family.model.PolicyModel._norm): the same formula in numpy.
 NORM_EPS = 1e-6
 NORM_CLIP = 2.0
@@ -58,7 +62,7 @@ class ActionSpaceConfig:
     """What a policy predicts and how it becomes an env action.
 
     Attributes:
-        frame: ``"base"`` (the default): absolute targets in the robot base frame, rotations from DOWN;
+        frame: ``"base"`` (the default): absolute targets in the robot base frame, rotations in 6-D;
             ``"tcp"``: relative to the TCP observed at the chunk's query step (see the module docstring for why
             not the default).
         gripper_open_above, gripper_close_below: hysteresis of ``GripperSnap`` on the predicted open
@@ -132,16 +136,24 @@ def compose_pose(reference: np.ndarray, relative: np.ndarray) -> np.ndarray:
 
 
 def to_policy_pose(pose: np.ndarray) -> np.ndarray:
-    """(..., 6) poses (xyz, rotation vector) -> frame "base" (xyz, rotation vector of R DOWN^-1)."""
+    """(..., 6) poses (xyz, rotation vector) -> frame "base" (..., 9): xyz, the first two columns of R."""
     pose = np.asarray(pose, np.float64)
-    rot = (_rotations(pose[..., 3:]) * DOWN.inv()).as_rotvec().reshape(*pose.shape[:-1], 3)
-    return np.concatenate([pose[..., :3], rot], axis=-1)
+    m = _rotations(pose[..., 3:]).as_matrix()  # N 3 3
+    six = np.concatenate([m[:, :, 0], m[:, :, 1]], axis=1).reshape(*pose.shape[:-1], 6)
+    return np.concatenate([pose[..., :3], six], axis=-1)
 
 
 def from_policy_pose(pose: np.ndarray) -> np.ndarray:
-    """Inverse of ``to_policy_pose``."""
+    """Inverse of ``to_policy_pose``: (..., 9) -> (..., 6). Any 6 rotation numbers give a rotation: the two
+    columns are orthonormalised (Gram-Schmidt: the first normalised, the second made orthogonal to it), the
+    third is their cross product."""
     pose = np.asarray(pose, np.float64)
-    rot = (_rotations(pose[..., 3:]) * DOWN).as_rotvec().reshape(*pose.shape[:-1], 3)
+    six = pose[..., 3:9].reshape(-1, 6)
+    a = six[:, :3] / np.maximum(np.linalg.norm(six[:, :3], axis=1, keepdims=True), 1e-12)
+    b = six[:, 3:] - np.sum(a * six[:, 3:], axis=1, keepdims=True) * a
+    b = b / np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-12)
+    m = np.stack([a, b, np.cross(a, b)], axis=2)
+    rot = Rotation.from_matrix(m).as_rotvec().reshape(*pose.shape[:-1], 3)
     return np.concatenate([pose[..., :3], rot], axis=-1)
 
 
@@ -149,8 +161,8 @@ def from_policy_pose(pose: np.ndarray) -> np.ndarray:
 def gripper_bit(gripper_cmd) -> np.ndarray:
     """The env's gripper command (-1 closed .. 1 open) as a bit: 1 where more than half open (> 0).
 
-    The experts command -1 or 1, and LightbulbScrewing's regrasp 0.42 (54 mm of 76 mm): open too, which
-    the bit turns into fully open."""
+    The experts command -1 or 1, and LightbulbScrewing's regrasp 0.929 (54 mm of the 56 mm opening): open
+    too, which the bit turns into fully open (the oracle still succeeds, docs/policy.md "Action space")."""
     return (np.asarray(gripper_cmd, np.float64) > 0.0).astype(np.float64)
 
 
@@ -167,7 +179,8 @@ def policy_targets(reference_tcp: np.ndarray, next_target: np.ndarray, gripper_c
         frame: ``"tcp"`` or ``"base"`` (``ActionSpaceConfig.frame``).
 
     Returns:
-        (..., 7) float64: target pose (relative or absolute), gripper bit (1 open, 0 closed).
+        (..., POSE_DIMS[frame] + 1) float64: target pose (relative, or absolute in frame "base"), gripper bit
+        (1 open, 0 closed).
     """
     _check_frame(frame)
     ref, target = np.broadcast_arrays(np.asarray(reference_tcp, np.float64), np.asarray(next_target, np.float64))
@@ -181,16 +194,18 @@ def target_pose(reference_tcp: np.ndarray, targets: np.ndarray, frame: str = "ba
 
     Args:
         reference_tcp: (..., 6) the TCP observed at the chunk's query step (ignored in frame ``"base"``).
-        targets: (..., 6 or 7) predictions (a 7th, gripper, column is ignored).
+        targets: (..., POSE_DIMS[frame] [+ 1]) predictions (a gripper column after the pose is ignored).
         frame: ``"tcp"`` or ``"base"``.
 
     Returns:
         (..., 6) float64 target poses in the base frame.
     """
     _check_frame(frame)
-    t = np.asarray(targets, np.float64)[..., :6]
+    t = np.asarray(targets, np.float64)[..., :POSE_DIMS[frame]]
     if frame == "base":
-        return from_policy_pose(np.broadcast_arrays(t, np.asarray(reference_tcp, np.float64))[0])
+        pose = from_policy_pose(t)
+        lead = np.broadcast_shapes(pose.shape[:-1], np.shape(reference_tcp)[:-1])
+        return np.broadcast_to(pose, (*lead, 6)).copy()
     return compose_pose(reference_tcp, t)
 
 
@@ -218,7 +233,7 @@ def chunk_targets(tcp_pose: np.ndarray, next_target: np.ndarray, gripper_cmd, qu
         frame: ``"tcp"`` or ``"base"``.
 
     Returns:
-        (Q, H, 7) float64.
+        (Q, H, POSE_DIMS[frame] + 1) float64.
     """
     tcp, target = np.asarray(tcp_pose, np.float64), np.asarray(next_target, np.float64)
     idx, _ = chunk_indices(len(tcp), query_steps, horizon)
@@ -242,18 +257,19 @@ def preload(tcp_pose: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
     return relative_pose(tcp_pose, target_pose)
 
 
-STATE_DIM = 13  # policy_state: TCP (6) + gripper width (1) + preload (6)
+STATE_DIM = 16  # policy_state: TCP (3 + 6-D rotation) + gripper width (1) + preload (6)
 
 
 def policy_state(state: np.ndarray, controller_target: np.ndarray) -> np.ndarray:
-    """The policy's state: the env's ``observation.state`` with its rotation taken from DOWN, plus the preload.
+    """The policy's state: the env's ``observation.state`` with its rotation in 6-D, plus the preload.
 
     Args:
         state: (..., 7) TCP xyz, TCP rotation vector, gripper opening (m): ``observation.state``.
         controller_target: (..., 6) ``observation.controller_target`` of the same frame.
 
     Returns:
-        (..., 13) float64: TCP xyz, rotation vector of R_tcp DOWN^-1, gripper opening, preload (6).
+        (..., 16) float64: TCP xyz, the first two columns of R_tcp, gripper opening, preload (6: position
+        difference, rotation vector of R_target R_tcp^-1, small in any pose).
     """
     s = np.asarray(state, np.float64)
     tcp = s[..., :6]
@@ -272,7 +288,7 @@ def frame_labels(controller_target: np.ndarray, action: np.ndarray) -> np.ndarra
         action: (T, 7) the frame's env action (only its gripper command is read).
 
     Returns:
-        (T, 7) float64.
+        (T, ACTION_DIM) float64.
     """
     c = np.asarray(controller_target, np.float64)
     after = np.concatenate([c[1:], c[-1:]], axis=0)

@@ -217,8 +217,10 @@ class PolicyTrainConfig:
 ACTION_SPACES = ("target", "delta")
 PREFIXES = ("trained", "frozen")
 # The state each action space reads: policy.family.action_space.policy_state (TCP, gripper, preload) or the
-# env's observation.state.
-STATE_DIMS = {"target": 13, "delta": 7}
+# env's observation.state; and what it predicts: a frame-"base" target (xyz, 6-D rotation) and the gripper
+# bit, or the env's delta action.
+STATE_DIMS = {"target": 16, "delta": 7}
+ACTION_DIMS = {"target": 10, "delta": 7}
 
 
 @dataclass(frozen=True)
@@ -228,7 +230,7 @@ class PolicyConfig:
     horizon: actions per chunk (H); n_action_steps: executed before re-planning.
     action_space: "target" (issue 30): the policy predicts the controller target after each action
         (policy.family.action_space, frame "base") and a gripper bit snapped with hysteresis, and reads a
-        13-d state with the preload; "delta": the env's own 7-d delta action and the 7-d state (the
+        16-d state with the preload; "delta": the env's own 7-d delta action and the 7-d state (the
         interface before issue 30, kept to measure the two against each other).
     gripper_open_above, gripper_close_below: the gripper snap's hysteresis ("target" only).
     prefix: "trained": every weight trains (end to end); "frozen": the observation side comes from a shared
@@ -246,8 +248,8 @@ class PolicyConfig:
     dp: DPConfig | None = None
     horizon: int = 16
     n_action_steps: int = 8
-    action_dim: int = 7
-    state_dim: int = 13
+    action_dim: int = 10
+    state_dim: int = 16
     action_space: str = "target"
     gripper_open_above: float = 0.7
     gripper_close_below: float = 0.3
@@ -258,10 +260,10 @@ class PolicyConfig:
             raise ConfigError(f"prefix must be one of {PREFIXES}, got {self.prefix!r}")
         if self.action_space not in ACTION_SPACES:
             raise ConfigError(f"action_space must be one of {ACTION_SPACES}, got {self.action_space!r}")
-        want = STATE_DIMS[self.action_space]
-        if self.state_dim != want:
-            raise ConfigError(f"action_space {self.action_space!r} reads a {want}-d state, got state_dim "
-                              f"{self.state_dim}")
+        want = STATE_DIMS[self.action_space], ACTION_DIMS[self.action_space]
+        if (self.state_dim, self.action_dim) != want:
+            raise ConfigError(f"action_space {self.action_space!r} reads a {want[0]}-d state and predicts {want[1]}-d "
+                              f"actions, got state_dim {self.state_dim} and action_dim {self.action_dim}")
         if not 0.0 <= self.gripper_close_below <= self.gripper_open_above <= 1.0:
             raise ConfigError("gripper thresholds need 0 <= gripper_close_below <= gripper_open_above <= 1, got "
                               f"{self.gripper_close_below} and {self.gripper_open_above}")
@@ -407,7 +409,8 @@ def method_config(method: str, preset: str = "cpu", action_space: str = "target"
     tac = tactile_token_preset(preset, kind, **over)
     if action_space not in ACTION_SPACES:
         raise ConfigError(f"action_space must be one of {ACTION_SPACES}, got {action_space!r}")
-    space = {"action_space": action_space, "state_dim": STATE_DIMS[action_space]}
+    space = {"action_space": action_space, "state_dim": STATE_DIMS[action_space],
+             "action_dim": ACTION_DIMS[action_space]}
     if trunk == "vla":
         return PolicyConfig(method=method, trunk="vla", obs=obs_preset(preset), tactile=tac, vla=vla_preset(preset),
                             **space)

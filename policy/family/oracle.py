@@ -145,7 +145,7 @@ def replay_through_interface(env, recorded: ExpertRecording, cfg: ActionSpaceCon
             norm_err = max(norm_err, float(np.max(np.abs(entries[:execute] - labels[:execute]))))
             reference = np.asarray(obs["observation.state"][:6], np.float64)  # the observed TCP at the query
         desired = target_pose(reference, entries[j], cfg.frame)
-        bit = snap(entries[j, 6])
+        bit = snap(entries[j, -1])
         changes += int(last_bit is not None and bit != last_bit)
         last_bit = bit
         a = env_action(desired, pose_vector(robot.target), bit, cfg).astype(action_dtype)
@@ -224,7 +224,7 @@ def expert_through_interface(env, seed: int, interface: str = "new", error: np.n
             action = np.clip(a + e, -1.0, 1.0)
         else:
             label = policy_targets(tcp, pose_vector(planned), a[6], cfg.frame) + e
-            action = env_action(target_pose(tcp, label, cfg.frame), pose_vector(real), snap(label[6]), cfg)
+            action = env_action(target_pose(tcp, label, cfg.frame), pose_vector(real), snap(label[-1]), cfg)
         obs, _, terminated, truncated, info = env.step(action.astype(np.float32))
         if info.get("gel_contact") or info["tactile_in_contact"]:
             gel.append(info["tactile_normal_force_n"])
@@ -417,11 +417,11 @@ class OraclePolicy:
         lo, hi = self.stats[self._env.env_id]
         back, z = float32_round_trip(labels, (lo, hi))
         snap = copy.deepcopy(self._snap)
-        bits = np.array([snap(p) for p in back[:, 6]], np.float64)
-        self._pending_bits, self._queried_at = back[:, 6].copy(), t
-        targets = np.concatenate([A.from_policy_pose(back[:, :6]), bits[:, None]], axis=1)
+        bits = np.array([snap(p) for p in back[:, -1]], np.float64)
+        self._pending_bits, self._queried_at = back[:, -1].copy(), t
+        targets = np.concatenate([A.from_policy_pose(back[:, :-1]), bits[:, None]], axis=1)
         k = self.n_action_steps
-        d = A.relative_pose(A.from_policy_pose(labels[:k, :6]), targets[:k, :6])
+        d = A.relative_pose(A.from_policy_pose(labels[:k, :-1]), targets[:k, :6])
         self.shadow_steps += n
         self.shadow_seconds += time.perf_counter() - t0
         info = {"shadow_steps": n, "clipped": int(np.sum(np.abs(z[:k]) >= NORM_CLIP)),

@@ -84,7 +84,7 @@ class LoadedPolicy:
         self._chunk, self._since = None, 0
         self._p_open = None  # the chunk's gripper outputs, for the snap ("target")
         self._snap = AS.GripperSnap(self._space)
-        self._prev_action = np.zeros(self.cfg.action_dim, np.float32)
+        self._prev_action = np.zeros(7, np.float32)  # an env action (the CMP's input), whatever the policy predicts
         self._tactile_first: dict[tuple, list] = {}
         self._n = 0
 
@@ -107,9 +107,9 @@ class LoadedPolicy:
         # The bits the executed entries get, in order, from the state the previous chunk's executed ones left;
         # the snap itself advances in _see as each entry is executed.
         ahead = self._snap.copy()
-        bits = np.array([ahead(p) for p in out[:, 6]], np.float64)
-        targets = np.concatenate([AS.from_policy_pose(out[:, :6]), bits[:, None]], axis=1)
-        self._chunk, self._p_open, self._since = targets, out[:, 6].copy(), 0
+        bits = np.array([ahead(p) for p in out[:, -1]], np.float64)
+        targets = np.concatenate([AS.from_policy_pose(out[:, :-1]), bits[:, None]], axis=1)
+        self._chunk, self._p_open, self._since = targets, out[:, -1].copy(), 0
         return PolicyOutput(targets=targets, info=info)
 
     # ------------------------------------------------------------ history

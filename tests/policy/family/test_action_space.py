@@ -70,9 +70,9 @@ def test_recorded_target_comes_back_through_the_env(frame):
     recorded = _poses(rng, n, current, 0.015, 0.12)  # after it: within one action's reach
     cmd = rng.choice([-1.0, 1.0], n)
     labels = A.policy_targets(tcp, recorded, cmd, frame)
-    assert labels.shape == (n, 7)
+    assert labels.shape == (n, A.POSE_DIMS[frame] + 1)
     desired = A.target_pose(tcp, labels, frame)
-    actions = A.env_action(desired, current, labels[:, 6])
+    actions = A.env_action(desired, current, labels[:, -1])
     assert np.abs(actions[:, :6]).max() <= 1.0
     np.testing.assert_array_equal(actions[:, 6], cmd)
     after = np.array([_env_update(current[i], tcp[i], actions[i]) for i in range(n)])
@@ -102,27 +102,51 @@ def test_tcp_and_base_frames_agree_and_chunks_use_the_query_tcp():
         _close(A.target_pose(tcp, A.policy_targets(tcp, target, cmd, frame), frame), target, 1e-12)
     q = np.array([0, 8, 24])
     chunks = {f: A.chunk_targets(tcp, target, cmd, q, H, f) for f in A.FRAMES}
-    assert chunks["tcp"].shape == (3, H, 7)
+    assert chunks["tcp"].shape == (3, H, 7) and chunks["base"].shape == (3, H, A.ACTION_DIM)
     idx, pad = A.chunk_indices(T, q, H)
     assert pad[2].sum() == 24 + H - T and (idx[2, pad[2]] == T - 1).all()  # the last frame repeated
     # Every entry of a chunk is relative to the TCP at its query step, not at its own step.
     np.testing.assert_allclose(chunks["tcp"][1, 5, :6], A.relative_pose(tcp[8], target[13]), atol=1e-12)
-    _close(A.target_pose(tcp[q][:, None], chunks["tcp"], "tcp"), A.from_policy_pose(chunks["base"][..., :6]), 1e-12)
-    np.testing.assert_array_equal(chunks["tcp"][..., 6], chunks["base"][..., 6])
-    assert set(np.unique(chunks["tcp"][..., 6])) == {0.0, 1.0}
+    _close(A.target_pose(tcp[q][:, None], chunks["tcp"], "tcp"), A.from_policy_pose(chunks["base"][..., :-1]), 1e-12)
+    np.testing.assert_array_equal(chunks["tcp"][..., -1], chunks["base"][..., -1])
+    assert set(np.unique(chunks["tcp"][..., -1])) == {0.0, 1.0}
 
 
-def test_base_frame_rotation_is_continuous_where_the_hand_points_down():
-    """About the down-pointing hand (angle pi) the absolute rotation vector jumps sign between neighbouring
-    poses; frame "base" takes the rotation from DOWN, so it stays small and continuous, as "tcp" does."""
+def test_base_frame_rotation_is_continuous_where_rotation_vectors_jump():
+    """About the down-pointing hand (angle pi) the absolute rotation vector jumps sign between neighbouring poses,
+    and a rotation vector taken from the hand-down pose still wraps at +-pi of yaw (LightbulbScrewing's turns,
+    PegTransfer's draws); frame "base"'s 6-D rotation moves by about the angle turned across both."""
     tcp = np.array([[0.5, 0.0, 0.1, *DOWN_ROTVEC]] * 2)
     wobble = Rotation.from_rotvec([[0.01, 0.0, 0.0], [-0.01, 0.0, 0.0]]) * Rotation.from_rotvec(DOWN_ROTVEC)
     target = np.concatenate([tcp[:, :3], wobble.as_rotvec()], axis=1)
     assert np.linalg.norm(target[0, 3:6] - target[1, 3:6]) > 6.0  # the raw rotation vectors
-    for frame in A.FRAMES:
-        out = A.policy_targets(tcp, target, -1.0, frame)
-        np.testing.assert_allclose(out[:, 3:6], [[0.01, 0, 0], [-0.01, 0, 0]], atol=1e-12)
-    np.testing.assert_allclose(A.from_policy_pose(A.to_policy_pose(target)), target, atol=1e-12)
+    out = A.policy_targets(tcp, target, -1.0, "base")
+    assert np.linalg.norm(out[0, 3:9] - out[1, 3:9]) < 0.03
+    np.testing.assert_allclose(A.policy_targets(tcp, target, -1.0, "tcp")[:, 3:6], [[0.01, 0, 0], [-0.01, 0, 0]],
+                               atol=1e-12)
+    yaw = Rotation.from_euler("z", [[np.pi - 0.01], [-np.pi + 0.01]]) * Rotation.from_rotvec(DOWN_ROTVEC)
+    across = np.concatenate([tcp[:, :3], yaw.as_rotvec()], axis=1)
+    from_down = (yaw * Rotation.from_rotvec(DOWN_ROTVEC).inv()).as_rotvec()
+    assert np.linalg.norm(from_down[0] - from_down[1]) > 6.0  # the wrap a rotation from DOWN has
+    six = A.to_policy_pose(across)[:, 3:9]
+    assert np.linalg.norm(six[0] - six[1]) < 0.03
+    for poses in (target, across):
+        np.testing.assert_allclose(A.from_policy_pose(A.to_policy_pose(poses)), poses, atol=1e-12)
+
+
+def test_any_six_numbers_are_a_rotation():
+    """A network's 6-D output is never exactly orthonormal: from_policy_pose orthonormalises it, and a small error
+    in the numbers is a small rotation."""
+    rng = np.random.default_rng(4)
+    poses = _poses(rng, 32)
+    p = A.to_policy_pose(poses)
+    noisy = p + np.concatenate([np.zeros((32, 3)), 0.01 * rng.standard_normal((32, 6))], axis=1)
+    back = A.from_policy_pose(noisy)
+    d = A.relative_pose(poses, back)
+    assert np.linalg.norm(d[:, 3:], axis=1).max() < 0.05 and np.abs(d[:, :3]).max() == 0.0
+    scaled = p.copy()
+    scaled[:, 3:6] *= 3.0  # a column of the wrong length is still the same direction
+    _close(A.from_policy_pose(scaled), poses, 1e-12)
 
 
 def test_policy_state_holds_the_preload_and_frame_labels_the_next_target():
@@ -134,15 +158,16 @@ def test_policy_state_holds_the_preload_and_frame_labels_the_next_target():
     s = A.policy_state(state, ctrl)
     assert s.shape == (T, A.STATE_DIM)
     np.testing.assert_allclose(s[:, :3], tcp[:, :3])
-    np.testing.assert_allclose(s[:, 6], state[:, 6])
-    np.testing.assert_allclose(s[:, 7:], A.preload(tcp, ctrl), atol=1e-12)
-    _close(A.from_policy_pose(s[:, :6]), tcp, 1e-12)
+    np.testing.assert_allclose(s[:, 9], state[:, 6])
+    np.testing.assert_allclose(s[:, 10:], A.preload(tcp, ctrl), atol=1e-12)
+    _close(A.from_policy_pose(s[:, :9]), tcp, 1e-12)
     action = np.zeros((T, 7))
     action[:, 6] = np.where(np.arange(T) < 5, 1.0, -1.0)
     lab = A.frame_labels(ctrl, action)
-    _close(A.from_policy_pose(lab[:-1, :6]), ctrl[1:], 1e-12)  # frame t's action leaves frame t + 1's target
-    _close(A.from_policy_pose(lab[-1:, :6]), ctrl[-1:], 1e-12)  # the last frame holds still
-    np.testing.assert_array_equal(lab[:, 6], (np.arange(T) < 5).astype(float))
+    assert lab.shape == (T, A.ACTION_DIM)
+    _close(A.from_policy_pose(lab[:-1, :-1]), ctrl[1:], 1e-12)  # frame t's action leaves frame t + 1's target
+    _close(A.from_policy_pose(lab[-1:, :-1]), ctrl[-1:], 1e-12)  # the last frame holds still
+    np.testing.assert_array_equal(lab[:, -1], (np.arange(T) < 5).astype(float))
 
 
 def test_preload_sign_and_units():

@@ -7,7 +7,6 @@ off, tactile 0.25, H 16 / 8 executed, as ``bench/bench_policy.py oracle`` runs t
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from policy.eval import EvalConfig, runner
 from policy.eval.policies import ScriptedExpert
@@ -77,19 +76,19 @@ def _flip_gripper(env_action):
     return broken
 
 
-def _down_on_the_left(_):
-    def broken(pose):  # DOWN x r instead of r x DOWN: the yaw comes back with its sign flipped
-        p = np.asarray(pose, np.float64)
-        rot = (A.DOWN * Rotation.from_rotvec(p[..., 3:].reshape(-1, 3))).as_rotvec().reshape(p.shape[:-1] + (3,))
-        return np.concatenate([p[..., :3], rot], axis=-1)
+def _columns_swapped(from_policy_pose):
+    def broken(pose):  # the 6-D rotation's two columns read in the wrong order
+        p = np.array(pose, np.float64)
+        p[..., 3:9] = np.concatenate([p[..., 6:9], p[..., 3:6]], axis=-1)
+        return from_policy_pose(p)
     return broken
 
 
 @pytest.mark.parametrize("name,bug", [("env_action", _flip_rotation), ("env_action", _flip_gripper),
-                                      ("from_policy_pose", _down_on_the_left)],
+                                      ("from_policy_pose", _columns_swapped)],
                          ids=["rotation sign in the evaluator's conversion",
                               "gripper sign in the evaluator's conversion",
-                              "base-frame rotation composed on the wrong side"])
+                              "base-frame 6-D rotation columns swapped"])
 def test_a_wrong_sign_in_the_path_fails(peg, monkeypatch, name, bug):
     """The evaluator imports env_action from the module at each episode and the oracle calls from_policy_pose
     through it, so a bug patched into the module is in the path."""

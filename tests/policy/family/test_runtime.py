@@ -201,7 +201,7 @@ def test_policy_info_and_the_cli(trained, factory, tmp_path, capsys):
     assert info["method"] == "restacvla" and info["frozen"]["kind"] == "cmp" and info["episodes"] == 2
     assert info["params_trainable"] > 0 and info["params_frozen"] > 0 and info["action_space"] == "target"
     # Per-task stats: one row per task of the corpus, in the order of stats_tasks.
-    assert np.shape(info["stats"]["action_lo"]) == (3, 7) and len(info["stats_tasks"]) == 2  # + both pooled
+    assert np.shape(info["stats"]["action_lo"]) == (3, 10) and len(info["stats_tasks"]) == 2  # + both pooled
     out = tmp_path / "cli.pt"
     assert main(["train", "policy", "--method", "vla", "--data", str(root), "--out", str(out), "--preset", "smoke",
                  "--steps", "2", "--quiet"]) == 0

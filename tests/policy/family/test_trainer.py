@@ -138,7 +138,7 @@ def test_previous_action_online_is_the_executed_target_move(syn, tmp_path):
     p.reset(0)
     first = p.act(frames[0])
     assert first.actions is None and first.targets.shape == (p.horizon, 7)
-    assert set(np.unique(first.targets[:, 6])) <= {0.0, 1.0}
+    assert set(np.unique(first.targets[:, 6])) <= {0.0, 1.0}  # env layout: xyz, rotation vector, bit
     assert np.array_equal(p._prev_action, np.zeros(7, np.float32))
     for t in (1, 2):
         p.observe(frames[t])
@@ -207,16 +207,16 @@ def test_stats_are_per_task_and_exact_on_constant_dimensions(syn, tmp_path):
     _train(syn, "vla", out, steps=1)
     p = policy.load(out)
     lo, hi = np.asarray(p.run["stats"]["action_lo"]), np.asarray(p.run["stats"]["action_hi"])
-    assert p.stats_tasks == ["synthetic task 0", "synthetic task 1"] and lo.shape == (3, 7)  # + every task pooled
+    assert p.stats_tasks == ["synthetic task 0", "synthetic task 1"] and lo.shape == (3, 10)  # + every task pooled
     assert not np.allclose(lo[0], lo[1]), "the two tasks' episodes differ: so must their stats"
     np.testing.assert_array_equal(p.model.action_lo.numpy(), lo.astype(np.float32))
-    assert (lo[:, 6] == hi[:, 6]).all() and (lo[:, 6] == 0).all()  # the gripper bit: closed throughout
+    assert (lo[:, -1] == hi[:, -1]).all() and (lo[:, -1] == 0).all()  # the gripper bit: closed throughout
     for row in (0, 1):
         x = torch.tensor(lo[row], dtype=torch.float32)[None, None]
         z = p.model.normalize_actions(x, torch.tensor([row]))
-        assert float(z[0, 0, 6]) == -1.0
+        assert float(z[0, 0, -1]) == -1.0
         back = p.model.unnormalize_actions(z, torch.tensor([row]))
-        assert float(back[0, 0, 6]) == 0.0
+        assert float(back[0, 0, -1]) == 0.0
         torch.testing.assert_close(back[0, 0], x[0, 0], atol=1e-6, rtol=0)
     assert p._stats_row("synthetic task 1") == 1 and p._stats_row("wipe the plate") == 2  # unseen: pooled
     np.testing.assert_allclose(lo[2, :3], np.minimum(lo[0, :3], lo[1, :3]), atol=0.05)
