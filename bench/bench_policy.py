@@ -10,6 +10,8 @@ error, and the sim-to-real gain of pre-training. Readable top to bottom; one JSO
     python bench/bench_policy.py feature-cache                # frozen-feature cache: compute vs load, on a synthetic corpus
     python bench/bench_policy.py interface --draws 4          # delta vs absolute target actions under action error
     python bench/bench_policy.py oracle --draws 10            # the expert's own labels through the policy data path
+    python bench/bench_policy.py curve OUT.pt --task PegInHole --episodes 20 --placement-scale 0.1
+                                                              # held-out success against training steps (--keep-every)
 """
 
 from __future__ import annotations
@@ -566,6 +568,62 @@ def oracle(args) -> None:
               f"| {max(r['round_trip_um'] for r in rs)}, {max(r['round_trip_urad'] for r in rs)} |")
 
 
+# -- curve: held-out closed-loop success against training steps, from one run's kept checkpoints (issue 30) -----
+def curve(args) -> None:
+    """Evaluate OUT.stepN.pt (train policy --keep-every) and OUT.pt on the same unseen draws, in step order.
+
+    One JSON line per checkpoint (success with its 95 % Wilson interval, aligned, median part force in contact,
+    held-out action MSE at that step where the training logged one), then a Markdown table. The evaluations go to
+    --out/step-N (resumable: an evaluation already there is reused)."""
+    import re
+    import statistics
+
+    from experiments.stats import wilson
+    from policy.eval import EvalConfig, run_eval
+    from policy.eval.records import read_records
+
+    final = Path(args.policy)
+    pat = re.compile(re.escape(final.stem) + r"\.step(\d+)" + re.escape(final.suffix) + "$")
+    kept = sorted((int(m.group(1)), p) for p in final.parent.iterdir() if (m := pat.match(p.name)))
+    import policy
+
+    steps = dict(kept)
+    if final.is_file():
+        steps.setdefault(policy.load(final).step, final)
+    if not steps:
+        raise SystemExit(f"bench_policy.py curve: no checkpoint at {final} nor any {final.stem}.stepN{final.suffix} "
+                         "beside it (train with --keep-every N)")
+    log = Path(str(final) + ".metrics.jsonl")
+    val = {}
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            r = json.loads(line)
+            if r.get("event") in ("eval", "final") and "val_action_mse" in r:
+                val[int(r["step"])] = (r["val_action_mse"], r["val_action_mse_mean_baseline"])
+    out = Path(args.out or f"{final}.curve")
+    rows = []
+    for step, path in sorted(steps.items()):
+        d = out / f"step-{step}"
+        run_eval(EvalConfig(policy=str(path), tasks=(args.task,), episodes=args.episodes, out=str(d), seed=args.seed,
+                            workers=args.workers, placement_scale=args.placement_scale), progress=False)
+        recs = read_records(d / "episodes.jsonl")
+        k = sum(r["success"] for r in recs)
+        force = [f for r in recs for f in r["ft_force_per_step"] if f > 0.05]
+        _, lo, hi = wilson(k, len(recs))
+        row = {"name": "curve", "step": step, "successes": k, "episodes": len(recs), "ci95": [round(lo, 3), round(hi, 3)],
+               "aligned": sum(r["aligned"] for r in recs),
+               "median_part_force_n": round(statistics.median(force), 2) if force else None,
+               "val_action_mse": val.get(step, (None,))[0], "val_action_mse_mean_baseline": val.get(step, (None, None))[1]}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    print("\n| step | success [95 % CI] | aligned | median part force in contact (N) | held-out action MSE / mean action's |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        mse = "-" if r["val_action_mse"] is None else f"{r['val_action_mse']:.3f} / {r['val_action_mse_mean_baseline']:.3f}"
+        print(f"| {r['step']} | {r['successes']}/{r['episodes']} [{100 * r['ci95'][0]:.0f}, {100 * r['ci95'][1]:.0f}] "
+              f"| {r['aligned']}/{r['episodes']} | {r['median_part_force_n']} | {mse} |")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="what", required=True)
@@ -632,6 +690,15 @@ def main() -> None:
     orc.add_argument("--stats-draws", type=int, default=5, help="expert episodes per task for the q01 / q99 stats")
     orc.add_argument("--stats-seed", type=int, default=900_000, help="env seed of the first stats episode")
     orc.set_defaults(func=oracle)
+    cu = sub.add_parser("curve", help="held-out closed-loop success against training steps (train policy --keep-every)")
+    cu.add_argument("policy", help="the run's final checkpoint OUT.pt; its OUT.stepN.pt beside it are evaluated too")
+    cu.add_argument("--task", default="PegInHole")
+    cu.add_argument("--episodes", type=int, default=20)
+    cu.add_argument("--seed", type=int, default=1000)
+    cu.add_argument("--workers", type=int, default=2)
+    cu.add_argument("--placement-scale", type=float, default=1.0)
+    cu.add_argument("--out", default=None, help="evaluation folders (default OUT.pt.curve)")
+    cu.set_defaults(func=curve)
     args = p.parse_args()
     args.func(args)
 
