@@ -38,6 +38,10 @@ def register(sub) -> None:
                         "drawing replacements: --episodes draws per task (useful for CMP corpora)")
     g.add_argument("--sensor", default=None,
                    help="a sensor YAML (default: the shipped GelSight Mini, tacsim/gelsight/configs/gelsight_mini.yaml)")
+    g.add_argument("--no-touch-record", dest="touch_record", action="store_false",
+                   help="do not store the touch record (per frame, what the sensor's optics were given: the "
+                        "indentation, shear, twist, forces; docs/factory.md), which lets a corpus be re-touched "
+                        "without simulating it again; on by default (3-10 kB per frame in contact, ~3-9 %% of a corpus)")
     g.add_argument("--placement-scale", type=float, default=1.0,
                    help="spread of the tasks' initial placements (target pose, hand start) relative to their own "
                         "ranges, in [0, 1]; the grasp offsets still vary")
@@ -103,7 +107,7 @@ def run_generate(args) -> int:
                          tactile_scale=args.tactile_scale, tactile_compression=args.tactile_compression,
                          max_steps=args.max_steps, max_draws=args.max_draws, keep_failures=args.keep_failures,
                          cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()), sensor=args.sensor,
-                         placement_scale=args.placement_scale)
+                         placement_scale=args.placement_scale, touch_record=args.touch_record)
     summary = generate(cfg)
     print(json.dumps(summary))
     return 0

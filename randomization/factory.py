@@ -54,6 +54,9 @@ class GenerateConfig:
     # The tasks' spread of initial placements (tasks.base.Task.placement): 1 their own ranges; smaller
     # narrows where the target sits and the hand starts, the grasp offsets still vary.
     placement_scale: float = 1.0
+    # Store the touch record (randomization.dataset.touch_record): per frame, every input the sensor's
+    # optics and markers got after the depth render, so the corpus can be re-touched (issue 32).
+    touch_record: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", tuple(self.tasks))
@@ -236,6 +239,14 @@ def make_env(cfg: GenerateConfig, task: str):
     return TacsimEnv(task, cfg.env_config(), **kw)
 
 
+def episode_sensor_config(cfg: GenerateConfig, draw_values: dict):
+    """The sensor config an episode of this command ran with: the command's sensor at its tactile
+    scale (the env's), with the episode's tactile draw applied (EpisodeDraw.values; apply_draw)."""
+    from randomization.sensor_dr import randomized_sensor_config
+    from tasks.env import sensor_config_for
+    return randomized_sensor_config(sensor_config_for(cfg.tactile_scale, cfg.sensor), draw_values.get("tactile"))
+
+
 def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
     """Apply what the factory itself can (tactile sensor, visual and physical randomization) and
     return the reset options that carry the rest of the draw (perturbations, clearance) to the task,
@@ -253,6 +264,7 @@ def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
 
 def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_randomizer=None):
     """One expert episode. Returns (EpisodeRecord or None, summary dict)."""
+    from randomization.dataset import touch_record
     from randomization.scene_dr import SceneRandomizer
     from tasks.base import MAX_STEPS
     from tasks.env import CONTROLLER_TARGET
@@ -271,8 +283,11 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
                                             "observation.tactile.image", *[f"observation.images.{v}" for v in views])}
     prev = np.zeros(7, np.float32)
     touching = []
+    touch = [] if cfg.touch_record and env.robot.sensor is not None else None
 
     def record(obs, info, action, prev):
+        if touch is not None:  # what the sensor's optics were given for this observation, as stored
+            touch.append(touch_record.encode(env.touch_record))
         rec["observation.state"].append(obs["observation.state"])
         # The target before `action` is applied, as the env observed it: frame t+1's is where frame t's
         # action moved it (up to the controller's clamp), and minus the state it is the preload.
@@ -322,7 +337,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     if not success:
         meta["failure"] = summary["failure"]  # --keep-failures: stored, flagged
     return EpisodeRecord(plan.first_global_episode + ep - plan.episodes[0], plan.task_index,
-                         env.task.instruction, frames, meta, draw_index=ep), summary
+                         env.task.instruction, frames, meta, draw_index=ep, touch=touch), summary
 
 
 def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
@@ -367,7 +382,7 @@ def config_from_dict(d: dict) -> GenerateConfig:
 # as 1, tested), so a run started one way resumes another.
 NOT_IDENTITY = ("out", "workers", "backend", "max_draws")
 # Fields added to GenerateConfig after datasets were written: a stored config without them had these values.
-ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None, "placement_scale": 1.0}
+ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None, "placement_scale": 1.0, "touch_record": False}
 
 
 def _identity(config: dict) -> dict:

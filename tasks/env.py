@@ -83,7 +83,9 @@ class EnvConfig:
         return cls(**d)
 
 
-def _sensor_config(scale: float, path: str | None = None):
+def sensor_config_for(scale: float, path: str | None = None):
+    """The sensor config an env with EnvConfig(tactile_scale=scale, sensor=path) runs: the YAML's
+    sensor (None: the shipped one), its image scaled with the same field of view."""
     from tacsim.gelsight.config import load_sensor_config
     cfg = load_sensor_config(path)
     if scale == 1.0:
@@ -130,7 +132,7 @@ class TacsimEnv(gymnasium.Env):
         self.world.add_primitive("table", "box", (0.7, 0.6, 0.02), pose=_pose([0.45, 0.0, -0.02]),
                                  rgba=(0.55, 0.45, 0.35, 1.0))
         fingertip = assets.build_asset("gelsight_fingertip")
-        self.sensor_config = _sensor_config(cfg.tactile_scale, cfg.sensor) if cfg.tactile else None
+        self.sensor_config = sensor_config_for(cfg.tactile_scale, cfg.sensor) if cfg.tactile else None
         self.robot = PandaGelSight(self.world, fingertip, assets.cache_root() / "robot", ControllerConfig(),
                                    sensor_config=self.sensor_config)
         self.task.world, self.task.robot = self.world, self.robot
@@ -140,7 +142,7 @@ class TacsimEnv(gymnasium.Env):
         self.cameras = {}
         if cfg.cameras or render_mode is not None:
             self._add_cameras()
-        sc = self.sensor_config or _sensor_config(cfg.tactile_scale, cfg.sensor)
+        sc = self.sensor_config or sensor_config_for(cfg.tactile_scale, cfg.sensor)
         from tacsim.gelsight.constants import build_constants
         from tacsim.gelsight.optics_numpy import reference_frame
         self._reference = reference_frame(build_constants(sc), 0)
@@ -312,6 +314,12 @@ class TacsimEnv(gymnasium.Env):
             cam.take_picture()
             imgs.append(cam.rgb())
         return np.concatenate(imgs, axis=1)
+
+    @property
+    def touch_record(self):
+        """What the GelSight's optics and markers were given for the last observation (a
+        tacsim.gelsight.record.TouchRecord), or None without the sensor (EnvConfig.tactile off)."""
+        return None if self.robot.sensor is None else self.robot.sensor.last_record
 
     def expert(self):
         """A scripted expert for the current episode (call after reset)."""

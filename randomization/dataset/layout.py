@@ -9,6 +9,8 @@
     meta/manifests/shard-SSSSSS.json             tacsim: files (size, sha256), seeds, versions, config
     data/chunk-CCC/file-FFF.parquet              one row per frame
     videos/<key>/chunk-CCC/file-FFF.mp4          the shard's episodes back to back
+    record/chunk-CCC/file-FFF.parquet            tacsim: the touch record, one row per frame (what the
+                                                 optics were given; touch_record.py), not a LeRobot feature
 
 A shard is the unit of work and of crash safety; shard s is file s % 1000 of chunk s // 1000.
 Every video is lossless RGB H.264 (libx264rgb, crf 0, the preset by ``GenerateConfig.tactile_compression``):
@@ -37,6 +39,8 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 MANIFEST_PATH = "meta/manifests/shard-{shard:06d}.json"
+# tacsim's touch record (issue 32; randomization.dataset.touch_record): not a LeRobot feature.
+RECORD_PATH = "record/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 TACTILE_VIDEO_KEY = "observation.tactile.image"  # lossless in every tacsim dataset, old or new
 # tacsim's own dataset format marker (meta/info.json "tacsim_format"; absent means 1). 2: LeRobot-loadable
 # metadata (video axis names, flat 2-D features, per-channel video stats, tasks.parquet's index, int fps).
@@ -63,6 +67,11 @@ def video_path(key: str, shard: int) -> str:
 def episodes_path(shard: int) -> str:
     c, f = shard_location(shard)
     return EPISODES_PATH.format(chunk_index=c, file_index=f)
+
+
+def record_path(shard: int) -> str:
+    c, f = shard_location(shard)
+    return RECORD_PATH.format(chunk_index=c, file_index=f)
 
 
 def manifest_path(shard: int) -> str:

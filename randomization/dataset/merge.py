@@ -90,6 +90,12 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
                         dst.parent.mkdir(parents=True, exist_ok=True)
                         shutil.copyfile(d / layout.video_path(key, m["shard"]), dst)
                         rels.append(layout.video_path(key, shard_out))
+                if m.get("touch_record"):  # rows follow the frames, which keep their order
+                    dst = out / layout.record_path(shard_out)
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(d / m["touch_record"]["path"], dst)
+                    rels.append(layout.record_path(shard_out))
+                    new["touch_record"] = dict(m["touch_record"], path=layout.record_path(shard_out))
             new["episodes"] = [dict(e, episode_index=e["episode_index"] + ep_offset,
                                     task_index=remap_task[e["task_index"]]) for e in m["episodes"]]
             new["files"] = [file_entry(out, r) for r in rels]

@@ -46,6 +46,8 @@ class DatasetReader:
         self._shard = np.concatenate(shard_of_row) if tables else np.zeros(0, int)
         self._row = np.concatenate(row_in_shard) if tables else np.zeros(0, int)
         self._cols = {k: self._column(k) for k in (*layout.INDEX_COLUMNS, *self.numeric_keys)}
+        # shard -> its touch record file (touch_record.py), for the shards that have one
+        self._touch = {m["shard"]: self.root / m["touch_record"]["path"] for m in manifests if m.get("touch_record")}
         self.episodes = {}
         for m in manifests:
             e = pq.read_table(self.root / layout.episodes_path(m["shard"])).to_pylist()
@@ -96,6 +98,31 @@ class DatasetReader:
 
     def episode_meta(self, episode_index: int) -> dict:
         return json.loads(self.episodes[episode_index]["meta/json"])
+
+    @property
+    def has_touch_record(self) -> bool:
+        """Every shard with frames stores the touch record (what the sensor's optics were given)."""
+        return len(self) > 0 and set(self._touch) == set(int(x) for x in np.unique(self._shard))
+
+    def touch_records(self, episode_index: int) -> list:
+        """The episode's TouchRecords (tacsim.gelsight.record), one per frame.
+
+        Raises:
+            KeyError: no such episode.
+            TouchRecordError: its shard stores no touch record (a corpus made before issue 32 or with
+                --no-touch-record) or a malformed one.
+        """
+        from randomization.dataset.touch_record import TouchRecordError, read_records
+        rows = self.episode_frames(episode_index)
+        if len(rows) == 0:
+            raise KeyError(f"no episode {episode_index} in {self.root}")
+        shard = int(self._shard[rows[0]])
+        if shard not in self._touch:
+            raise TouchRecordError(f"{self.root}: episode {episode_index} (shard {shard}) has no touch record: the "
+                                   "dataset was made before issue 32 or with --no-touch-record; make it again with "
+                                   "`tacsim generate` to record it")
+        records = read_records(self._touch[shard])
+        return [records[r] for r in self._row[rows]]
 
 
 class ActionChunkDataset:

@@ -104,6 +104,7 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
                 continue
             if nf != n:
                 problems.append(f"{rel}: {nf} frames, the shard has {n}")
+        problems += _touch_record_problems(root, m, fi)
         frames_total += m["frames"]
         episodes_total += len(m["episodes"])
         expected_index += n
@@ -117,11 +118,37 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
     if not old_format and not problems:
         problems += contract_problems(root)
     problems += _mixed_controller_target(manifests)
-    for sub in ("data", "videos", "meta/episodes"):
+    framed = [m for m in manifests if m["frames"]]
+    if info.get("tacsim_touch_record") and any("touch_record" not in m for m in framed):
+        lack = [m["shard"] for m in framed if "touch_record" not in m]
+        problems.append(f"meta/info.json: declares a touch record but shard(s) {lack[:5]} have none (edited by hand?); "
+                        "re-run the command that made the dataset to rewrite its metadata")
+    for sub in ("data", "videos", "meta/episodes", "record"):
         for p in sorted((root / sub).rglob("*")) if (root / sub).is_dir() else []:
             if p.is_file() and str(p.relative_to(root)) not in listed:
                 problems.append(f"{p.relative_to(root)}: not listed in any shard manifest (stray or leftover file)")
     return problems
+
+
+def _touch_record_problems(root: Path, m: dict, frame_index: np.ndarray) -> list[str]:
+    """A shard's touch record (touch_record.py), when its manifest declares one: listed with the shard's
+    files (their sizes and hashes are checked with them), readable, one row per frame in the data's order."""
+    from randomization.dataset.touch_record import RECORD_FORMAT, frame_indices
+    tr = m.get("touch_record")
+    if not tr:
+        return []
+    rel = tr.get("path", layout.record_path(m["shard"]))
+    if rel not in {f["path"] for f in m["files"]}:
+        return [f"{layout.manifest_path(m['shard'])}: declares a touch record {rel} it does not list with its files"]
+    if tr.get("format") != RECORD_FORMAT:
+        return [f"{rel}: touch record format {tr.get('format')!r}, this tacsim reads {RECORD_FORMAT}"]
+    try:
+        fi = frame_indices(root / rel)
+    except Exception as exc:
+        return [f"{rel}: unreadable touch record ({exc})"]
+    if len(fi) != len(frame_index) or not np.array_equal(fi, frame_index):
+        return [f"{rel}: {len(fi)} rows whose frame_index does not follow the shard's {len(frame_index)} frames"]
+    return []
 
 
 def controller_target_shards(manifests: list[dict]) -> tuple[list[int], list[int]]:

@@ -32,6 +32,9 @@ class EpisodeRecord:
     frames: dict[str, np.ndarray]
     meta: dict = field(default_factory=dict)
     draw_index: int | None = None  # the factory's per-task draw (seed stream) this episode came from
+    # Per frame, what the sensor's optics were given (tacsim.gelsight.record.TouchRecord, or its row as
+    # touch_record.encode makes it): the shard's touch record (touch_record.py) when every episode has one.
+    touch: list | None = None
 
     @property
     def length(self) -> int:
@@ -108,6 +111,7 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
     chunk, file_index = layout.shard_location(shard)
     total = sum(e.length for e in episodes)
     lossless = {f.key: lossless_cameras or f.key == layout.TACTILE_VIDEO_KEY for f in features if f.is_video}
+    touch = None
     if episodes:
         # Frames: the provisional `index` is shard-local; finalize() makes it global.
         cols: dict[str, list] = {k: [] for k in layout.INDEX_COLUMNS}
@@ -172,6 +176,9 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
         rel = layout.episodes_path(shard)
         _write_parquet(pa.table(ep_cols), root / rel)
         rels.append(rel)
+        touch = _write_touch_record(root, shard, episodes)
+        if touch:
+            rels.append(touch["path"])
     manifest = {
         "shard": shard, "fps": fps, "frames": total, "format": layout.TACSIM_FORMAT,
         "episodes": [{"episode_index": e.episode_index, "length": e.length, "task_index": e.task_index,
@@ -182,10 +189,29 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
         "stats": shard_stats(episodes, features) if episodes else {},
         "files": [file_entry(root, r) for r in rels],
         "index_offset": 0,
+        **({"touch_record": touch} if touch else {}),
         **manifest_extra,
     }
     write_json_atomic(root / layout.manifest_path(shard), manifest)
     return manifest
+
+
+def _write_touch_record(root: Path, shard: int, episodes: list[EpisodeRecord]) -> dict | None:
+    """The shard's touch record file when its episodes carry one (all or none of them); returns the
+    manifest's `touch_record` entry."""
+    from randomization.dataset import touch_record
+
+    have = [e.touch is not None for e in episodes]
+    if not any(have):
+        return None
+    if not all(have) or any(len(e.touch) != e.length for e in episodes):
+        raise ValueError("every episode of a shard needs one touch record per frame, or none has any")
+    rel = layout.record_path(shard)
+    path = root / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    touch_record.write_record(touch_record.record_table([e.touch for e in episodes]), _tmp(path))
+    atomic_replace(_tmp(path), path)
+    return {"format": touch_record.RECORD_FORMAT, "path": rel}
 
 
 def shard_is_complete(root: Path, shard: int, check_hash: bool = True) -> bool:
@@ -337,6 +363,9 @@ def finalize(root: Path, info_extra: dict | None = None, *, frames_untouched: bo
         parts = [m["stats"][key] for m in manifests if key in m.get("stats", {})]
         if parts:
             stats[key] = merge_stats(parts, feat)
+    # The touch record (touch_record.py) when every shard with frames has one.
+    framed = [m for m in manifests if m["frames"]]
+    touch = framed and all("touch_record" in m for m in framed)
     all_features = dict(features)
     for k, dt in (("timestamp", "float32"), ("frame_index", "int64"), ("episode_index", "int64"),
                   ("index", "int64"), ("task_index", "int64")):
@@ -349,7 +378,10 @@ def finalize(root: Path, info_extra: dict | None = None, *, frames_untouched: bo
         "video_files_size_in_mb": layout.VIDEO_FILES_SIZE_IN_MB, "data_path": layout.DATA_PATH,
         "video_path": layout.VIDEO_PATH, "splits": {"train": f"0:{episodes}"},
         "features": all_features, "total_shards": len(manifests),
-        "shards": [m["shard"] for m in manifests], **(info_extra or {}),
+        "shards": [m["shard"] for m in manifests],
+        **({"tacsim_touch_record": {"format": framed[0]["touch_record"]["format"], "path": layout.RECORD_PATH}}
+           if touch else {}),
+        **(info_extra or {}),
     }
     write_json_atomic(root / "meta" / "stats.json", stats)
     _write_parquet(tasks_table(task_rows), root / "meta" / "tasks.parquet")

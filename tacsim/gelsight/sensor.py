@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -21,6 +20,7 @@ from tacsim.gelsight.mechanics import (compliance_update, contact_patch, load_sh
                                       shear_limit_mm, twist_limit_rad)
 from tacsim.gelsight.optics_fast import render_frame  # optics_numpy.render_frame, fused (test_optics_fast)
 from tacsim.gelsight.optics_numpy import TactileFrame, indentation_from_depth, reference_frame
+from tacsim.gelsight.record import TouchRecord, indentation_at_output
 from tacsim.transforms import Pose
 
 # Camera axes (x forward, y left, z up) expressed in the gel frame (x right, y down, z out).
@@ -82,6 +82,8 @@ class GelSightSensor:
                          orthographic=True, ortho_half_width=w_mm / 2000.0, ortho_half_height=h_mm / 2000.0),
             mount=(body, link, gel_frame * _CAMERA_IN_GEL))
         self.renders = 0  # depth captures actually rendered (tests check the no-contact shortcut)
+        # What the last read gave the optics and markers (record.render_record remakes its frame).
+        self.last_record: TouchRecord | None = None
         # PyBullet's summed normal force on the gel at the last read (N): what the feedback matched.
         self.engine_normal_force_n = 0.0
 
@@ -256,6 +258,11 @@ class GelSightSensor:
 
         With ``contacts`` (PyBullet contact points on the gel) only the links they name are drawn:
         nothing else can be inside the gel, and skipping the arm makes the picture ~4x cheaper."""
+        return indentation_at_output(self.capture_render_indentation(contacts), self.config.width_px,
+                                     self.config.height_px)
+
+    def capture_render_indentation(self, contacts: list | None = None) -> np.ndarray:
+        """capture_indentation at the depth render's own size (what a TouchRecord stores)."""
         links = None if contacts is None else {(c[2], c[4]) for c in contacts}
         self.world.update_render()
         if links is None:
@@ -266,10 +273,7 @@ class GelSightSensor:
                 self.depth_camera.take_picture()
                 depth_mm = self.depth_camera.depth() * 1000.0
         self.renders += 1
-        ind = indentation_from_depth(depth_mm, self.config.gel.thickness_mm)
-        if ind.shape != (self.config.height_px, self.config.width_px):
-            ind = cv2.resize(ind, (self.config.width_px, self.config.height_px), interpolation=cv2.INTER_LINEAR)
-        return ind
+        return indentation_from_depth(depth_mm, self.config.gel.thickness_mm)
 
     def read(self) -> TactileFrame:
         """One frame. Without PyBullet contact on the gel link the render is skipped and the
@@ -280,6 +284,9 @@ class GelSightSensor:
         friction forces on the gel link, and their torque about the normal) over the shear
         stiffness, plus the contact's own displacement relative to the gel since it began (a press
         dragged sideways), together stopped at the friction limit, beyond which the contact slips.
+
+        What the optics and markers were given is kept in `last_record` (a TouchRecord, from which
+        record.render_record remakes the frame).
         """
         noise_index = int(self._rng.integers(len(self.const.noise_bank)))
         contacts = self.contacts()
@@ -289,9 +296,12 @@ class GelSightSensor:
             # suited the last object (and, with no points left, none carries an older one).
             self._anchor = None
             self._restart_contact()
+            self.last_record = TouchRecord(rendered=False, indentation_mm=None, noise_index=noise_index)
             return reference_frame(self.const, noise_index)
-        ind = self.capture_indentation(contacts)
+        ind_render = self.capture_render_indentation(contacts)
+        ind = indentation_at_output(ind_render, self.config.width_px, self.config.height_px)
         if not ind.any():  # touching PyBullet-wise but not penetrating visibly (sub-pixel contact)
+            self.last_record = TouchRecord(rendered=True, indentation_mm=ind_render, noise_index=noise_index)
             return reference_frame(self.const, noise_index)
         g = self.config.gel
         patch = contact_patch(ind, self.config.mm_per_px)
@@ -323,8 +333,12 @@ class GelSightSensor:
         # The tangential force the gel carries is its shear times its stiffness (equal to PyBullet's
         # friction load while that sticks and nothing else moved the contact).
         k = g.shear_stiffness_n_per_mm
+        self.last_record = TouchRecord(rendered=True, indentation_mm=ind_render, noise_index=noise_index,
+                                       shear_mm=shear_mm, twist_rad=twist, normal_force_n=normal,
+                                       shear_force_n=(k * shear_mm[0], k * shear_mm[1]),
+                                       centre_px=(float(cx), float(cy)))
         return render_frame(ind, self.const, shear_mm=shear_mm, twist_rad=twist, noise_index=noise_index,
-                            normal_force_n=normal, shear_force_n=(k * shear_mm[0], k * shear_mm[1]))
+                            normal_force_n=normal, shear_force_n=self.last_record.shear_force_n)
 
     def _shear_and_twist(self, other: int, to_gel: Pose, centre_gel: np.ndarray, normal_n: float,
                          force_t_n: np.ndarray, torque_n_mm: float, patch, friction: float):
