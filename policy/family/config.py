@@ -214,13 +214,15 @@ class PolicyTrainConfig:
             raise ConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
 
 
-ACTION_SPACES = ("target", "delta")
+ACTION_SPACES = ("target", "target-tcp", "delta")
 PREFIXES = ("trained", "frozen")
 # The state each action space reads: policy.family.action_space.policy_state (TCP, gripper, preload) or the
 # env's observation.state; and what it predicts: a frame-"base" target (xyz, 6-D rotation) and the gripper
 # bit, or the env's delta action.
-STATE_DIMS = {"target": 16, "delta": 7}
-ACTION_DIMS = {"target": 10, "delta": 7}
+STATE_DIMS = {"target": 16, "target-tcp": 16, "delta": 7}
+ACTION_DIMS = {"target": 10, "target-tcp": 7, "delta": 7}
+# Action spaces whose policies answer with controller targets (PolicyOutput.targets) and read the preload.
+TARGET_SPACES = ("target", "target-tcp")
 
 
 @dataclass(frozen=True)
@@ -230,7 +232,9 @@ class PolicyConfig:
     horizon: actions per chunk (H); n_action_steps: executed before re-planning.
     action_space: "target" (issue 30): the policy predicts the controller target after each action
         (policy.family.action_space, frame "base") and a gripper bit snapped with hysteresis, and reads a
-        16-d state with the preload; "delta": the env's own 7-d delta action and the 7-d state (the
+        16-d state with the preload; "target-tcp": the same targets relative to the TCP observed at the chunk's
+        query (frame "tcp" of policy.family.action_space: a chunk's positions and rotation vectors are offsets from
+        where the hand is, so "keep pushing 2 mm below it" needs no absolute depth); "delta": the env's own 7-d delta action and the 7-d state (the
         interface before issue 30, kept to measure the two against each other).
     gripper_open_above, gripper_close_below: the gripper snap's hysteresis ("target" only).
     prefix: "trained": every weight trains (end to end); "frozen": the observation side comes from a shared

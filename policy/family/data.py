@@ -38,8 +38,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from policy.family.action_space import frame_labels, policy_state
-from policy.family.config import PolicyConfig
+from policy.family.action_space import chunk_targets, frame_labels, policy_state
+from policy.family.config import TARGET_SPACES, PolicyConfig
 from policy.family.instruction import encode_instructions
 from policy.pretrain.config import TactileNormConfig
 from policy.pretrain.data import (PREV_ACTION_KEY, STATE_KEY, TACTILE_KEY, StreamMismatchError, normalize_tactile,
@@ -104,7 +104,7 @@ def check_policy_streams(reader, cfg: PolicyConfig, frozen_views: tuple[str, ...
             problems.append(f"missing {key!r}")
         elif list(reader.features[key]["shape"]) != [7]:
             problems.append(f"{key!r} has shape {reader.features[key]['shape']}, the policy expects [7]")
-    if cfg.action_space == "target":
+    if cfg.action_space in TARGET_SPACES:
         if CONTROLLER_KEY not in reader.numeric_keys:
             problems.append(f"missing {CONTROLLER_KEY!r}, which action space 'target' learns from (a corpus made "
                             "before issue 30 lacks it: regenerate it with `tacsim generate`, or train with the "
@@ -189,7 +189,7 @@ class PolicyData:
             cached = torch.load(cache_path, map_location="cpu", weights_only=True)
         load_seconds = time.perf_counter() - t0
         self.cache_hit = cached is not None
-        imgs, state, action, task, epi, frame, feats = [], [], [], [], [], [], []
+        imgs, state, action, task, epi, frame, feats, chunks = [], [], [], [], [], [], [], []
         tact, bg_rows, bgs = [], [], []
         self.draws = []
         feat_seconds = 0.0
@@ -199,9 +199,16 @@ class PolicyData:
             imgs.append(torch.stack([resize_frames(ep[f"observation.images.{v}"], s, s) for v in cfg.obs.views], 1))
             st = np.asarray(ep[STATE_KEY], np.float64).reshape(n, -1)
             act = np.asarray(ep[ACTION_KEY], np.float64).reshape(n, -1)
-            if cfg.action_space == "target":
+            if cfg.action_space in TARGET_SPACES:
                 ctrl = np.asarray(ep[CONTROLLER_KEY], np.float64).reshape(n, -1)
+                if cfg.action_space == "target-tcp":
+                    # Every chunk relative to the TCP at its query: labels per (frame, chunk entry).
+                    after = np.concatenate([ctrl[1:], ctrl[-1:]])
+                    chunks.append(chunk_targets(st[:, :6], after, act[:, 6], np.arange(n), cfg.horizon, "tcp")
+                                  .astype(np.float32))
                 st, act = policy_state(st, ctrl), frame_labels(ctrl, act)
+                if cfg.action_space == "target-tcp":
+                    act = chunks[-1][:, 0]
             state.append(st.astype(np.float32))
             action.append(act.astype(np.float32))
             task.append(np.asarray(ep["task_index"]).reshape(-1))
@@ -223,6 +230,9 @@ class PolicyData:
         self.images = torch.cat(imgs)
         self.state = torch.as_tensor(np.concatenate(state))
         self.action = torch.as_tensor(np.concatenate(action))
+        # Action space "target-tcp": (N, H, 7) chunk labels, each relative to its query frame's TCP (`action`
+        # holds their first entries); None: a chunk is rows t..t+H-1 of `action`.
+        self.chunk_labels = torch.as_tensor(np.concatenate(chunks)) if chunks else None
         self.task = np.concatenate(task).astype(np.int64)
         self.episode = np.concatenate(epi).astype(np.int64)
         self.frame = np.concatenate(frame).astype(np.int64)
@@ -296,7 +306,8 @@ class PolicyData:
         for i in range(len(self.stats_tasks) + 1):
             mine = r[self.stats_row[r] == i]
             mine = mine if len(mine) else r
-            qa, qs = torch.quantile(self.action[mine], q, dim=0), torch.quantile(self.state[mine], q, dim=0)
+            a = self.action[mine] if self.chunk_labels is None else self.chunk_labels[mine].flatten(0, 1)
+            qa, qs = torch.quantile(a, q, dim=0), torch.quantile(self.state[mine], q, dim=0)
             for k, v in (("action_lo", qa[0]), ("action_hi", qa[1]), ("state_lo", qs[0]), ("state_hi", qs[1])):
                 out[k].append(v.numpy())
         return {k: np.stack(v) for k, v in out.items()}
@@ -363,7 +374,11 @@ class PolicyData:
             images = augment(images)
         instr = self._instruction_ids(idx, model)
         return {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0, "stats_row": srow,
-                "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.action[rows], srow)}
+                "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.chunk(idx, rows), srow)}
+
+    def chunk(self, idx: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+        """The (B, H, A) label chunks of frames `idx` (rows: their chunk rows, chunk_rows)."""
+        return self.action[rows] if self.chunk_labels is None else self.chunk_labels[idx]
 
     def _cached_batch(self, idx, rows, srow, model, cache: dict, copies) -> dict:
         from policy.family.vla import PrefixCache
@@ -371,7 +386,7 @@ class PolicyData:
         c = torch.zeros(len(idx), dtype=torch.long) if copies is None else torch.as_tensor(copies, dtype=torch.long)
         cfg = self.cfg
         out = {"stats_row": srow, "tactile": self.tactile_features(idx),
-               "actions": model.normalize_actions(self.action[rows], srow)}
+               "actions": model.normalize_actions(self.chunk(idx, rows), srow)}
         if cfg.trunk == "dp":
             obs_rows = torch.stack([self.prev_row[idx], idx], 1)
             out["maps"] = cache["maps"][c[:, None], obs_rows].float()

@@ -70,7 +70,7 @@ class LoadedPolicy:
         self._frozen_norm = PC.from_dict(TactileNormConfig, fr["norm"]) if fr else None
         self._frozen_images = (tuple(fr["views"]), fr["image_size"]) if fr and fr["kind"] == "cmp" else None
         self._tres_norm = TactileNormConfig(height=cfg.tactile.tresnet_height, width=cfg.tactile.tresnet_width_px)
-        self.targets = cfg.action_space == "target"
+        self.targets = cfg.action_space in PC.TARGET_SPACES
         self.stats_tasks = list(run["stats_tasks"])
         self._space = AS.ActionSpaceConfig(gripper_open_above=cfg.gripper_open_above,
                                            gripper_close_below=cfg.gripper_close_below)
@@ -108,7 +108,11 @@ class LoadedPolicy:
         # the snap itself advances in _see as each entry is executed.
         ahead = self._snap.copy()
         bits = np.array([ahead(p) for p in out[:, -1]], np.float64)
-        targets = np.concatenate([AS.from_policy_pose(out[:, :-1]), bits[:, None]], axis=1)
+        if self.cfg.action_space == "target-tcp":  # relative to the TCP observed now
+            pose = AS.target_pose(np.asarray(cur["state_raw"][:6], np.float64), out[:, :-1], "tcp")
+        else:
+            pose = AS.from_policy_pose(out[:, :-1])
+        targets = np.concatenate([pose, bits[:, None]], axis=1)
         self._chunk, self._p_open, self._since = targets, out[:, -1].copy(), 0
         return PolicyOutput(targets=targets, info=info)
 

@@ -328,8 +328,9 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         log.write({"event": "prefix_cache", "seconds": pdata.frozen_cache["seconds"], "copies": n_copies,
                    "bytes": cache_bytes(pdata.frozen_cache)})
     ev = _eval_subset(va, t.val_frames)
-    mean_action = model.normalize_actions(pdata.action[torch.as_tensor(tr)],
-                                          pdata.stats_row[torch.as_tensor(tr)]).mean(0)
+    rows_tr = torch.as_tensor(tr)
+    mean_action = model.normalize_actions(pdata.action[rows_tr] if pdata.chunk_labels is None
+                                          else pdata.chunk_labels[rows_tr], pdata.stats_row[rows_tr]).mean(0)
     augment = make_augment(t)
     n_train = len(tr)
 

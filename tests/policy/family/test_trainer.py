@@ -222,6 +222,38 @@ def test_stats_are_per_task_and_exact_on_constant_dimensions(syn, tmp_path):
     np.testing.assert_allclose(lo[2, :3], np.minimum(lo[0, :3], lo[1, :3]), atol=0.05)
 
 
+def test_target_tcp_chunks_are_relative_to_the_query_tcp_and_come_back_at_runtime(syn, tmp_path):
+    """Action space "target-tcp": entry h of frame t's chunk is the controller target after frame t + h's action
+    relative to frame t's TCP; the runtime composes a chunk with the TCP it observes."""
+    from policy.family import action_space as AS
+    from randomization.dataset.reader import DatasetReader
+
+    root = syn[0]
+    data = PolicyData(root, wrist_config("vla", "target-tcp"))
+    reader = DatasetReader(root)
+    ep = sorted(reader.episodes)[0]
+    rows = reader.episode_frames(ep)
+    f = [reader.frame(int(r)) for r in rows]
+    t, h = 3, 5
+    want = AS.relative_pose(f[t]["observation.state"][:6].astype(np.float64),
+                            f[t + h + 1]["observation.controller_target"].astype(np.float64))
+    start = int(np.flatnonzero(data.episode == ep)[0])
+    np.testing.assert_allclose(data.chunk_labels[start + t, h, :6].numpy(), want, atol=1e-6)
+    out = tmp_path / "tcp.pt"
+    _train(syn, "vla", out, steps=1, action_space="target-tcp")
+    p = policy.load(out)
+    # A model that predicts frame t's own label chunk: the runtime must give back the recorded controller targets.
+    row = torch.tensor([p._stats_row(data.instructions[int(data.task[start])])])
+    label = p.model.normalize_actions(data.chunk_labels[start + t][None], row)
+    p.model.sample = lambda batch, generator=None: (label, {})
+    p.reset(0)
+    o = p.act(dict(f[t], task=data.instructions[int(data.task[start])]))
+    assert o.targets.shape == (p.horizon, 7)
+    after = [f[min(t + k + 1, len(f) - 1)]["observation.controller_target"] for k in range(p.horizon)]
+    d = AS.relative_pose(np.asarray(after, np.float64), o.targets[:, :6])
+    assert np.abs(d).max() < 1e-5
+
+
 def test_keep_every_keeps_a_checkpoint_per_interval_and_never_a_users_file(syn, tmp_path):
     from policy.family.trainer import kept_checkpoint
 
