@@ -49,7 +49,7 @@ def register(sub) -> None:
                    help="dataset folder: new, empty, or this command's earlier folder (resumed)")
     g.set_defaults(func=run_generate)
 
-    d = sub.add_parser("dataset", help="validate, inspect, merge, upgrade or view a dataset")
+    d = sub.add_parser("dataset", help="validate, inspect, merge, upgrade, re-touch or view a dataset")
     dsub = d.add_subparsers(dest="dataset_command", metavar="VERB", required=True)
     v = dsub.add_parser("validate", help="check structure, counts, timestamps and hashes")
     v.add_argument("dir")
@@ -69,6 +69,24 @@ def register(sub) -> None:
                                         "loadable), in place; frame data is not touched")
     u.add_argument("dir")
     u.set_defaults(func=run_upgrade)
+    r = dsub.add_parser("retouch", help="a corpus's touch made again from its touch record with another sensor, "
+                                        "calibration or tactile draws, without simulating it",
+                        description="Re-touch SRC into a new dataset --out DST: its touch streams (image, markers) "
+                                    "rendered again from SRC's touch record, --variants K per episode; every other "
+                                    "stream carried over. Resumable; with the source's own sensor and draws it "
+                                    "reproduces SRC's touch exactly (docs/factory.md).")
+    r.add_argument("src", metavar="SRC", help="a dataset `tacsim generate` made (with its touch record)")
+    r.add_argument("--out", required=True, help="the new dataset: a new or empty folder, or this command's earlier one")
+    which = r.add_mutually_exclusive_group()
+    which.add_argument("--sensor", default=None, help="a sensor YAML for the new touch (default: the source's sensor)")
+    which.add_argument("--calibration", default=None,
+                       help="a calibration .npz (`tacsim sensor calibrate`) in place of the source sensor's optics")
+    r.add_argument("--dr", default=None, help="tactile: new tactile draws (default: each episode keeps its own)")
+    r.add_argument("--spec", default=None, help="the tactile draws' ranges: a preset or YAML (its tactile part)")
+    r.add_argument("--seed", type=int, default=None, help="the draws' seed (default: the source's)")
+    r.add_argument("--variants", type=int, default=1, help="re-touched copies per source episode (needs --dr tactile)")
+    r.add_argument("--workers", type=int, default=1)
+    r.set_defaults(func=run_retouch)
     w = dsub.add_parser("view", help="one episode's streams side by side, as MP4 or a PNG contact sheet")
     w.add_argument("dir")
     w.add_argument("--episode", type=int, required=True, help="episode index (`dataset info` lists them)")
@@ -147,6 +165,21 @@ def run_merge(args) -> int:
         print(f"tacsim dataset merge: note: `merge OUT DIR...` is deprecated; use `merge {' '.join(dirs)} --out {out}`",
               file=sys.stderr)
     print(json.dumps(merge(out, dirs)))
+    return 0
+
+
+def run_retouch(args) -> int:
+    from randomization.retouch import RetouchConfig, retouch
+    from randomization.specs import RandomizationSpec, load_spec
+    groups = [g.strip() for g in (args.dr or "").split(",") if g.strip()]
+    if any(g != "tactile" for g in groups):
+        raise ValueError(f"--dr: a retouch draws only tactile randomization, got {args.dr!r}")
+    if args.spec and not groups:
+        raise ValueError("--spec sets the ranges of new tactile draws: give it with --dr tactile")
+    cfg = RetouchConfig(src=args.src, out=args.out, sensor=args.sensor, calibration=args.calibration,
+                        dr_tactile=bool(groups), spec=load_spec(args.spec) if args.spec else RandomizationSpec(),
+                        seed=args.seed, variants=args.variants, workers=args.workers)
+    print(json.dumps(retouch(cfg)))
     return 0
 
 

@@ -90,17 +90,21 @@ def draw_episode(spec: RandomizationSpec, global_seed: int, task: str, episode_i
         v["physics"] = {"friction_scale": _u(r, ph.friction_scale), "mass_scale": _u(r, ph.mass_scale),
                         "damping_scale": _u(r, ph.damping_scale), "clearance_mm": _u(r, ph.clearance_mm)}
     if "tactile" in spec.dr:
-        ta, r = spec.tactile, rng["tactile"]
-        v["tactile"] = {
-            "gel_stiffness_scale": _u(r, ta.gel_stiffness_scale),
-            "led_intensity_scale": _u(r, ta.led_intensity_scale),
-            "led_color_scale": (1 + r.uniform(-ta.led_color_jitter, ta.led_color_jitter, (3, 3))).tolist(),
-            "background_offset": r.uniform(-ta.background_jitter, ta.background_jitter, 3).tolist(),
-            "marker_pitch_mm": _u(r, ta.marker_pitch_mm), "grid_rotation_deg": _u(r, ta.grid_rotation_deg),
-            "grid_offset_mm": [_u(r, ta.grid_translation_mm), _u(r, ta.grid_translation_mm)],
-            "dot_jitter_mm": _u(r, ta.dot_jitter_mm), "dot_dropout": _u(r, ta.dot_dropout),
-            "layout_seed": int(r.integers(2 ** 31)), "pixel_noise": _u(r, ta.pixel_noise),
-            "noise_seed": int(r.integers(2 ** 31)),
-        }
+        v["tactile"] = draw_tactile(spec.tactile, rng["tactile"])
     env_seed = int(env_ss.generate_state(1)[0])
     return EpisodeDraw(task=task, episode_index=episode_index, global_seed=global_seed, env_seed=env_seed, values=v)
+
+
+def draw_tactile(ta, r: np.random.Generator) -> dict[str, Any]:
+    """One tactile draw (the `tactile` group's values) from the TactileDR ranges `ta` and stream `r`."""
+    return {
+        "gel_stiffness_scale": _u(r, ta.gel_stiffness_scale),
+        "led_intensity_scale": _u(r, ta.led_intensity_scale),
+        "led_color_scale": (1 + r.uniform(-ta.led_color_jitter, ta.led_color_jitter, (3, 3))).tolist(),
+        "background_offset": r.uniform(-ta.background_jitter, ta.background_jitter, 3).tolist(),
+        "marker_pitch_mm": _u(r, ta.marker_pitch_mm), "grid_rotation_deg": _u(r, ta.grid_rotation_deg),
+        "grid_offset_mm": [_u(r, ta.grid_translation_mm), _u(r, ta.grid_translation_mm)],
+        "dot_jitter_mm": _u(r, ta.dot_jitter_mm), "dot_dropout": _u(r, ta.dot_dropout),
+        "layout_seed": int(r.integers(2 ** 31)), "pixel_noise": _u(r, ta.pixel_noise),
+        "noise_seed": int(r.integers(2 ** 31)),
+    }

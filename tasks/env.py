@@ -87,7 +87,12 @@ def sensor_config_for(scale: float, path: str | None = None):
     """The sensor config an env with EnvConfig(tactile_scale=scale, sensor=path) runs: the YAML's
     sensor (None: the shipped one), its image scaled with the same field of view."""
     from tacsim.gelsight.config import load_sensor_config
-    cfg = load_sensor_config(path)
+    return scaled_sensor_config(load_sensor_config(path), scale)
+
+
+def scaled_sensor_config(cfg, scale: float):
+    """A sensor config with its image scaled by `scale` (EnvConfig.tactile_scale), the field of view
+    kept and the depth render kept at least as fine as the image's own pixels."""
     if scale == 1.0:
         return cfg
     w, h = max(8, round(cfg.width_px * scale)), max(6, round(cfg.height_px * scale))

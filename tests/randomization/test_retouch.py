@@ -1,0 +1,102 @@
+"""`tacsim dataset retouch` (issue 32, requirement 2): a corpus's touch made again from its touch record.
+With the source's own sensor and draws it reproduces every stream of the source exactly; new draws
+change the touch and nothing else; it resumes, and refuses what it cannot serve."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from randomization.dataset.reader import DatasetReader
+from randomization.dataset.validate import validate
+from randomization.factory import GenerateConfig, generate
+from randomization.retouch import RetouchConfig, RetouchError, retouch
+from randomization.specs import RandomizationSpec
+from tacsim.cli.main import main
+
+TASK = "tacsim/PegInHole-v0"
+SPEC = RandomizationSpec(dr=("tactile",))
+TOUCH = ("observation.tactile.image", "observation.tactile.markers")
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory):
+    out = tmp_path_factory.mktemp("retouch") / "src"
+    generate(GenerateConfig(tasks=(TASK,), episodes=2, out=str(out), seed=5, shard_size=1, camera_size=32,
+                            tactile_scale=0.25, spec=SPEC, max_steps=12, keep_failures=True), progress=False)
+    return out
+
+
+def _episodes(root):
+    r = DatasetReader(root)
+    return r, [r.episode(e) for e in sorted(r.episodes)]
+
+
+def _same(a, b, keys):
+    for k in keys:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_same_sensor_retouch_reproduces_the_source_exactly_and_resumes(source, tmp_path):
+    dst = tmp_path / "same"
+    summary = retouch(RetouchConfig(src=str(source), out=str(dst)), progress=False)
+    assert validate(dst) == []
+    rs, src_eps = _episodes(source)
+    rd, dst_eps = _episodes(dst)
+    assert summary["episodes"] == len(src_eps) == len(dst_eps) and summary["new_frames"] == len(rs)
+    assert set(rd.video_keys) == set(rs.video_keys) and set(rd.numeric_keys) == set(rs.numeric_keys)
+    for e, (a, b) in enumerate(zip(src_eps, dst_eps)):
+        _same(a, b, [k for k in a if k != "index"])  # the touch streams and every other one, bit for bit
+        meta = rd.episode_meta(e)
+        assert meta["retouch"]["variant"] == 0 and meta["draw"] == rs.episode_meta(e)["draw"]
+        for x, y in zip(rs.touch_records(e), rd.touch_records(e)):  # the record travels with the corpus
+            assert x.noise_index == y.noise_index and x.rendered == y.rendered
+    info = json.loads((dst / "meta" / "info.json").read_text())
+    assert info["retouched_from"] == str(source) and info["tacsim_touch_record"]
+    before = {p: p.stat().st_mtime_ns for p in dst.rglob("*.mp4")}
+    again = retouch(RetouchConfig(src=str(source), out=str(dst)), progress=False)
+    assert again["new_frames"] == 0 and {p: p.stat().st_mtime_ns for p in dst.rglob("*.mp4")} == before
+    with pytest.raises(RetouchError, match="another retouch \\(differs in dr_tactile, seed, variants\\)"):
+        retouch(RetouchConfig(src=str(source), out=str(dst), dr_tactile=True, seed=9, variants=2), progress=False)
+
+
+def test_new_draws_change_the_touch_and_nothing_else(source, tmp_path):
+    dst = tmp_path / "variants"
+    # The source's seed and tactile ranges: variant 0 draws what the source drew.
+    assert main(["dataset", "retouch", str(source), "--out", str(dst), "--dr", "tactile", "--variants", "2"]) == 0
+    assert validate(dst) == []
+    rs, src_eps = _episodes(source)
+    rd, dst_eps = _episodes(dst)
+    assert len(dst_eps) == 2 * len(src_eps)
+    for i, a in enumerate(src_eps):
+        v0, v1 = dst_eps[2 * i], dst_eps[2 * i + 1]
+        numbering = ("index", "episode_index")  # K episodes per source episode: numbered anew
+        _same(a, v0, [k for k in a if k not in numbering])
+        _same(a, v1, [k for k in a if k not in (*numbering, *TOUCH)])
+        assert not np.array_equal(a["observation.tactile.image"], v1["observation.tactile.image"])
+        assert rd.episode_meta(2 * i + 1)["retouch"]["tactile"] != rs.episode_meta(i)["draw"]["values"]["tactile"]
+
+
+def test_retouch_refuses_what_it_cannot_serve(source, tmp_path, capsys):
+    bare = tmp_path / "bare"
+    generate(GenerateConfig(tasks=(TASK,), episodes=1, out=str(bare), shard_size=1, camera_size=32, tactile_scale=0.25,
+                            max_steps=3, keep_failures=True, touch_record=False), progress=False)
+    with pytest.raises(RetouchError, match="no touch record.*`tacsim generate`"):
+        retouch(RetouchConfig(src=str(bare), out=str(tmp_path / "x")), progress=False)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="is not empty"):
+        retouch(RetouchConfig(src=str(source), out=str(foreign)), progress=False)
+    assert (foreign / "notes.txt").read_text() == "mine" and len(list(foreign.iterdir())) == 1
+    from tacsim.gelsight.config import load_sensor_config
+    big = tmp_path / "big.yaml"
+    load_sensor_config().replace(width_px=400).save_yaml(big)
+    with pytest.raises(RetouchError, match="the record serves a 80 x 60 px sensor.*is 100 x 60 px"):
+        retouch(RetouchConfig(src=str(source), out=str(tmp_path / "y"), sensor=str(big)), progress=False)
+    with pytest.raises(RetouchError, match="needs --dr tactile"):
+        RetouchConfig(src=str(source), out=str(tmp_path / "z"), variants=2)
+    assert main(["dataset", "retouch", str(source), "--out", str(tmp_path / "w"), "--dr", "visual"]) == 2
+    assert "only tactile" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
