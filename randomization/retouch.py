@@ -183,7 +183,6 @@ def _features(manifest: dict) -> list[layout.Feature]:
 def _source_episodes(src: Path, m: dict):
     """(episodes table rows, frame arrays per episode, touch records per episode) of one source shard."""
     from randomization.dataset.touch_record import read_records
-    from randomization.dataset.video import read_video
     data = pq.read_table(src / layout.data_path(m["shard"]))
     eps = pq.read_table(src / layout.episodes_path(m["shard"])).to_pylist()
     feats = m["features"]
@@ -194,14 +193,12 @@ def _source_episodes(src: Path, m: dict):
         col = data.column(k)
         flat = col.combine_chunks().flatten().to_numpy() if f["shape"] != [1] else col.to_numpy()
         cols[k] = flat.reshape(data.num_rows, *f["shape"]) if f["shape"] != [1] else flat.reshape(-1, 1)
-    videos = {k: read_video(src / layout.video_path(k, m["shard"])) for k, f in feats.items()
-              if f["dtype"] == "video" and k not in TOUCH_KEYS}
+    # The camera streams are copied file by file (retouch_shard), not decoded.
     records = read_records(src / m["touch_record"]["path"])
     out = []
     for row in eps:
         lo, hi = row["dataset_from_index"] - m["index_offset"], row["dataset_to_index"] - m["index_offset"]
         frames = {k: v[lo:hi] for k, v in cols.items()}
-        frames.update({k: v[lo:hi] for k, v in videos.items()})
         out.append((row, frames, records[lo:hi]))
     return out
 
@@ -238,11 +235,14 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
                                      draw_index=row.get("draw_index"), touch=[touch_record.encode(r) for r in touch]))
     gen = info["tacsim_generate"]
     extra = {k: m[k] for k in ("task", "task_index", "seeds") if k in m}
+    # The shard's episodes in the source's order: its camera files hold exactly their frames.
+    cameras = {k: (src / layout.video_path(k, m["shard"]), m["stats"][k]) for k, f in m["features"].items()
+               if f["dtype"] == "video" and k not in TOUCH_KEYS}
     write_shard(out, dst_shard, records, features, m["fps"], {
         **extra, "planned_episodes": [r.draw_index for r in records], "failed": [],
         "config": cfg.to_dict(), "retouch": {"source_shard": src_shard, "variant": variant},
         "versions": _versions(base), "seconds": time.perf_counter() - t0,
-    }, tactile_compression=gen.get("tactile_compression", "fast"))
+    }, tactile_compression=gen.get("tactile_compression", "fast"), copied_videos=cameras)
     return {"shard": dst_shard, "episodes": len(records), "frames": sum(r.length for r in records),
             "seconds": time.perf_counter() - t0}
 

@@ -10,6 +10,7 @@ on resume; one with a verifying manifest is never touched. `finalize` derives ev
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -98,14 +99,19 @@ def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -
 
 def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features: list[layout.Feature],
                 fps: float, manifest_extra: dict, tactile_compression: str = "fast",
-                lossless_cameras: bool = True) -> dict:
+                lossless_cameras: bool = True, copied_videos: dict | None = None) -> dict:
     """Write one shard of finished episodes (possibly none, if all failed) and its manifest.
 
     ``tactile_compression``: the lossless streams' x264 preset, "fast" or "small" (``video.LOSSLESS_PRESETS``).
     ``lossless_cameras`` False stores the camera streams as tacsim did before issue 30 (H.264 yuv420p crf 20,
     a few times fewer camera bytes, decoded frames off the render by ~1.5 DN), declared as such; the touch
-    stream is lossless either way."""
+    stream is lossless either way.
+
+    ``copied_videos`` {key: (mp4 path, its stats entry)}: video streams whose file already holds these
+    episodes' frames back to back (a retouch's unchanged cameras): copied, not encoded, and absent from
+    the episodes' frames."""
     root = Path(root)
+    copied_videos = copied_videos or {}
     rels: list[str] = []
     feats = {f.key: f for f in features}
     chunk, file_index = layout.shard_location(shard)
@@ -140,6 +146,13 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
             rel = layout.video_path(f.key, shard)
             path = root / rel
             path.parent.mkdir(parents=True, exist_ok=True)
+            if f.key in copied_videos:
+                shutil.copyfile(copied_videos[f.key][0], _tmp(path))
+                atomic_replace(_tmp(path), path)
+                ends = np.cumsum([e.length for e in episodes])
+                spans[f.key] = [((end - e.length) / fps, end / fps) for e, end in zip(episodes, ends)]
+                rels.append(rel)
+                continue
             h, w = f.shape[:2]
             vw = VideoWriter(_tmp(path), fps, h, w, lossless=lossless[f.key], lossless_compression=tactile_compression)
             spans[f.key] = []
@@ -186,7 +199,8 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
                       **({"draw_index": e.draw_index} if e.draw_index is not None else {})}
                      for e in episodes],
         "features": {k: f.to_info(fps, lossless.get(k, True)) for k, f in feats.items()},
-        "stats": shard_stats(episodes, features) if episodes else {},
+        "stats": {**shard_stats(episodes, [f for f in features if f.key not in copied_videos]),
+                  **{k: v[1] for k, v in copied_videos.items()}} if episodes else {},
         "files": [file_entry(root, r) for r in rels],
         "index_offset": 0,
         **({"touch_record": touch} if touch else {}),
