@@ -100,3 +100,35 @@ def test_retouch_refuses_what_it_cannot_serve(source, tmp_path, capsys):
     assert main(["dataset", "retouch", str(source), "--out", str(tmp_path / "w"), "--dr", "visual"]) == 2
     assert "only tactile" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_another_calibration_or_sensor_changes_the_touch_and_nothing_else(source, tmp_path):
+    """The user's own sensor: a calibration (here a synthetic one, as `tacsim sensor calibrate` writes),
+    or another sensor YAML of the same geometry (the analytic optics), re-touches the same corpus."""
+    import dataclasses
+
+    from tacsim.gelsight import calibration as cal
+    from tacsim.gelsight.config import load_sensor_config
+    rng = np.random.default_rng(1)
+    bins = 31
+    table = (rng.normal(0, 20, (bins, bins, 3))).astype(np.float32)
+    mine = cal.Calibration(background=np.full((120, 160, 3), 90.0, np.float32),
+                           table=cal.GradientTable(table, np.ones((bins, bins), np.int64), 1.0), mm_per_px=0.127,
+                           blur_mm=0.1, ball_radius_mm=2.0, source="test").save(tmp_path / "mine.npz")
+    analytic = tmp_path / "analytic.yaml"
+    shipped = load_sensor_config()
+    shipped.replace(optics=dataclasses.replace(shipped.optics, calibration=None)).save_yaml(analytic)
+    rs, src_eps = _episodes(source)
+    for name, kw in (("calib", {"calibration": str(mine)}), ("analytic", {"sensor": str(analytic)})):
+        dst = tmp_path / name
+        retouch(RetouchConfig(src=str(source), out=str(dst), **kw), progress=False)
+        assert validate(dst) == []
+        rd, dst_eps = _episodes(dst)
+        assert rd.info["tacsim_sensor"]["id"] != rs.info["tacsim_sensor"]["id"]
+        for a, b in zip(src_eps, dst_eps):
+            _same(a, b, [k for k in a if k not in ("index", *TOUCH)])
+            assert not np.array_equal(a["observation.tactile.image"], b["observation.tactile.image"]), name
+    with pytest.raises(ValueError, match="not a tacsim calibration"):
+        np.savez(tmp_path / "bad.npz", x=np.zeros(3))
+        retouch(RetouchConfig(src=str(source), out=str(tmp_path / "bad"), calibration=str(tmp_path / "bad.npz")),
+                progress=False)
