@@ -292,11 +292,6 @@ def run_control_step(task: Task) -> None:
     task.after_control_step()
 
 
-def contact_force(world, a: int, b: int, link_a: int | None = None) -> float:
-    kw = {} if link_a is None else {"linkIndexA": link_a}
-    return float(sum(c[9] for c in world.pb.getContactPoints(bodyA=a, bodyB=b, **kw)))
-
-
 def action_towards(robot, pose: Pose, grip: float, max_speed: float = 1.0) -> np.ndarray:
     """The 7-d action that moves the controller target toward ``pose`` (clipped to ``max_speed``)."""
     c = robot.config

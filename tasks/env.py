@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import math
 import string
 from collections import deque
 from dataclasses import asdict, dataclass, fields, replace
@@ -164,9 +162,7 @@ class TacsimEnv(gymnasium.Env):
             INSTRUCTION: spaces.Text(max_length=256, charset=string.printable),
         })
         self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
-        self._last_tactile = None
         self._cameras_next = True  # whether the next step's observation renders the RGB cameras
-        self._obs = None
         self._gel_history: deque[bool] = deque(maxlen=HOLD_STEPS)  # gel contact, last HOLD_STEPS steps
 
     # -- cameras -------------------------------------------------------------------------------
@@ -281,7 +277,6 @@ class TacsimEnv(gymnasium.Env):
             success, dropped = False, True
             ev = dict(ev, phase="interaction" if ev["aligned"] else "alignment")
         frame = self.robot.sensor.read() if self.robot.sensor is not None else self._reference
-        self._last_tactile = frame
         state = np.nan_to_num(self.robot.state(), nan=0.0, posinf=1e3, neginf=-1e3).clip(-1e3, 1e3)
         target = self.robot.target
         obs = {**self._images(cameras),
@@ -292,7 +287,6 @@ class TacsimEnv(gymnasium.Env):
                STATE: state.astype(np.float32),
                CONTROLLER_TARGET: np.concatenate([target.p, target.rotation.as_rotvec()]).astype(np.float32),
                INSTRUCTION: self.task.instruction}
-        self._obs = obs
         info = {
             "phase": ev["phase"], "phase_index": PHASES.index(ev["phase"]),
             "aligned": bool(ev["aligned"]), "success": success, "dropped_part": dropped,
@@ -335,9 +329,6 @@ class TacsimEnv(gymnasium.Env):
             self.world.close()
             self.world = None
 
-    def spec_json(self) -> str:
-        return json.dumps({"task": self.env_id, "config": self.config.to_dict()})
-
 
 def _pose(p):
     from tacsim.transforms import Pose
@@ -349,5 +340,3 @@ def make(task: str, config: EnvConfig | dict | None = None, **kw) -> gymnasium.E
     import tasks  # noqa: F401  (registers the ids)
     return gymnasium.make(resolve_task(task), config=config, **kw)
 
-
-_ = (math, replace)

@@ -92,14 +92,6 @@ class TactileTokenConfig:
         if self.background_frames < 1:
             raise ConfigError("background_frames must be >= 1")
 
-    @property
-    def needs_cmp(self) -> bool:
-        return self.kind == "restac"
-
-    @property
-    def needs_ae(self) -> bool:
-        return self.kind == "tunit"
-
 
 @dataclass(frozen=True)
 class VLAConfig:

@@ -50,10 +50,6 @@ class ObservationEncoder(nn.Module):
             self.pos_embed = nn.Parameter(torch.randn(1, self.grid * self.grid, token_width) * 0.02)
             nn.init.normal_(self.view_embed, std=0.02)
 
-    @property
-    def n_tokens(self) -> int:
-        return self.n_views * self.grid * self.grid
-
     def feature_maps(self, images: torch.Tensor) -> torch.Tensor:
         """(B, V, 3, S, S) -> (B, V, C, g, g)."""
         b, v = images.shape[:2]

@@ -104,13 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "optics), randomized data factory and tactile policy tools.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # provider not written yet; its own import errors still surface
-                continue
-            raise
-        module.register(sub)
+        # Every verb module exists: a renamed or missing one is an error here, not a verb that quietly
+        # disappears from --help (issue 34).
+        importlib.import_module(name).register(sub)
     return parser
 
 

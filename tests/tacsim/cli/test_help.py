@@ -55,3 +55,14 @@ def test_each_default_is_said_once_and_an_option_without_one_says_what_happens()
                 silent.append(name)
     assert not twice, "defaults said twice: " + "; ".join(twice)
     assert not silent, "options that do not say what they default to: " + "; ".join(silent)
+
+
+def test_a_missing_verb_module_is_an_error_not_a_vanished_verb(monkeypatch):
+    """A renamed verb module used to be skipped silently, so its verb disappeared from --help (issue 34)."""
+    import pytest
+
+    from tacsim.cli import main
+
+    monkeypatch.setattr(main, "COMMAND_MODULES", (*main.COMMAND_MODULES, "tacsim.cli.no_such_verb"))
+    with pytest.raises(ModuleNotFoundError, match="no_such_verb"):
+        main.build_parser()
