@@ -83,7 +83,7 @@ def run_policy(st: Stage, work: Path, deps: dict) -> dict:
 
     i = st.inputs
     train = PC.replace(resolve_train_config(i["preset"], i["steps"], i["seed"]),
-                       num_threads=st.params.get("threads", 1), feature_copies=i["train"].get("feature_copies", 1))
+                       num_threads=st.params.get("threads", 1), feature_copies=PC.from_dict(PC.PolicyTrainConfig, i["train"]).feature_copies)
     m = policy.train_policy(deps["data"], work / OUTPUTS[st.kind], i["method"], preset=i["preset"],
                             cmp=deps.get("cmp"), tactile_ae=deps.get("tactile_ae"), encoder=deps.get("encoder"),
                             steps=i["steps"], seed=i["seed"], task=i["task"], progress=PROGRESS["on"],

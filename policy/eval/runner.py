@@ -274,9 +274,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         return env_action(entry[:6], raw_obs[CONTROLLER_TARGET], entry[6], action_space).astype(np.float32)
 
     last_chunk: dict = {}
-    from randomization.factory import ENV_CONTACT_N
-
     execute_contact = cfg.get("execute_contact")
+    if execute_contact:  # the factory module pulls in the dataset writer: only where it is needed
+        from randomization.factory import ENV_CONTACT_N
     since, contact_replans = 0, 0
     steps = 0
     try:

@@ -45,12 +45,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from policy.family.config import ACTION_DIMS, STATE_DIMS
 from tacsim.robot import ControllerConfig
 
 FRAMES = ("base", "tcp")
 # Numbers a policy pose has in each frame: xyz + the 6-D rotation ("base"), xyz + a rotation vector ("tcp").
-POSE_DIMS = {"base": 9, "tcp": 6}
-ACTION_DIM = POSE_DIMS["base"] + 1  # a frame-"base" target and the gripper bit: what the policies predict
+# The sizes live in policy.family.config (the model is built from them); a pose is an action less its gripper bit.
+POSE_DIMS = {"base": ACTION_DIMS["target"] - 1, "tcp": ACTION_DIMS["target-tcp"] - 1}
+ACTION_DIM = ACTION_DIMS["target"]  # a frame-"base" target and the gripper bit: what the policies predict
 # The policy model's normalisation (policy.family.model.PolicyModel._norm): the same formula in numpy.
 NORM_EPS = 1e-6
 NORM_CLIP = 2.0
@@ -257,7 +259,7 @@ def preload(tcp_pose: np.ndarray, target_pose: np.ndarray) -> np.ndarray:
     return relative_pose(tcp_pose, target_pose)
 
 
-STATE_DIM = 16  # policy_state: TCP (3 + 6-D rotation) + gripper width (1) + preload (6)
+STATE_DIM = STATE_DIMS["target"]  # policy_state: TCP (3 + 6-D rotation) + gripper width (1) + preload (6)
 
 
 def policy_state(state: np.ndarray, controller_target: np.ndarray) -> np.ndarray:

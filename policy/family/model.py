@@ -4,7 +4,7 @@ Batches are dicts of tensors (built by policy.family.data in training, policy.fa
 
     images        (B, V, 3, S, S) float in [0, 1] (VLA), (B, n_obs_steps, V, 3, S, S) (DP)
     state         (B, S) (VLA), (B, n_obs_steps, S) (DP): normalised with the q01/q99 stats; S = cfg.state_dim
-                  (13 for action space "target": TCP, gripper, preload; 7 for "delta")
+                  (16 for action spaces "target" / "target-tcp": TCP, gripper, preload; 7 for "delta")
     stats_row     (B,) long: the row of the per-task stats each sample is normalised with
     instr_ids, instr_valid   (B, L) UTF-8 byte ids and their mask (policy.family.instruction)
     tactile       the pathway's features (policy.family.tactile_tokens):

@@ -38,8 +38,9 @@ def test_the_prefix_is_the_encoders_and_stays_frozen(syn, encoder, tmp_path, met
     assert names and all(torch.equal(mine[n], theirs[n]) for n in names), "the prefix moved in training"
     trained = [n for n, q in p.model.named_parameters() if q.requires_grad]
     assert trained and not set(trained) & set(names), "a loaded frozen-prefix model trains only its own part"
-    f = dict(__import__("randomization.dataset.reader", fromlist=["x"]).DatasetReader(syn[0]).frame(0),
-             task="synthetic task 0")
+    from randomization.dataset.reader import DatasetReader
+
+    f = dict(DatasetReader(syn[0]).frame(0), task="synthetic task 0")
     p.reset(0)
     assert p.act(f).targets.shape == (p.horizon, 7)
 

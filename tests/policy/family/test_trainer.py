@@ -194,12 +194,6 @@ def test_bad_input_is_refused_with_the_fix(syn, tmp_path):
         policy.load(tmp_path / "missing.pt")
 
 
-def DatasetReaderFrame(root, i: int = 0) -> dict:
-    from randomization.dataset.reader import DatasetReader
-
-    return DatasetReader(root).frame(i)
-
-
 def test_stats_are_per_task_and_exact_on_constant_dimensions(syn, tmp_path):
     """One stats row per task, in the checkpoint and the model; the runtime picks the row by the instruction; a
     dimension constant within a task (the synthetic gripper bit) comes back exactly."""
