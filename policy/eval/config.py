@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 BACKENDS = ("local", "ray")
@@ -28,6 +29,10 @@ class EvalConfig:
         execute_contact: while the held part (or tool) presses on the world (the wrist force reading
             ``ft_force_n`` above the factory's contact.environment threshold), re-plan after at most this
             many actions of a chunk; None: every chunk runs ``execute`` actions.
+        ensemble: ACT-style temporal ensembling (policy.eval.ensemble): query at every step and execute the
+            weighted mean of the overlapping chunks' targets, weight exp(-ensemble * i), i = 0 the oldest;
+            None: off (chunks run open loop). Only for policies that predict controller targets, and not
+            with ``execute`` or ``execute_contact``.
         video_episodes: record MP4s of the first V episodes of each task.
         max_steps: cap on control steps per episode; None: the task's evaluation limit
             (``Task.eval_max_steps``: twice the p95 of its expert's episode lengths).
@@ -45,6 +50,7 @@ class EvalConfig:
     backend: str = "local"
     execute: int | None = None
     execute_contact: int | None = None
+    ensemble: float | None = None
     video_episodes: int = 0
     max_steps: int | None = None
     placement_scale: float = 1.0
@@ -64,6 +70,13 @@ class EvalConfig:
                         ("--execute-contact", self.execute_contact)):
             if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 1):
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if self.ensemble is not None:
+            if isinstance(self.ensemble, bool) or not isinstance(self.ensemble, (int, float)) \
+                    or not math.isfinite(self.ensemble) or self.ensemble < 0:
+                raise ValueError(f"--ensemble must be a number >= 0 (the decay m of the weights exp(-m i)), "
+                                 f"got {self.ensemble!r}")
+            if self.execute is not None or self.execute_contact is not None:
+                raise ValueError("--ensemble queries the policy at every step: drop --execute/--execute-contact")
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if not self.out:

@@ -90,6 +90,9 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
                          f"(it would execute {int(chunk)}); use at most {int(chunk)} (default: its n_action_steps, "
                          f"{n_steps})")
     execute = cfg.execute or n_steps
+    if cfg.ensemble is not None and not getattr(policy, "targets", False):
+        raise ValueError(f"--ensemble averages controller targets, and {cfg.policy} predicts env actions "
+                         f"(a delta-action checkpoint, the expert or random): evaluate it without --ensemble")
     trained = sorted({str(t) for _, t, _ in (policy.training_draws or ())})
     untrained = [t for t in ids if trained and t not in trained]
     if untrained:
@@ -101,13 +104,14 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     identity = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
     if identity.get("placement_scale") == 1.0:
         del identity["placement_scale"]  # added later: folders written before it ran at 1 and still resume
-    if identity.get("execute_contact") is None:
-        identity.pop("execute_contact", None)  # likewise
+    for added in ("execute_contact", "ensemble"):
+        if identity.get(added) is None:
+            identity.pop(added, None)  # likewise
     identity.update({"format": "tacsim-eval-1", "policy": {**ident, "name": policy.name}, "tasks": ids,
                      "suite": suite.to_dict(), "execute": execute})
     return {"config": cfg.to_dict(), "identity": identity, "tasks": ids, "suite": suite.to_dict(),
             "policy_name": policy.name, "requirements": _req_dict(req), "n_action_steps": n_steps,
-            "execute": execute}, policy
+            "execute": 1 if cfg.ensemble is not None else execute, "horizon": int(chunk or n_steps)}, policy
 
 
 def _req_dict(req: ObsRequirements) -> dict:
@@ -278,6 +282,10 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     if execute_contact:  # the factory module pulls in the dataset writer: only where it is needed
         from randomization.factory import ENV_CONTACT_N
     since, contact_replans = 0, 0
+    ensemble = None
+    if cfg.get("ensemble") is not None:
+        from policy.eval.ensemble import TemporalEnsemble
+        ensemble = TemporalEnsemble(int(plan.get("horizon", execute)), float(cfg["ensemble"]))
     steps = 0
     try:
         for steps in range(1, max_steps + 1):
@@ -294,6 +302,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                                          "targets" if out.targets is not None else "actions")
                 # Targets become env actions step by step, from the controller target observed then.
                 to_env = None if out.targets is None else target_converter
+                if ensemble is not None:  # one entry: this step's mean of the overlapping chunks
+                    ensemble.add(steps, actions)
+                    actions = ensemble.target(steps)[None]
                 queue = list(actions[:execute])
                 since = 0
                 last_chunk = {"step": steps - 1, **_plain(out.info)}

@@ -102,3 +102,27 @@ def recording_wrist_history(history):
     p = recording_wrist()
     p.image_history = history
     return p
+
+
+class TargetChunkPolicy(FixedChunkPolicy):
+    """Predicts controller targets (PolicyOutput.targets), as the policy family does: query q's chunk moves the
+    first observed target along x by 1 mm per step ahead plus 0.4 mm x q, so overlapping chunks disagree by a
+    known amount; ``chunks`` keeps what each query returned."""
+
+    targets = True
+
+    def reset(self, seed):
+        super().reset(seed)
+        self.chunks, self._base = [], None
+
+    def act(self, obs):
+        out = super().act(obs)
+        if self._base is None:
+            self._base = np.asarray(obs["observation.controller_target"], np.float64).copy()
+        q = len(self.chunks)
+        t = np.zeros((self.horizon, 7))
+        t[:, :6] = self._base
+        t[:, 0] += 0.001 * (q + np.arange(self.horizon)) + 0.0004 * q
+        t[:, 6] = -1.0  # closed on the part
+        self.chunks.append(t)
+        return PolicyOutput(targets=t, info=out.info)
