@@ -220,7 +220,7 @@ def _bench_policy(method: str, preset: str, camera: int, tactile_hw: tuple[int, 
     from policy.family import config as PC
     from policy.family.runtime import LoadedPolicy
     from policy.family.tactile_tokens import FrozenTactile
-    from policy.family.trainer import build_model
+    from policy.family.model import build_model
     from policy.pretrain.cmp import CrossModalPredictor
     from policy.pretrain.data import PREV_ACTION_KEY
     from policy.pretrain.tactile_ae import TactileAutoencoder

@@ -35,6 +35,7 @@ from torch import nn
 
 from policy.family.config import PolicyConfig
 from policy.family.diffusion_policy import DiffusionHead
+from policy.family.frozen_prefix import freeze_prefix
 from policy.family.flow_matching import euler_sample, flow_matching_loss
 from policy.family.instruction import InstructionEmbedding
 from policy.family.obs_encoder import ObservationEncoder
@@ -182,3 +183,19 @@ class PolicyModel(nn.Module):
 
 def count_parameters(model: nn.Module, trainable_only: bool = True) -> int:
     return sum(p.numel() for p in model.parameters() if p.requires_grad or not trainable_only)
+
+
+KIND = "policy"  # the checkpoint kind (policy.pretrain.trainer.Workspace) of a trained policy
+
+
+def build_model(cfg: PolicyConfig, frozen: FrozenTactile | None, frozen_info: dict | None,
+                stats_rows: int = 1) -> PolicyModel:
+    """The method's network; `stats_rows`: rows of normalisation stats (the training set's tasks, and pooled)."""
+    kw = {"stats_rows": stats_rows}
+    if frozen_info is not None:
+        kw["latent_shape"] = tuple(frozen_info["latent_shape"])
+        kw["primitive_dim"] = frozen_info.get("primitive_dim")
+    model = PolicyModel(cfg, frozen, **kw)
+    if cfg.prefix == "frozen":  # the encoder's weights (frozen_prefix.adopt_prefix); training never moves them
+        freeze_prefix(model)
+    return model

@@ -35,6 +35,7 @@ import torch
 from policy.family import action_space as AS
 from policy.family import config as PC
 from policy.family.instruction import encode_instructions
+from policy.family.model import KIND, build_model
 from policy.interface import ObsRequirements, PolicyOutput
 from policy.pretrain.config import TactileNormConfig
 from policy.pretrain.data import PREV_ACTION_KEY, normalize_tactile, resize_frames
@@ -203,8 +204,6 @@ def load(path: str | Path) -> LoadedPolicy:
     Raises:
         CheckpointError: no checkpoint there, or one of another kind (a CMP, a tactile AE).
     """
-    from policy.family.trainer import KIND, build_model
-
     ck = load_checkpoint(path)
     if ck["kind"] != KIND:
         raise CheckpointError(f"{path} holds a {ck['kind']} checkpoint, not a policy: pass a `tacsim train policy` "

@@ -28,13 +28,12 @@ import torch
 from policy.common.augment import random_shift
 from policy.family import config as PC
 from policy.family.data import PolicyData, file_sha256
-from policy.family.model import PolicyModel, count_parameters
+from policy.family.model import KIND, PolicyModel, build_model, count_parameters
 from policy.family.tactile_tokens import FrozenTactile
 from policy.pretrain.data import corpus_sensor_model, sensor_model_mismatch, split_episodes
 from policy.pretrain.trainer import (CheckpointError, Workspace, _eval_subset, _Log, _seed_all, load_checkpoint,
                                      own_checkpoint)
 
-KIND = "policy"
 
 
 class MissingCheckpointError(ValueError):
@@ -175,20 +174,6 @@ def _saved_config(ck: dict):
         return None
 
 
-def build_model(cfg: PC.PolicyConfig, frozen: FrozenTactile | None, frozen_info: dict | None,
-                stats_rows: int = 1) -> PolicyModel:
-    """The method's network; `stats_rows`: rows of normalisation stats (the training set's tasks, and pooled)."""
-    kw = {"stats_rows": stats_rows}
-    if frozen_info is not None:
-        kw["latent_shape"] = tuple(frozen_info["latent_shape"])
-        kw["primitive_dim"] = frozen_info.get("primitive_dim")
-    model = PolicyModel(cfg, frozen, **kw)
-    if cfg.prefix == "frozen":  # the encoder's weights (frozen_prefix.adopt_prefix); training never moves them
-        from policy.family.frozen_prefix import freeze_prefix
-        freeze_prefix(model)
-    return model
-
-
 @torch.no_grad()
 def evaluate(model: PolicyModel, data: PolicyData, rows: np.ndarray, mean_action: torch.Tensor,
              seed: int = 0, batch: int = 32) -> dict:
@@ -266,7 +251,8 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     va = va if len(va) else tr
     einfo = None
     if encoder is not None:
-        from policy.family.frozen_prefix import adopt_prefix, load_encoder
+        from policy.family.encoder import load_encoder
+        from policy.family.frozen_prefix import adopt_prefix
 
         enc_model, einfo = load_encoder(encoder, cfg)
         # The prefix was trained on the encoder's normalisation: its stats (and task order) are this method's.
