@@ -18,7 +18,7 @@ def build_asset(name: str, params: Any = None, cache_dir: str | os.PathLike | No
     Args:
         name: a registry name (``ASSETS``) or a user mesh added with ``add_user_asset``.
         params: the asset's parameter dataclass (default: its defaults / the recorded user params).
-        cache_dir: cache root (default ``$TACSIM_CACHE_DIR`` or ``~/.cache/tacsim/assets``).
+        cache_dir: asset cache (default ``$TACSIM_CACHE_DIR/assets``, else ``~/.cache/tacsim/assets``).
         force: rebuild even if a valid cache entry exists.
         progress: called with a short stage name ("generate", "check", "coacd ...", "write",
             "measure") as a build proceeds.

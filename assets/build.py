@@ -1,6 +1,6 @@
 """Builder and cache: generate -> check -> decompose -> write (metres) -> meta -> atomic rename.
 
-Cache layout (``cache_root()`` = argument, else ``$TACSIM_CACHE_DIR``, else ``~/.cache/tacsim/assets``)::
+Cache layout (``cache_root()`` = argument, else ``$TACSIM_CACHE_DIR/assets``, else ``~/.cache/tacsim/assets``)::
 
     <root>/<name>/<key>/<name>.urdf
                        visual.obj                    all visual pieces, asset frame
@@ -37,10 +37,9 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import AssetError, MeshCheckError
+from .files import cache_home, sha256_file
 
 FORMAT_VERSION = 2
-ENV_CACHE_DIR = "TACSIM_CACHE_DIR"
-DEFAULT_CACHE_DIR = Path("~/.cache/tacsim/assets")
 MM = 1e-3
 # Above this ratio of off-diagonal to diagonal inertia a link frame takes the principal axes;
 # below it the (tiny) products of inertia are dropped and the link keeps the asset's axes.
@@ -49,11 +48,11 @@ Progress = Callable[[str], None]
 
 
 def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
-    """The cache directory: ``cache_dir``, else ``$TACSIM_CACHE_DIR``, else ``~/.cache/tacsim/assets``."""
+    """The asset cache: ``cache_dir``, else ``assets/`` under the tacsim cache root (``files.cache_home``:
+    ``$TACSIM_CACHE_DIR``, else ``~/.cache/tacsim``)."""
     if cache_dir is not None:
         return Path(cache_dir).expanduser()
-    env = os.environ.get(ENV_CACHE_DIR)
-    return Path(env).expanduser() if env else DEFAULT_CACHE_DIR.expanduser()
+    return cache_home() / "assets"
 
 
 @dataclass(frozen=True)
@@ -190,14 +189,6 @@ def read_obj(path: Path) -> list[tuple[str, np.ndarray, np.ndarray]]:
         remap[used] = np.arange(len(used))
         out.append((name, allv[used], remap[f]))
     return out
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _fmt(v: Any) -> str:

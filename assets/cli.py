@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("--cache-dir", default=None,
-                       help="cache root (default: $TACSIM_CACHE_DIR or ~/.cache/tacsim/assets)")
+                       help="asset cache (default: $TACSIM_CACHE_DIR/assets or ~/.cache/tacsim/assets)")
 
     b = sub.add_parser("build", help="generate, check, decompose and cache assets")
     b.add_argument("names", nargs="*", metavar="NAME", help="assets to build (default: all generated ones)")

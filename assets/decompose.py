@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import functools
-import importlib.metadata
 from typing import Any
 
 import numpy as np
 
 from .spec import CoacdSettings
+from .versions import package_versions
 
 
 @functools.cache
 def coacd_version() -> str:
-    try:
-        return importlib.metadata.version("coacd")
-    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - coacd is a dependency
-        return "unknown"
+    return package_versions(["coacd"])["coacd"] or "unknown"  # coacd is a dependency: "unknown" is a broken install
 
 
 def run_coacd(mesh: Any, settings: CoacdSettings) -> list[Any]:

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from .build import sha256_file
+from .files import sha256_file
 from .errors import AssetFileNotFoundError, AssetParameterError, MeshCheckError
 from .spec import (AssetGeometry, AssetSpec, CoacdJob, CoacdSettings, LinkGeometry, VisualPiece, check,
                    check_int_range, check_positive, rgba)

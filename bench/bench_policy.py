@@ -331,9 +331,13 @@ def feature_cache(args) -> None:
     from policy.pretrain.config import TactileNormConfig
     from policy.pretrain.synthetic import make_synthetic_corpus
 
+    from assets.files import ENV_CACHE_DIR
+
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as d:
-        os.environ["TACSIM_CACHE"] = d
+        # The cache root for this measurement (features only here; the synthetic corpus builds no asset).
+        before = os.environ.get(ENV_CACHE_DIR)
+        os.environ[ENV_CACHE_DIR] = d
         root = make_synthetic_corpus(Path(d) / "corpus", episodes=args.episodes, length=args.length, camera=96,
                                      tactile_hw=(240, 320), views=("base", "side", "wrist"))
         cfg = PC.method_config("restacvla", "cpu")
@@ -347,6 +351,10 @@ def feature_cache(args) -> None:
         t0 = time.perf_counter()
         hit = PolicyData(root, cfg, **kw)
         t_hit = time.perf_counter() - t0
+        if before is None:
+            os.environ.pop(ENV_CACHE_DIR)
+        else:
+            os.environ[ENV_CACHE_DIR] = before
         assert hit.cache_hit and not miss.cache_hit
         print(json.dumps({"name": "policy_feature_cache", "frames": len(miss),
                           "features_compute_s": round(miss.feature_seconds, 2),

@@ -17,11 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
+from assets.files import write_json_atomic
 from experiments import paper
 from experiments import plan as P
-from experiments.stages import StageStore, write_json_atomic
+from experiments.stages import StageStore
+from tacsim.plain import to_plain
+from tasks.base import PHASES
 
-PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
 KNN = 10
 
 
@@ -105,7 +107,7 @@ def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Pla
                "frames separate by task (purity well above chance), and free space uses fewer codes."]
     md += [""] + provenance_markdown(prov)
     (root / "fig-primitives.md").write_text("\n".join(md) + "\n")
-    write_json_atomic(root / "fig-primitives.json", _clean(out))
+    write_json_atomic(root / "fig-primitives.json", to_plain(out))
     return ["fig-primitives.md", "fig-primitives.json"] + (["fig-primitives.png"] if store.is_done(st) else [])
 
 
@@ -223,15 +225,9 @@ def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, 
         md += ["", "The paper's claim: g_t near 0 in approach and pre-contact, rising through alignment and screwing."]
     md += [""] + provenance_markdown(prov)
     (root / "fig-gate.md").write_text("\n".join(md) + "\n")
-    write_json_atomic(root / "fig-gate.json", _clean(out))
+    write_json_atomic(root / "fig-gate.json", to_plain(out))
     return ["fig-gate.md", "fig-gate.json"] + (["fig-gate.png"] if traces else [])
 
 
 def _f(x) -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}"
-
-
-def _clean(d):
-    from experiments.report import _jsonable
-
-    return _jsonable(d)

@@ -15,8 +15,8 @@ import json
 import math
 from pathlib import Path
 
+from assets.files import write_json_atomic
 from experiments import paper
-from experiments.stages import write_json_atomic
 
 # What a table needs before it can say anything: the best method above this, the worst below 1 - it.
 SEPARATION_FLOOR = 0.05

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from policy.eval.columns import COLUMNS
+
 LIGHTBULB = "tacsim/LightbulbScrewing-v0"
 PLUG = "tacsim/PlugInsertion-v0"
 PEG = "tacsim/PegInHole-v0"
@@ -60,12 +62,9 @@ class Table:
         return tuple(c.name for c in self.cells) + ((self.average,) if self.average else ())
 
 
-_T1_CELLS = (
-    Cell("Lightbulb-A", LIGHTBULB, outcome="aligned"), Cell("Lightbulb-I", LIGHTBULB),
-    Cell("Plug-A", PLUG, outcome="aligned"), Cell("Plug-I", PLUG),
-    Cell("Peg-A", PEG, outcome="aligned"), Cell("Peg-I", PEG),
-    Cell("Transfer", TRANSFER), Cell("Wiping", WIPING),
-)
+# Table I's columns are the evaluator's (policy.eval.columns): an A column counts aligned episodes.
+_T1_CELLS = tuple(Cell(name, task, outcome="aligned" if metric == "alignment" else "success")
+                  for name, task, metric in COLUMNS)
 _T1_COLS = tuple(c.name for c in _T1_CELLS)
 
 

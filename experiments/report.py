@@ -18,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from assets.files import write_json_atomic
 from experiments import paper, stats
 from experiments import plan as P
-from experiments.stages import Stage, StageStore, write_json_atomic
+from experiments.stages import Stage, StageStore
+from tacsim.plain import to_plain
 
 N_BOOT = 2000
 ALPHA = 0.05
@@ -501,25 +503,13 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
                 c = nums["rows"][m][col]
                 w.writerow([name, m, col, c["k"], c["n"], c.get("seeds", ""), _num(c["rate"]), _num(c["lo"]),
                             _num(c["hi"]), "" if c["paper"] is None else c["paper"]])
-    write_json_atomic(root / f"{name}.json", _jsonable({"table": name, "columns": list(table.columns),
+    write_json_atomic(root / f"{name}.json", to_plain({"table": name, "columns": list(table.columns),
                                                  "methods": list(table.methods), **nums, "provenance": prov}))
     return [f"{name}.md", f"{name}.csv", f"{name}.json"]
 
 
 def _num(x):
     return "" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.4f}"
-
-
-def _jsonable(d):
-    if isinstance(d, dict):
-        return {k: _jsonable(v) for k, v in d.items()}
-    if isinstance(d, (list, tuple)):
-        return [_jsonable(v) for v in d]
-    if isinstance(d, float) and math.isnan(d):
-        return None
-    if isinstance(d, np.generic):
-        return d.item()
-    return d
 
 
 def write_reports(root: str | Path) -> list[str]:

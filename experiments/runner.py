@@ -18,9 +18,10 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+from assets.files import write_json_atomic
 from experiments import plan as P
 from experiments.config import ExperimentConfig, from_dict, load_preset
-from experiments.stages import STAGE_VERSIONS, StageStore, write_json_atomic
+from experiments.stages import STAGE_VERSIONS, StageStore
 
 FORMAT = "tacsim-experiment-1"
 MARKER = "experiment.json"

@@ -25,6 +25,8 @@ from functools import cached_property
 from pathlib import Path
 from typing import Callable
 
+from assets.files import fsync_dir, write_json_atomic
+
 # Bumped when a kind's stage function changes what it writes for the same inputs, so that stored
 # results of the old code are not mistaken for the new one's.
 # demos / cmp-corpus 2: the default sensor renders the calibrated GelSight Mini optics (issue 17), and
@@ -142,26 +144,6 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".tmp-{path.name}")
-    with open(tmp, "w") as f:
-        f.write(json.dumps(data, indent=1, sort_keys=True))
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 StageFn = Callable[[Stage, Path, dict], dict]
 
 
@@ -250,7 +232,7 @@ class StageStore:
         (work / "error.log").unlink(missing_ok=True)
         write_json_atomic(work / RECORD, rec)
         os.rename(work, self.final(st))  # the commit point
-        _fsync_dir(work.parent)
+        fsync_dir(work.parent)
         return rec
 
     @staticmethod

@@ -1,8 +1,8 @@
 """Intervals and tests for success rates: Wilson intervals, the two-proportion test, a bootstrap over
 seeds and episodes, and Holm's correction for a family of comparisons.
 
-Pure functions of counts or 0/1 arrays (numpy and the standard library only), so a write-up's
-claims ("A beats B") can be checked against them alone.
+Pure functions of counts or 0/1 arrays (numpy, the standard library and the evaluator's Wilson interval,
+`policy.eval.stats`), so a write-up's claims ("A beats B") can be checked against them alone.
 """
 
 from __future__ import annotations
@@ -11,19 +11,16 @@ import math
 
 import numpy as np
 
-Z95 = 1.959963984540054
+from policy.eval.stats import Z95
+from policy.eval.stats import wilson as _wilson
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float, float]:
-    """Rate k/n and its Wilson score interval (lo, hi); (nan, 0, 1) for n = 0."""
+    """Rate k/n and its Wilson score interval (lo, hi) (`policy.eval.stats.wilson`); (nan, 0, 1) for n = 0."""
     if n <= 0:
         return math.nan, 0.0, 1.0
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    # At k = 0 and k = n the bound is exactly 0 and 1 (rounding would put it a hair inside).
-    return p, 0.0 if k == 0 else max(0.0, c - h), 1.0 if k == n else min(1.0, c + h)
+    lo, hi = _wilson(k, n, z)
+    return k / n, lo, hi
 
 
 def _norm_sf(x: float) -> float:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.stages import OUTPUTS, Stage
+from tacsim.plain import to_plain
 
 PROGRESS = {"on": True}  # progress bars of the library functions (the CLI's --quiet turns them off)
 
@@ -61,7 +62,7 @@ def run_tactile_ae(st: Stage, work: Path, deps: dict) -> dict:
 
     m = train_tactile_ae(deps["data"], work / OUTPUTS[st.kind], C.from_dict(C.TactileAEConfig, st.inputs["model"]),
                          _train_cfg(st.inputs), progress=PROGRESS["on"])
-    return _plain(m)
+    return to_plain(m)
 
 
 def run_cmp(st: Stage, work: Path, deps: dict) -> dict:
@@ -70,7 +71,7 @@ def run_cmp(st: Stage, work: Path, deps: dict) -> dict:
 
     m = train_cmp(deps["data"], work / OUTPUTS[st.kind], C.from_dict(C.CMPConfig, st.inputs["model"]),
                   _train_cfg(st.inputs), tactile_ae=deps.get("tactile_ae"), progress=PROGRESS["on"])
-    return _plain(m)
+    return to_plain(m)
 
 
 def run_policy(st: Stage, work: Path, deps: dict) -> dict:
@@ -88,7 +89,7 @@ def run_policy(st: Stage, work: Path, deps: dict) -> dict:
                             cmp=deps.get("cmp"), tactile_ae=deps.get("tactile_ae"), encoder=deps.get("encoder"),
                             steps=i["steps"], seed=i["seed"], task=i["task"], progress=PROGRESS["on"],
                             model_cfg=PC.from_dict(PC.PolicyConfig, i["model"]), train_cfg=train)
-    return _plain(m)
+    return to_plain(m)
 
 
 # Evaluation workers kept warm across a run's evaluation stages (46 in `all`): a fresh pair per stage
@@ -148,22 +149,7 @@ def run_primitives(st: Stage, work: Path, deps: dict) -> dict:
                             contact=pf["contact"][sub], code=pf["code"][sub], sigma=pf["sigma"][sub],
                             episode=pf["episode"][sub], frame=pf["frame"][sub])
     tmp.replace(out)
-    return _plain(summary) | {"points": int(len(sub)), "frames": int(len(frames))}
-
-
-def _plain(d):
-    """Metrics as JSON: numpy scalars to Python numbers."""
-    import numpy as np
-
-    if isinstance(d, dict):
-        return {str(k): _plain(v) for k, v in d.items()}
-    if isinstance(d, (list, tuple)):
-        return [_plain(v) for v in d]
-    if isinstance(d, np.generic):
-        return d.item()
-    if isinstance(d, float) and d != d:
-        return None
-    return d
+    return to_plain(summary) | {"points": int(len(sub)), "frames": int(len(frames))}
 
 
 STAGE_FUNCTIONS = {"demos": run_corpus, "cmp-corpus": run_corpus, "tactile-ae": run_tactile_ae, "cmp": run_cmp,

@@ -12,13 +12,13 @@ from __future__ import annotations
 import platform
 import time
 from dataclasses import asdict, dataclass, field
-from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 
+from assets.files import write_json_atomic
+from assets.versions import package_versions
 from randomization.dataset import layout
-from randomization.dataset.manifest import write_json_atomic
 from randomization.dataset.validate import lossy_camera_shards
 from randomization.dataset.video import LOSSLESS_PRESETS
 from randomization.dataset.writer import EpisodeRecord, clean_partial, finalize, list_manifests, shard_is_complete, write_shard
@@ -26,6 +26,8 @@ from randomization.sampling import draw_episode
 from randomization.specs import RandomizationSpec
 
 MODES = ("full", "cmp")
+# The packages whose versions a shard manifest records (a resume refuses shards made with other ones).
+SHARD_PACKAGES = ("tacsim", "pybullet", "sapien", "numpy", "pyarrow", "av", "torch", "taxim")
 
 
 @dataclass(frozen=True)
@@ -210,21 +212,18 @@ def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
     return feats
 
 
-def _package_versions(cfg: GenerateConfig | None = None) -> dict:
+def shard_versions(sensor=None) -> dict:
     """What made a shard besides its command: package versions, and the sensor model (the content of
     the command's sensor YAML and its calibration's source, `sensor_model_id`): the YAML's path is in
     the command, but an edit to the file or another `taxim` changes the touch images without it.
-    Without a command: the shipped sensor."""
+
+    Args:
+        sensor: the sensor config the shard's touch is rendered with; None: the shipped sensor.
+    """
     from tacsim.gelsight.config import sensor_model_id
 
-    out = {"python": platform.python_version()}
-    for p in ("tacsim", "pybullet", "sapien", "numpy", "pyarrow", "av", "torch", "taxim"):
-        try:
-            out[p] = version(p)
-        except Exception:
-            out[p] = None
-    out["sensor_model"] = sensor_model_id(None if cfg is None else cfg.sensor_config())
-    return out
+    return {"python": platform.python_version(), **package_versions(SHARD_PACKAGES),
+            "sensor_model": sensor_model_id(sensor)}
 
 
 def make_env(cfg: GenerateConfig, task: str):
@@ -363,7 +362,7 @@ def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
     write_shard(root, plan.shard, records, feats, env.config.control_hz, {
         "task": plan.task, "task_index": plan.task_index, "planned_episodes": list(plan.episodes), "failed": failed,
         "seeds": {"global_seed": cfg.seed, "episode_seeds": [s["draw"]["env_seed"] for s in summaries]},
-        "versions": _package_versions(cfg), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
+        "versions": shard_versions(cfg.sensor_config()), "config": cfg.to_dict(), "seconds": time.perf_counter() - t0,
     }, tactile_compression=cfg.tactile_compression)
     return {"shard": plan.shard, "episodes": len(records), "failed": len(failed),
             "frames": sum(r.length for r in records), "seconds": time.perf_counter() - t0}
@@ -402,7 +401,7 @@ def _check_out_dir(cfg: GenerateConfig) -> None:
 
     from tasks.env import CONTROLLER_TARGET
     want = _identity(json.loads(json.dumps(cfg.to_dict())))  # as stored: tuples become lists
-    versions = json.loads(json.dumps(_package_versions(cfg)))
+    versions = json.loads(json.dumps(shard_versions(cfg.sensor_config())))
     marker = Path(cfg.out) / OWNER_MARKER
     started = [{"config": json.loads(marker.read_text())["tacsim_generate"]}] if marker.is_file() else []
     manifests = list_manifests(Path(cfg.out))

@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from assets.files import write_json_atomic
 from randomization.dataset import layout
-from randomization.dataset.manifest import write_json_atomic
 from randomization.dataset.writer import EpisodeRecord, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.specs import RandomizationSpec
 
@@ -206,6 +206,7 @@ def _source_episodes(src: Path, m: dict):
 def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) -> dict:
     """Re-touch variant `variant` of one source shard into destination shard `dst_shard` (any process)."""
     from randomization.dataset import touch_record
+    from randomization.factory import shard_versions
     from randomization.sensor_dr import randomized_sensor_config
     from tacsim.gelsight.config import sensor_model_id
     from tacsim.gelsight.constants import build_constants
@@ -241,18 +242,10 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
     write_shard(out, dst_shard, records, features, m["fps"], {
         **extra, "planned_episodes": [r.draw_index for r in records], "failed": [],
         "config": cfg.to_dict(), "retouch": {"source_shard": src_shard, "variant": variant},
-        "versions": _versions(base), "seconds": time.perf_counter() - t0,
+        "versions": shard_versions(base), "seconds": time.perf_counter() - t0,
     }, tactile_compression=gen.get("tactile_compression", "fast"), copied_videos=cameras)
     return {"shard": dst_shard, "episodes": len(records), "frames": sum(r.length for r in records),
             "seconds": time.perf_counter() - t0}
-
-
-def _versions(sensor) -> dict:
-    from randomization.factory import _package_versions
-    from tacsim.gelsight.config import sensor_model_id
-    v = _package_versions()
-    v["sensor_model"] = sensor_model_id(sensor)
-    return v
 
 
 # --- the command ------------------------------------------------------------------------------------

@@ -27,6 +27,8 @@ from tacsim.transforms import Pose
 from tasks.perturbations import Requested, grasp_in_tcp
 
 PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
+# The tasks whose alignment is scored apart from their success (the paper's A and I columns).
+TWO_PHASE = ("tacsim/LightbulbScrewing-v0", "tacsim/PlugInsertion-v0", "tacsim/PegInHole-v0")
 TASKS: dict[str, type] = {}
 MAX_STEPS: dict[str, int] = {}
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-TWO_PHASE = ("tacsim/LightbulbScrewing-v0", "tacsim/PlugInsertion-v0", "tacsim/PegInHole-v0")
+from tasks.base import TWO_PHASE
 
 
 @dataclass(frozen=True)

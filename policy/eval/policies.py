@@ -8,13 +8,13 @@ It says so with ``needs_env``; the evaluator then calls ``attach(env)`` after ea
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import re
 from pathlib import Path
 
 import numpy as np
 
+from assets.files import sha256_file
 from policy.interface import ObsRequirements, Policy, PolicyOutput
 
 _CALLABLE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -133,9 +133,5 @@ def policy_identity(spec: str) -> dict:
         return {"kind": spec}
     path = Path(spec)
     if path.is_file():
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        return {"kind": "file", "sha256": h.hexdigest()}
+        return {"kind": "file", "sha256": sha256_file(path)}
     return {"kind": "callable", "name": spec}

@@ -14,6 +14,8 @@ import json
 import os
 from pathlib import Path
 
+from assets.files import write_json_atomic
+
 RECORDS = "episodes.jsonl"
 CONFIG = "eval_config.json"
 
@@ -94,9 +96,4 @@ def check_folder(out: Path, identity: dict) -> None:
             raise EvalFolderError(f"{out} holds episodes of a different eval command (differs in {', '.join(diff)}); "
                                   "use another --out, or the same arguments to resume")
         return
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = cfg_path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(want, indent=1, sort_keys=True))
-    with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, cfg_path)
+    write_json_atomic(cfg_path, want)

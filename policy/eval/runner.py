@@ -25,14 +25,8 @@ import numpy as np
 from policy.eval.config import NOT_IDENTITY, EvalConfig
 from policy.eval.records import RECORDS, append_record, check_folder, read_records
 from policy.interface import VIEWS, ObsRequirements
+from tacsim.plain import to_plain
 
-TWO_PHASE = ("tacsim/LightbulbScrewing-v0", "tacsim/PlugInsertion-v0", "tacsim/PegInHole-v0")
-# The paper's main-table columns: (column, task, metric).
-COLUMNS = (("Lightbulb-A", "tacsim/LightbulbScrewing-v0", "alignment"),
-           ("Lightbulb-I", "tacsim/LightbulbScrewing-v0", "success"),
-           ("Plug-A", "tacsim/PlugInsertion-v0", "alignment"), ("Plug-I", "tacsim/PlugInsertion-v0", "success"),
-           ("Peg-A", "tacsim/PegInHole-v0", "alignment"), ("Peg-I", "tacsim/PegInHole-v0", "success"),
-           ("Transfer", "tacsim/PegTransfer-v0", "success"), ("Wiping", "tacsim/PlateWiping-v0", "success"))
 # Streams derived from (seed, task, episode) besides the draw's own: a fourth word keeps them apart.
 POLICY_STREAM, CORRUPTION_STREAM = 1, 2
 WORKER_MAX_EPISODES = 64  # episodes a local worker process runs before it is replaced (bounds leaks)
@@ -296,7 +290,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 to_env = None if out.targets is None else target_converter
                 queue = list(actions[:execute])
                 since = 0
-                last_chunk = {"step": steps - 1, **_plain(out.info)}
+                last_chunk = {"step": steps - 1, **to_plain(out.info)}
                 chunks.append(last_chunk)
             else:
                 policy.observe(shown)
@@ -330,7 +324,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         film.add(obs, info, steps, last_chunk)
         film.close()
     task_obj = env.task
-    perturbations = _plain(getattr(task_obj, "applied_perturbations", {}))
+    perturbations = to_plain(getattr(task_obj, "applied_perturbations", {}))
     if "target" in perturbations and getattr(task_obj, "target_jump_step", None) is not None:
         # Whether the jump happened before the episode ended (a quick success never sees it).
         perturbations["target"]["jumped"] = bool(steps >= task_obj.target_jump_step)
@@ -341,9 +335,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         "task": task, "episode": int(episode), "seed": seed, "env_seed": int(draw.env_seed),
         "policy_seed": policy_seed, "suite": plan["suite"]["name"], "policy": plan["policy_name"],
         "execute": execute, "max_steps": max_steps, "placement_scale": float(cfg.get("placement_scale", 1.0)),
-        "draw": _plain(draw.to_dict()),
+        "draw": to_plain(draw.to_dict()),
         "applied": {"randomization": applied, "perturbations": perturbations,
-                    "corruptions": _plain(corruptor.applied)},
+                    "corruptions": to_plain(corruptor.applied)},
         "success": bool(info["success"]), "aligned": bool(info["ever_aligned"]), "final_phase": info["phase"],
         "phases_reached": reached, "phase_per_step": phases, "ft_force_per_step": ft,
         "gel_force_per_step": gel, **({"lateral_error_mm_per_step": lateral} if lateral is not None else {}),
@@ -366,21 +360,6 @@ def _check_actions(actions, policy, what: str = "actions") -> np.ndarray:
 
 def _f(x) -> float:
     return 0.0 if x is None else round(float(x), 4)
-
-
-def _plain(x):
-    """JSON-plain copy (numpy scalars and arrays, tuples)."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    return x
 
 
 # -- the run (parent process) ---------------------------------------------------------------------

@@ -6,11 +6,16 @@ import math
 from statistics import NormalDist
 
 
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval for k successes in n trials (95 % with z = 1.96).
+# The two-sided 95 % normal quantile (scipy.stats.norm.ppf(0.975)); every interval of the project uses it.
+Z95 = 1.959963984540054
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval for k successes in n trials (95 % with the default z).
 
     Unlike the normal-approximation interval p +- z sqrt(p(1-p)/n), it stays inside [0, 1] and does
     not collapse to a point at 0/n or n/n, which matters at 15-25 trials (0/15 gives [0, 0.204]).
+    The one implementation: ``experiments.stats.wilson`` adds the rate to it.
 
     Returns:
         (lo, hi); (0.0, 1.0) when n == 0 (no data, no information).
@@ -23,17 +28,16 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     if n == 0:
         return (0.0, 1.0)
     p = k / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    centre = (p + z2 / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
     # At k = 0 and k = n one bound is exactly 0 or 1 (rounding would leave 1e-17).
-    lo = 0.0 if k == 0 else max(0.0, centre - half)
-    hi = 1.0 if k == n else min(1.0, centre + half)
+    lo = 0.0 if k == 0 else max(0.0, c - h)
+    hi = 1.0 if k == n else min(1.0, c + h)
     return (lo, hi)
 
 
-def rate(k: int, n: int, z: float = 1.96) -> dict:
+def rate(k: int, n: int, z: float = Z95) -> dict:
     """{k, n, rate, lo, hi}: a success count with its Wilson interval (rate None when n == 0)."""
     lo, hi = wilson(k, n, z)
     return {"k": int(k), "n": int(n), "rate": (k / n) if n else None, "lo": lo, "hi": hi}

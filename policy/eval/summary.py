@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
 from collections import Counter
 from pathlib import Path
 
-from policy.eval.runner import COLUMNS, TWO_PHASE
+from assets.files import write_text_atomic
+from policy.eval.columns import COLUMNS
 from policy.eval.stats import rate
+from tasks.base import TWO_PHASE
 
 
 def summarize(records: list[dict], plan: dict, seconds: float | None = None, new_episodes: int | None = None) -> dict:
@@ -75,16 +76,7 @@ def _policy_line(summary: dict) -> str:
     return p.get("name") or p["kind"]
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def write_summary(out: Path, summary: dict) -> None:
     """Write DIR/summary.json and DIR/summary.md (each atomically)."""
-    _write_atomic(Path(out) / "summary.json", json.dumps(summary, indent=1, sort_keys=False))
-    _write_atomic(Path(out) / "summary.md", format_markdown(summary))
+    write_text_atomic(Path(out) / "summary.json", json.dumps(summary, indent=1, sort_keys=False))
+    write_text_atomic(Path(out) / "summary.md", format_markdown(summary))

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from assets.files import cache_home
 from policy.family.action_space import chunk_targets, frame_labels, policy_state
 from policy.family.config import TARGET_SPACES, PolicyConfig
 from policy.family.instruction import encode_instructions
@@ -58,14 +59,6 @@ def online_backgrounds(frames: torch.Tensor, k: int) -> torch.Tensor:
     return torch.cumsum(first, 0) / torch.arange(1, len(first) + 1, dtype=torch.float32).view(-1, 1, 1, 1)
 
 
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def dataset_fingerprint(root: str | Path) -> str:
     """A hash of a dataset's identity: every file under meta/ (content) and the data / video files (names, sizes)."""
     root = Path(root)
@@ -83,8 +76,9 @@ def dataset_fingerprint(root: str | Path) -> str:
 
 
 def cache_dir() -> Path:
-    """Where frozen-feature caches live: $TACSIM_CACHE/policy-features (default ~/.cache/tacsim)."""
-    return Path(os.environ.get("TACSIM_CACHE", Path.home() / ".cache" / "tacsim")) / "policy-features"
+    """Where frozen-feature caches live: ``policy-features/`` under the tacsim cache root
+    (``assets.files.cache_home``: ``$TACSIM_CACHE_DIR``, else ``~/.cache/tacsim``)."""
+    return cache_home() / "policy-features"
 
 
 def task_names(reader) -> dict[int, str]:

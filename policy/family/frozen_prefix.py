@@ -39,7 +39,7 @@ _VLA_FIELDS = ("width", "depth", "heads", "mlp_ratio", "max_instruction_bytes")
 
 def load_encoder(path, cfg: PC.PolicyConfig):
     """(encoder PolicyModel, info) from a `vla` policy checkpoint trained end to end; raises EncoderError."""
-    from policy.family.data import file_sha256
+    from assets.files import sha256_file
     from policy.family.runtime import load
 
     enc = load(path)
@@ -58,7 +58,7 @@ def load_encoder(path, cfg: PC.PolicyConfig):
             problems.append(f"its transformer differs in {', '.join(diff)} (another --preset?)")
     if problems:
         raise EncoderError(f"{path} cannot be the frozen prefix of {cfg.method}: " + "; ".join(problems))
-    info = {"path": str(path), "sha256": file_sha256(path), "method": ec.method, "step": enc.step,
+    info = {"path": str(path), "sha256": sha256_file(path), "method": ec.method, "step": enc.step,
             "stats_tasks": list(enc.stats_tasks), "stats": enc.run["stats"],
             "dataset": enc.run["dataset"]["path"]}
     return enc.model, info

@@ -25,9 +25,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from assets.files import sha256_file
 from policy.common.augment import random_shift
 from policy.family import config as PC
-from policy.family.data import PolicyData, file_sha256
+from policy.family.data import PolicyData
 from policy.family.model import PolicyModel, count_parameters
 from policy.family.tactile_tokens import FrozenTactile
 from policy.pretrain.data import corpus_sensor_model, sensor_model_mismatch, split_episodes
@@ -113,7 +114,7 @@ def load_frozen(cfg: PC.PolicyConfig, cmp: str | Path | None, tactile_ae: str | 
         if ck["kind"] != "cmp":
             raise CheckpointError(f"{cmp} holds a {ck['kind']} checkpoint; --cmp needs a `tacsim train cmp` checkpoint")
         net = load_cmp(cmp)
-        info = {"path": str(cmp), "sha256": file_sha256(cmp), "kind": "cmp",
+        info = {"path": str(cmp), "sha256": sha256_file(cmp), "kind": "cmp",
                 "tactile_source_hw": ck["config"]["run"].get("tactile_source_hw"), "views": list(net.cfg.views),
                 "image_size": net.cfg.image_size, "norm": PC.to_dict(net.cfg.tactile.norm),
                 "primitive_dim": net.cfg.primitive_dim, "latent_shape": list(net.cfg.tactile.latent_shape),
@@ -128,7 +129,7 @@ def load_frozen(cfg: PC.PolicyConfig, cmp: str | Path | None, tactile_ae: str | 
             raise CheckpointError(f"{tactile_ae} holds a {ck['kind']} checkpoint; --tactile-ae needs a "
                                   "`tacsim train tactile-ae` checkpoint")
         net = load_tactile_ae(tactile_ae)
-        info = {"path": str(tactile_ae), "sha256": file_sha256(tactile_ae), "kind": "tactile-ae",
+        info = {"path": str(tactile_ae), "sha256": sha256_file(tactile_ae), "kind": "tactile-ae",
                 "tactile_source_hw": ck["config"]["run"].get("tactile_source_hw"), "views": [],
                 "norm": PC.to_dict(net.cfg.norm), "latent_shape": list(net.cfg.latent_shape),
                 "model_config": PC.to_dict(net.cfg), "sensor_model": ck["config"]["run"].get("sensor_model")}

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from policy.pretrain.metrics import PHASES, run_cmp, summarize
+from policy.pretrain.metrics import run_cmp, summarize
+from tasks.base import PHASES
 
 
 def _show(x: np.ndarray) -> np.ndarray:

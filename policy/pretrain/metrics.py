@@ -8,8 +8,7 @@ import torch
 from policy.pretrain.cmp import CrossModalPredictor, gaussian_nll
 from policy.pretrain.data import CMPFrames
 from policy.pretrain.primitives import code_usage
-
-PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
+from tasks.base import PHASES
 
 
 @torch.no_grad()

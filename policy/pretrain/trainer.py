@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from assets.versions import package_versions
 from policy.common.augment import random_shift
 from policy.pretrain import config as C
 from policy.pretrain.cmp import CrossModalPredictor
@@ -39,14 +40,9 @@ class CheckpointError(ValueError):
 
 
 def _versions() -> dict:
-    from importlib.metadata import version
-
-    out = {"python": platform.python_version(), "torch": torch.__version__}
-    try:
-        out["vector_quantize_pytorch"] = version("vector-quantize-pytorch")
-    except Exception:
-        pass
-    return out
+    """What a checkpoint records of the software that trained it."""
+    return {"python": platform.python_version(),
+            **package_versions({"torch": "torch", "vector_quantize_pytorch": "vector-quantize-pytorch"})}
 
 
 def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:

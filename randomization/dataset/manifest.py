@@ -1,42 +1,15 @@
-"""Shard manifests and atomic file writes: what makes a run crash-safe and resumable."""
+"""Shard manifests: the file list (sizes, sha256) that makes a run resumable and a dataset checkable.
+
+The crash-safe writes they rely on (`atomic_replace`, `write_json_atomic`) and the file hash live in
+``assets.files``, the one home every layer shares.
+"""
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 from pathlib import Path
 
-
-def sha256_file(path: Path, bufsize: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        while chunk := f.read(bufsize):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_replace(tmp: Path, final: Path) -> None:
-    """fsync tmp, rename it over final, fsync the folder: after this, final is whole or old."""
-    with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, final)
-    fsync_dir(final.parent)
-
-
-def write_json_atomic(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".tmp-{path.name}")
-    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True))
-    atomic_replace(tmp, path)
+from assets.files import sha256_file
 
 
 def file_entry(root: Path, rel: str) -> dict:

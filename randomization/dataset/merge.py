@@ -9,8 +9,9 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from assets.files import write_json_atomic
 from randomization.dataset import layout
-from randomization.dataset.manifest import file_entry, write_json_atomic
+from randomization.dataset.manifest import file_entry
 from randomization.dataset.validate import controller_target_shards, validate
 from randomization.dataset.writer import finalize, list_manifests
 

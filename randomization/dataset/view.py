@@ -9,8 +9,7 @@ import numpy as np
 
 from randomization.dataset.reader import DatasetReader
 from randomization.dataset.video import VideoWriter
-
-PHASES = ("approach", "pre-contact", "alignment", "interaction", "success")
+from tasks.base import PHASES
 
 
 def _tiles(ep: dict, t: int, keys: list[str], height: int) -> np.ndarray:

@@ -18,8 +18,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from assets.files import atomic_replace, write_json_atomic
 from randomization.dataset import layout
-from randomization.dataset.manifest import atomic_replace, file_entry, load_manifest, verify_files, write_json_atomic
+from randomization.dataset.manifest import file_entry, load_manifest, verify_files
 from randomization.dataset.video import VideoWriter, read_video
 
 

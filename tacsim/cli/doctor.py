@@ -23,21 +23,11 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _versions() -> dict[str, str | None]:
-    from importlib.metadata import PackageNotFoundError, version
-    out = {}
-    for name in KEY_PACKAGES:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = None
-    return out
-
-
 def run(args) -> int:
+    from assets.versions import package_versions
     from tacsim.render_device import RenderDeviceError, probe_render_device
     _working("reading package versions", args.json)
-    report: dict = {"python": sys.version.split()[0], "packages": _versions()}
+    report: dict = {"python": sys.version.split()[0], "packages": package_versions(KEY_PACKAGES)}
     code = 0
     try:
         _working("finding the Vulkan render device SAPIEN uses", args.json)

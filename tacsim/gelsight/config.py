@@ -278,14 +278,14 @@ def sensor_model_id(cfg: SensorConfig | None = None) -> str:
     calib = cfg.optics.calibration
     source = None
     if calib is not None and ":" in calib:
-        from importlib.metadata import PackageNotFoundError, version
+        from assets.versions import package_versions
 
-        try:
-            source = f"taxim {version('taxim')}"
-        except PackageNotFoundError:
-            source = "taxim missing"
+        taxim = package_versions(["taxim"])["taxim"]
+        source = "taxim missing" if taxim is None else f"taxim {taxim}"
     elif calib is not None and Path(calib).is_file():
-        source = hashlib.sha256(Path(calib).read_bytes()).hexdigest()
+        from assets.files import sha256_file
+
+        source = sha256_file(calib)
     text = json.dumps({"config": cfg.to_dict(), "calibration_source": source}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -11,7 +11,8 @@ import time
 import pytest
 
 import assets
-from assets.build import cache_key, sha256_file
+from assets.build import cache_key
+from assets.files import sha256_file
 from assets.registry import ASSETS
 
 

@@ -45,7 +45,7 @@ def fake_shards(monkeypatch, fails: dict[str, set[int]], calls: list, views: tup
                                              f"do {plan.task}", frames, meta, draw_index=ep))
         write_shard(factory.Path(cfg.out), plan.shard, records, features, 20.0,
                     {"task": plan.task, "planned_episodes": list(plan.episodes), "failed": failed, "config": cfg_dict,
-                     "versions": factory._package_versions(cfg)}, lossless_cameras=not lossy_cameras)
+                     "versions": factory.shard_versions(cfg.sensor_config())}, lossless_cameras=not lossy_cameras)
         return {"shard": plan.shard, "episodes": len(records), "failed": len(failed),
                 "frames": sum(r.length for r in records), "seconds": 0.0}
 

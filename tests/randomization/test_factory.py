@@ -145,16 +145,17 @@ def test_a_recorded_frame_decodes_to_exactly_what_the_env_rendered(reference):
 # would race the writer; this one lands at the same point every run.
 KILLED_WHILE_WRITING_SHARD_1 = textwrap.dedent("""
     import os, signal, sys
-    from randomization.dataset import manifest, writer
+    from assets import files
+    from randomization.dataset import writer
     from tacsim.cli.main import main
-    calls, replace = [], manifest.atomic_replace
+    calls, replace = [], files.atomic_replace
     def replace_or_die(tmp, final):
         if "file-001" in str(final) or "shard-000001" in str(final):
             calls.append(final)
             if len(calls) == 2 or "shard-000001" in str(final):
                 os.kill(os.getpid(), signal.SIGKILL)
         replace(tmp, final)
-    manifest.atomic_replace = writer.atomic_replace = replace_or_die
+    files.atomic_replace = writer.atomic_replace = replace_or_die
     sys.exit(main(sys.argv[1:]))
 """)
 

@@ -28,11 +28,23 @@ def wilson_by_roots(k, n, z=Z):
     (13, 25, (0.334982, 0.699690)),
 ])
 def test_wilson_known_values(k, n, expect):
-    lo, hi = wilson(k, n)
+    # The hand values are for z = 1.96; the default is the exact quantile (test_wilson_default_z).
+    lo, hi = wilson(k, n, z=Z)
     assert lo == pytest.approx(expect[0], abs=2e-6)
     assert hi == pytest.approx(expect[1], abs=2e-6)
     rlo, rhi = wilson_by_roots(k, n)
     assert lo == pytest.approx(rlo, abs=1e-9) and hi == pytest.approx(rhi, abs=1e-9)
+
+
+def test_wilson_default_z_is_the_exact_95_quantile_and_experiments_use_the_same_interval():
+    from statistics import NormalDist
+
+    from experiments import stats as xstats
+    from policy.eval.stats import Z95
+    assert Z95 == pytest.approx(NormalDist().inv_cdf(0.975), abs=1e-15)
+    for k, n in ((0, 15), (13, 25), (25, 25)):
+        assert wilson(k, n) == wilson(k, n, z=Z95) == xstats.wilson(k, n)[1:]
+        assert wilson(k, n) != wilson(k, n, z=1.96)
 
 
 def test_wilson_extremes_are_exact_and_intervals_nest():

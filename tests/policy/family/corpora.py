@@ -31,15 +31,22 @@ def _frozen(root, out_dir):
 
 @pytest.fixture(scope="session")
 def feature_cache(tmp_path_factory):
-    """Point the frozen-feature cache at a temporary folder for the whole session."""
+    """Point the frozen-feature cache at a temporary folder for the whole session (the cache root,
+    $TACSIM_CACHE_DIR; its assets/ links to the real asset cache, so no asset is rebuilt)."""
+    import assets
+    from assets.files import ENV_CACHE_DIR
+
     d = tmp_path_factory.mktemp("feature-cache")
-    old = os.environ.get("TACSIM_CACHE")
-    os.environ["TACSIM_CACHE"] = str(d)
+    built = assets.cache_root()
+    built.mkdir(parents=True, exist_ok=True)
+    (d / "assets").symlink_to(built, target_is_directory=True)
+    old = os.environ.get(ENV_CACHE_DIR)
+    os.environ[ENV_CACHE_DIR] = str(d)
     yield d
     if old is None:
-        os.environ.pop("TACSIM_CACHE", None)
+        os.environ.pop(ENV_CACHE_DIR, None)
     else:
-        os.environ["TACSIM_CACHE"] = old
+        os.environ[ENV_CACHE_DIR] = old
 
 
 @pytest.fixture(scope="session")

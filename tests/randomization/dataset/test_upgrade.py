@@ -12,7 +12,8 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from randomization.dataset import layout, manifest
+from assets import files
+from randomization.dataset import layout
 from randomization.dataset.lerobot import contract_problems
 from randomization.dataset.merge import merge
 from randomization.dataset.reader import ActionChunkDataset, DatasetReader
@@ -133,14 +134,14 @@ def test_upgrade_refuses_a_damaged_dataset(old):
 
 def test_an_interrupted_upgrade_still_reads_as_old_and_the_same_command_finishes_it(old, monkeypatch):
     """info.json, which carries the format marker, is renamed into place last."""
-    real = manifest.atomic_replace
+    real = files.atomic_replace
 
     def crash_on_info(tmp, final):
         if final.name == "info.json":
             raise KeyboardInterrupt
         real(tmp, final)
 
-    monkeypatch.setattr("randomization.dataset.manifest.atomic_replace", crash_on_info)
+    monkeypatch.setattr("assets.files.atomic_replace", crash_on_info)
     monkeypatch.setattr("randomization.dataset.writer.atomic_replace", crash_on_info)
     with pytest.raises(KeyboardInterrupt):
         upgrade(old)
