@@ -62,8 +62,11 @@ class GenerateConfig:
         object.__setattr__(self, "tasks", tuple(self.tasks))
         from tasks.base import check_placement_scale
         check_placement_scale(self.placement_scale)
-        if self.sensor is not None:
-            object.__setattr__(self, "sensor", _resolve_sensor(self.sensor))
+        # The command's sensor, loaded once here (the shipped one when None) and handed to every env,
+        # manifest and meta/info.json of this process by sensor_config(); the path stays the record.
+        path, sensor = _resolve_sensor(self.sensor)
+        object.__setattr__(self, "sensor", path)
+        object.__setattr__(self, "_sensor_config", sensor)
         if not self.tasks:
             raise ValueError("name at least one task (--task NAME or --task all)")
         twice = sorted({t for t in self.tasks if self.tasks.count(t) > 1})
@@ -101,9 +104,9 @@ class GenerateConfig:
                          camera_views=views, tactile=True, tactile_scale=self.tactile_scale, sensor=self.sensor)
 
     def sensor_config(self):
-        """The nominal (unscaled, unrandomized) sensor config every episode starts from."""
-        from tacsim.gelsight.config import load_sensor_config
-        return load_sensor_config(self.sensor)
+        """The nominal (unscaled, unrandomized) sensor config every episode starts from (resolved once,
+        when this config was built: tacsim.gelsight.config.resolve_sensor_config of `sensor`)."""
+        return self._sensor_config
 
     @property
     def draw_budget(self) -> int:
@@ -120,18 +123,15 @@ class GenerateConfig:
         return d
 
 
-def _resolve_sensor(path: str) -> str | None:
-    """An absolute path to a sensor YAML that loads, or None for the shipped one; a bad one is refused here,
-    before any shard runs, with what was wrong."""
-    from tacsim.gelsight.config import DEFAULT_CONFIG_PATH, load_sensor_config
-    p = Path(path).expanduser().resolve()
-    if p == DEFAULT_CONFIG_PATH.resolve():
-        return None
+def _resolve_sensor(path: str | None):
+    """(the path as stored: absolute, or None for the shipped YAML; the loaded SensorConfig). A bad one
+    is refused here, before any shard runs, with what was wrong."""
+    from tacsim.gelsight.config import resolve_sensor_config, sensor_yaml_option
+    stored = sensor_yaml_option(path)
     try:
-        load_sensor_config(p)
+        return stored, resolve_sensor_config(stored)
     except (FileNotFoundError, ValueError) as exc:
         raise ValueError(f"--sensor: {exc}") from None
-    return str(p)
 
 
 @dataclass(frozen=True)
@@ -236,15 +236,16 @@ def make_env(cfg: GenerateConfig, task: str):
     kw = {"clearance_levels": True} if "physics" in cfg.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
     if cfg.placement_scale != 1.0:
         kw["placement_scale"] = cfg.placement_scale
-    return TacsimEnv(task, cfg.env_config(), **kw)
+    return TacsimEnv(task, cfg.env_config(), sensor_config=cfg.sensor_config(), **kw)
 
 
 def episode_sensor_config(cfg: GenerateConfig, draw_values: dict):
     """The sensor config an episode of this command ran with: the command's sensor at its tactile
     scale (the env's), with the episode's tactile draw applied (EpisodeDraw.values; apply_draw)."""
     from randomization.sensor_dr import randomized_sensor_config
-    from tasks.env import sensor_config_for
-    return randomized_sensor_config(sensor_config_for(cfg.tactile_scale, cfg.sensor), draw_values.get("tactile"))
+    from tasks.env import scaled_sensor_config
+    return randomized_sensor_config(scaled_sensor_config(cfg.sensor_config(), cfg.tactile_scale),
+                                    draw_values.get("tactile"))
 
 
 def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:

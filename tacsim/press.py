@@ -13,13 +13,13 @@ from __future__ import annotations
 import json
 import math
 import tempfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tacsim.gelsight.config import SensorConfig
+from tacsim.gelsight.config import SensorConfig, resolve_sensor_config
 from tacsim.gelsight.optics_numpy import TactileFrame
 from tacsim.gelsight.sensor import GelSightSensor
 from tacsim.transforms import Pose
@@ -34,6 +34,10 @@ class IndenterError(ValueError):
 
 @dataclass(frozen=True)
 class PressConfig:
+    """One press. `sensor`: a SensorConfig, a sensor YAML's path, or None (the default) for the shipped
+    GelSight Mini (calibrated optics); resolved once here by `resolve_sensor_config`, so `cfg.sensor`
+    is always a SensorConfig."""
+
     indenter: str = "sphere"          # one of INDENTERS, or a path to a mesh file
     depth_mm: float = 1.0
     shear_mm: tuple[float, float] = (0.0, 0.0)
@@ -41,9 +45,10 @@ class PressConfig:
     radius_mm: float = 4.0            # sphere/cylinder radius; half the cube's edge
     mesh_units: str = "mm"            # units of a mesh file: "mm" or "m"
     seed: int = 0
-    sensor: SensorConfig = field(default_factory=SensorConfig)
+    sensor: SensorConfig | str | None = None
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "sensor", resolve_sensor_config(self.sensor))
         if not (isinstance(self.depth_mm, (int, float)) and math.isfinite(self.depth_mm)):
             raise ValueError(f"--depth-mm must be a finite number, got {self.depth_mm!r}")
         if self.depth_mm < 0:

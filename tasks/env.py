@@ -40,7 +40,9 @@ class EnvConfig:
         control_hz, physics_hz: control rate and physics rate (a whole multiple of it).
         wrist_fovy_deg: vertical field of view of the wrist camera.
         max_tcp_speed_m_per_s: a guard: a tcp faster than this ends the episode as unstable.
-        sensor: a sensor YAML (tacsim.gelsight.config), None for the shipped GelSight Mini.
+        sensor: a sensor YAML (tacsim.gelsight.config), None for the shipped GelSight Mini. A caller
+            that has already resolved the run's sensor passes the object to the env instead
+            (``TacsimEnv(..., sensor_config=...)``); this path is then the record of where it came from.
     """
 
     camera_height: int = 128
@@ -81,11 +83,20 @@ class EnvConfig:
         return cls(**d)
 
 
-def sensor_config_for(scale: float, path: str | None = None):
-    """The sensor config an env with EnvConfig(tactile_scale=scale, sensor=path) runs: the YAML's
-    sensor (None: the shipped one), its image scaled with the same field of view."""
-    from tacsim.gelsight.config import load_sensor_config
-    return scaled_sensor_config(load_sensor_config(path), scale)
+def sensor_config_for(scale: float, sensor=None):
+    """The sensor config an env with EnvConfig(tactile_scale=scale, sensor=sensor) runs: the sensor
+    (a SensorConfig, a YAML path, or None for the shipped one: tacsim.gelsight.config.resolve_sensor_config),
+    its image scaled with the same field of view."""
+    from tacsim.gelsight.config import resolve_sensor_config
+    return scaled_sensor_config(resolve_sensor_config(sensor), scale)
+
+
+def env_sensor_config(config: EnvConfig, sensor_config=None):
+    """The nominal (unscaled) sensor an env built as TacsimEnv(task, config, sensor_config=...) runs:
+    `sensor_config` when given (a caller that resolved the run's sensor), else config.sensor resolved
+    (tacsim.gelsight.config.resolve_sensor_config: the shipped YAML when None)."""
+    from tacsim.gelsight.config import resolve_sensor_config
+    return resolve_sensor_config(config.sensor if sensor_config is None else sensor_config)
 
 
 def scaled_sensor_config(cfg, scale: float):
@@ -105,6 +116,9 @@ class TacsimEnv(gymnasium.Env):
         task: a registered id (``tacsim/PegInHole-v0``) or short name.
         config: an ``EnvConfig`` or its dict.
         render_mode: None or ``"rgb_array"`` (the three cameras side by side).
+        sensor_config: the run's nominal (unscaled) sensor, already resolved; None: resolved here from
+            ``config.sensor`` (``resolve_sensor_config``: the shipped YAML when that is None). Kept as
+            ``nominal_sensor_config``; ``sensor_config`` is it at ``config.tactile_scale``.
         **task_kwargs: options of the task class.
 
     Observation (a Dict): the three camera images (H, W, 3 uint8), the tactile image (uint8), the
@@ -115,8 +129,8 @@ class TacsimEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, task: str, config: EnvConfig | dict | None = None, render_mode: str | None = None,
-                 **task_kwargs: Any):
+    def __init__(self, task: str, config: EnvConfig | dict | None = None, render_mode: str | None = None, *,
+                 sensor_config=None, **task_kwargs: Any):
         import assets
         from tacsim.robot import ControllerConfig, PandaGelSight
         from tacsim.world import World, WorldConfig
@@ -130,12 +144,15 @@ class TacsimEnv(gymnasium.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=cfg.control_hz)
+        # The sensor before the world, like the task: a bad sensor YAML leaves no world open.
+        self.nominal_sensor_config = env_sensor_config(cfg, sensor_config)
+        sc = scaled_sensor_config(self.nominal_sensor_config, cfg.tactile_scale)
+        self.sensor_config = sc if cfg.tactile else None
         render = cfg.cameras or cfg.tactile or render_mode is not None
         self.world = World(WorldConfig(physics_hz=cfg.physics_hz, control_hz=cfg.control_hz, render=render))
         self.world.add_primitive("table", "box", (0.7, 0.6, 0.02), pose=_pose([0.45, 0.0, -0.02]),
                                  rgba=(0.55, 0.45, 0.35, 1.0))
         fingertip = assets.build_asset("gelsight_fingertip")
-        self.sensor_config = sensor_config_for(cfg.tactile_scale, cfg.sensor) if cfg.tactile else None
         self.robot = PandaGelSight(self.world, fingertip, assets.cache_root() / "robot", ControllerConfig(),
                                    sensor_config=self.sensor_config)
         self.task.world, self.task.robot = self.world, self.robot
@@ -145,7 +162,6 @@ class TacsimEnv(gymnasium.Env):
         self.cameras = {}
         if cfg.cameras or render_mode is not None:
             self._add_cameras()
-        sc = self.sensor_config or sensor_config_for(cfg.tactile_scale, cfg.sensor)
         from tacsim.gelsight.constants import build_constants
         from tacsim.gelsight.optics_numpy import reference_frame
         self._reference = reference_frame(build_constants(sc), 0)

@@ -454,7 +454,8 @@ class OraclePolicy:
         if self._shadow is None or self._shadow[0] != key:
             if self._shadow is not None:
                 self._shadow[1].close()
-            self._shadow = (key, TacsimEnv(base.env_id, config, **kw))
+            # The episode env's own sensor object: the same sensor, its YAML not read again.
+            self._shadow = (key, TacsimEnv(base.env_id, config, sensor_config=base.nominal_sensor_config, **kw))
         return self._shadow[1]
 
     def _lookahead(self, t: int) -> tuple[np.ndarray, int]:

@@ -17,12 +17,11 @@ DEMO_PRESSES = (
 
 
 def demo_configs() -> list:
-    """(name, PressConfig) of every demo press, on the sensor the envs and `tacsim press` use (the shipped
-    YAML, calibrated optics): PressConfig's own default is the analytic dataclass sensor, which made
-    `make demo` show a grey gel that no dataset has."""
-    from tacsim.gelsight.config import load_sensor_config
+    """(name, PressConfig) of every demo press, on the run's default sensor (the shipped YAML,
+    calibrated optics: what the envs, `tacsim press` and `PressConfig()` use), resolved once."""
+    from tacsim.gelsight.config import resolve_sensor_config
     from tacsim.press import PressConfig
-    sensor = load_sensor_config()
+    sensor = resolve_sensor_config()
     return [(name, PressConfig(**{"indenter": name, **kw, "sensor": sensor})) for name, kw in DEMO_PRESSES]
 
 

@@ -20,12 +20,12 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from tacsim.gelsight.config import load_sensor_config
+    from tacsim.gelsight.config import resolve_sensor_config
     from tacsim.press import PressConfig, check_out_dir, run_press, write_press_outputs
     check_out_dir(args.out)  # before the press: a refused folder costs nothing
     cfg = PressConfig(indenter=args.indenter, depth_mm=args.depth_mm, shear_mm=tuple(args.shear_mm),
                       twist_deg=args.twist_deg, radius_mm=args.radius_mm, mesh_units=args.mesh_units,
-                      seed=args.seed, sensor=load_sensor_config(args.sensor))
+                      seed=args.seed, sensor=resolve_sensor_config(args.sensor))
     result = run_press(cfg)
     paths = write_press_outputs(result, args.out)
     f = result.frame

@@ -5,6 +5,7 @@ from tacsim.gelsight.config import (
     SensorConfig,
     SensorConfigError,
     load_sensor_config,
+    resolve_sensor_config,
 )
 
-__all__ = ["DEFAULT_CONFIG_PATH", "SensorConfig", "SensorConfigError", "load_sensor_config"]
+__all__ = ["DEFAULT_CONFIG_PATH", "SensorConfig", "SensorConfigError", "load_sensor_config", "resolve_sensor_config"]

@@ -7,6 +7,7 @@ the field, not later inside the optics.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -198,7 +199,16 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """A GelSight-type sensor. Image axes: x to the right (width), y down (height)."""
+    """A GelSight-type sensor. Image axes: x to the right (width), y down (height).
+
+    ``SensorConfig()`` is a building block, not "the default sensor": its field defaults are the
+    shipped YAML's numbers with ``optics.calibration`` None, i.e. the *analytic* variant of the
+    shipped sensor (a test keeps the two in step). The default sensor of a run is the shipped YAML
+    (calibrated optics), and every entry point gets it from ``resolve_sensor_config`` (press, demo,
+    envs, factory, eval, benches). The dataclass default stays analytic on purpose: the optics'
+    unit and golden-image tests and the analytic benchmark rows build it without the `taxim` package
+    and without a calibration fit; one home for the run's default (the YAML) is the resolver's.
+    """
 
     name: str = "gelsight_mini"
     width_px: int = 320
@@ -239,7 +249,8 @@ class SensorConfig:
 
 
 def load_sensor_config(path: str | Path | None = None) -> SensorConfig:
-    """Load a sensor YAML (default: the GelSight Mini shipped with tacsim).
+    """Load a sensor YAML (default: the GelSight Mini shipped with tacsim), reading the file each call;
+    a run's entry point uses ``resolve_sensor_config`` instead (the shipped YAML read once).
 
     Raises:
         FileNotFoundError: the file does not exist.
@@ -265,6 +276,43 @@ def load_sensor_config(path: str | Path | None = None) -> SensorConfig:
     return cfg
 
 
+@functools.lru_cache(maxsize=1)
+def _shipped_sensor_config() -> SensorConfig:
+    return load_sensor_config(DEFAULT_CONFIG_PATH)
+
+
+def resolve_sensor_config(sensor: "SensorConfig | str | Path | None" = None) -> SensorConfig:
+    """The sensor config for this run: the one place that says which sensor "no sensor given" means.
+
+    Args:
+        sensor: None for the shipped GelSight Mini (``DEFAULT_CONFIG_PATH``: calibrated optics), a
+            sensor YAML's path (loaded), or a ``SensorConfig`` (returned as it is).
+
+    Returns:
+        The resolved config. The shipped YAML is read once per process (the config is frozen, so
+        every caller may share it); a path naming it gives that same object. Entry points call this
+        once and pass the object down (PressConfig, TacsimEnv(sensor_config=...), the factory's and
+        the eval's plans) instead of reading the YAML again.
+
+    Raises:
+        FileNotFoundError, SensorConfigError: as ``load_sensor_config``.
+    """
+    if isinstance(sensor, SensorConfig):
+        return sensor
+    if sensor is None or Path(sensor).expanduser().resolve() == DEFAULT_CONFIG_PATH.resolve():
+        return _shipped_sensor_config()
+    return load_sensor_config(sensor)
+
+
+def sensor_yaml_option(path: "str | Path | None") -> str | None:
+    """A ``--sensor`` YAML as a command's config stores it: an absolute path, or None for the shipped
+    one (named explicitly or not), so two spellings of one sensor are one command. Not loaded here."""
+    if path is None:
+        return None
+    p = Path(path).expanduser().resolve()
+    return None if p == DEFAULT_CONFIG_PATH.resolve() else str(p)
+
+
 def sensor_model_id(cfg: SensorConfig | None = None) -> str:
     """A short fingerprint of the sensor model that made a dataset or that a policy was trained on:
     every field of the (nominal, unscaled) config plus, for a calibration, where it comes from (the
@@ -274,7 +322,7 @@ def sensor_model_id(cfg: SensorConfig | None = None) -> str:
     import hashlib
     import json
 
-    cfg = load_sensor_config() if cfg is None else cfg
+    cfg = resolve_sensor_config(cfg)
     calib = cfg.optics.calibration
     source = None
     if calib is not None and ":" in calib:
