@@ -26,6 +26,9 @@ def register(subparsers) -> None:
     p.add_argument("--placement-scale", type=float, default=1.0,
                    help="spread of the tasks' initial placements relative to their own ranges, in [0, 1]; use the "
                         "value the policy's demonstrations were generated with")
+    p.add_argument("--sensor", default=None, metavar="YAML",
+                   help="a sensor YAML the envs run; a touch-reading checkpoint must have been trained on its "
+                        "model (default: the shipped GelSight Mini, tacsim/gelsight/configs/gelsight_mini.yaml)")
     p.add_argument("--out", required=True, help="output folder (new, empty, or this command's earlier folder)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (as train and experiment run)")
     p.add_argument("--no-progress", action="store_true", help="the older spelling of --quiet (deprecated)")
@@ -46,7 +49,7 @@ def _run(args) -> int:
     cfg = EvalConfig(policy=args.policy, tasks=tasks, episodes=args.episodes, out=args.out, seed=args.seed,
                      suite=args.suite, workers=args.workers, backend=args.backend, execute=args.execute, execute_contact=args.execute_contact,
                      video_episodes=args.video_episodes, max_steps=args.max_steps,
-                     placement_scale=args.placement_scale)
+                     placement_scale=args.placement_scale, sensor=args.sensor)
     summary = run_eval(cfg, progress=not (args.quiet or args.no_progress))
     print(format_markdown(summary))
     short = {"out": args.out, "policy": summary["policy"], "suite": summary["suite"], "seed": summary["seed"],

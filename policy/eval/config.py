@@ -33,6 +33,9 @@ class EvalConfig:
             (``Task.eval_max_steps``: twice the p95 of its expert's episode lengths).
         placement_scale: the tasks' spread of initial placements (tasks.base.Task.placement), in [0, 1];
             evaluate a policy at the spread its demonstrations were drawn with.
+        sensor: a sensor YAML (tacsim.gelsight.config) the envs run; None: the shipped GelSight Mini
+            (calibrated optics). Stored resolved (an absolute path; the shipped YAML named explicitly is
+            None), so two spellings are one command; loaded once, by ``plan_eval``.
     """
 
     policy: str
@@ -48,8 +51,11 @@ class EvalConfig:
     video_episodes: int = 0
     max_steps: int | None = None
     placement_scale: float = 1.0
+    sensor: str | None = None
 
     def __post_init__(self) -> None:
+        from tacsim.gelsight.config import sensor_yaml_option
+        object.__setattr__(self, "sensor", sensor_yaml_option(self.sensor))
         tasks = (self.tasks,) if isinstance(self.tasks, str) else tuple(self.tasks)
         object.__setattr__(self, "tasks", tasks)
         if not tasks:

@@ -46,7 +46,8 @@ def derived_seed(seed: int, task: str, episode: int, stream: int) -> int:
 
 # -- planning (parent process) --------------------------------------------------------------------
 def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
-    """Resolve names (tasks, suite, policy) into the JSON plan every job receives.
+    """Resolve names (tasks, suite, sensor, policy) into the JSON plan every job receives (the sensor
+    loaded once, here: ``plan["sensor"]`` holds its YAML, ``sensor_model_id`` and config).
 
     Returns:
         (plan, the loaded policy).
@@ -54,7 +55,8 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     Raises:
         ValueError (and subclasses): unknown task or suite, a suite the task cannot apply, a policy
             that cannot be loaded, a seed that overlaps the policy's training draws, an --execute beyond
-            the policy's chunk.
+            the policy's chunk, a --sensor YAML that is missing or malformed, a touch-reading policy
+            trained on another sensor model.
         FileNotFoundError: a policy path that does not exist.
 
     A task named twice is evaluated once, and a task the policy never trained on is evaluated with a
@@ -67,6 +69,12 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     from randomization.suites import load_suite
     from tasks.base import TASKS, resolve_task
     suite = load_suite(cfg.suite)
+    from tacsim.gelsight.config import resolve_sensor_config, sensor_model_id
+    try:  # the run's sensor, read once: the jobs get it as data (plan["sensor"]), not as a file to read again
+        sensor = resolve_sensor_config(cfg.sensor)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ValueError(f"--sensor: {exc}") from None
+    sensor_id = sensor_model_id(sensor)
     if cfg.tasks == ("all",):
         ids = [t for t in TASKS if suite.applicable(TASKS[t])]
     else:
@@ -96,18 +104,22 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
         print(f"tacsim eval: warning: {cfg.policy} was trained on {', '.join(trained)} only, not on "
               f"{', '.join(untrained)}: its episodes there measure transfer to an unseen task", file=sys.stderr)
     _check_seed(cfg, ids, policy)
-    _check_sensor_model(cfg, policy)
+    _check_sensor_model(cfg, policy, sensor_id)
     ident = policy_identity(cfg.policy)
     identity = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
     if identity.get("placement_scale") == 1.0:
         del identity["placement_scale"]  # added later: folders written before it ran at 1 and still resume
     if identity.get("execute_contact") is None:
         identity.pop("execute_contact", None)  # likewise
+    if identity.get("sensor") is None:
+        identity.pop("sensor", None)  # likewise: the shipped sensor, as every folder before --sensor
+    else:  # another sensor: its content too, so an edit to that YAML is another command
+        identity["sensor_model"] = sensor_id
     identity.update({"format": "tacsim-eval-1", "policy": {**ident, "name": policy.name}, "tasks": ids,
                      "suite": suite.to_dict(), "execute": execute})
     return {"config": cfg.to_dict(), "identity": identity, "tasks": ids, "suite": suite.to_dict(),
             "policy_name": policy.name, "requirements": _req_dict(req), "n_action_steps": n_steps,
-            "execute": execute}, policy
+            "execute": execute, "sensor": {"yaml": cfg.sensor, "id": sensor_id, "config": sensor.to_dict()}}, policy
 
 
 def _req_dict(req: ObsRequirements) -> dict:
@@ -115,20 +127,22 @@ def _req_dict(req: ObsRequirements) -> dict:
             "markers": req.markers, "tactile_scale": req.tactile_scale}
 
 
-def _check_sensor_model(cfg: EvalConfig, policy) -> None:
-    """Refuse a touch-reading policy trained on another sensor model's images than the env renders now
-    (e.g. a corpus from before the calibrated optics): its tactile inputs would be out of distribution
-    without anything saying so. Vision-only policies and checkpoints that recorded none pass."""
-    from tacsim.gelsight.config import sensor_model_id
+def _check_sensor_model(cfg: EvalConfig, policy, now: str) -> None:
+    """Refuse a touch-reading policy trained on another sensor model's images than the eval's envs render
+    (`now`: sensor_model_id of --sensor, the shipped sensor by default; e.g. a corpus from before the
+    calibrated optics): its tactile inputs would be out of distribution without anything saying so.
+    Vision-only policies and checkpoints that recorded none pass."""
     trained = getattr(policy, "sensor_model", None)
     req = policy.requirements
     if not trained or not (req.tactile or req.markers):
         return
-    now = sensor_model_id()
     if trained != now:
-        raise ValueError(f"{cfg.policy} was trained on touch from sensor model {trained} and tacsim now renders "
-                         f"{now} (tacsim/gelsight/configs/gelsight_mini.yaml or its calibration changed); retrain "
-                         "it on a corpus generated now")
+        which = (f"--sensor {cfg.sensor}" if cfg.sensor is not None
+                 else "the shipped sensor, tacsim/gelsight/configs/gelsight_mini.yaml")
+        raise ValueError(f"{cfg.policy} was trained on touch from sensor model {trained} and this eval renders "
+                         f"{now} ({which}; the YAML or its calibration differs from the corpus's); evaluate with "
+                         "the sensor YAML its corpus was generated with (--sensor), or retrain it on a corpus "
+                         "generated now")
 
 
 def _check_seed(cfg: EvalConfig, ids: list[str], policy) -> None:
@@ -157,35 +171,41 @@ def _worker_policy(spec: str):
     return _WORKER["policy"][1]
 
 
-def env_config(req: dict, video: bool):
+def env_config(req: dict, video: bool, sensor: str | None = None):
     """The env an episode needs: touch always (the gel's compliance is part of the physics), RGB only
-    for the views the policy reads, at its size; all three when the episode is filmed."""
+    for the views the policy reads, at its size; all three when the episode is filmed. `sensor`: the
+    eval's sensor YAML (EvalConfig.sensor; None: the shipped one)."""
     from tasks.env import EnvConfig
     views = tuple(VIEWS) if video else tuple(req["views"])
     size = int(req["camera_size"])
     return EnvConfig(camera_height=size, camera_width=size, cameras=bool(views), camera_views=views or VIEWS,
-                     tactile=True, tactile_scale=float(req["tactile_scale"]))
+                     tactile=True, tactile_scale=float(req["tactile_scale"]), sensor=sensor)
 
 
-def _worker_env(task: str, req: dict, video: bool, suite, placement_scale: float = 1.0):
+def _worker_env(task: str, req: dict, video: bool, suite, placement_scale: float = 1.0, sensor: dict | None = None):
     """This process's env for (task, cameras), kept for the next episode; at most two live (a task's
-    filmed and unfilmed episodes), the least recently used closed."""
+    filmed and unfilmed episodes), the least recently used closed. `sensor`: the plan's (plan_eval:
+    its YAML, id and config as data, built into the env's SensorConfig without reading the file);
+    None: the shipped sensor."""
     from randomization.scene_dr import SceneRandomizer
+    from tacsim.gelsight.config import SensorConfig
     from tasks.base import TASKS
     from tasks.env import TacsimEnv
-    cfg = env_config(req, video)
+    cfg = env_config(req, video, None if sensor is None else sensor["yaml"])
     kw = {"clearance_levels": True} if "physics" in suite.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
     if placement_scale != 1.0:
         kw["placement_scale"] = placement_scale
     # The suite's randomization groups are part of the key: an env whose scene a DR suite changed must
     # not serve a suite without a randomizer to restore it (in-process callers may switch suites).
-    key = json.dumps([task, cfg.to_dict(), kw, sorted(suite.spec.dr)], sort_keys=True)
+    key = json.dumps([task, cfg.to_dict(), kw, sorted(suite.spec.dr), None if sensor is None else sensor["id"]],
+                     sort_keys=True)
     envs = _WORKER["envs"]
     if key not in envs:
         while len(envs) >= 2:
             _, (old, _) = envs.popitem(last=False)
             old.close()
-        env = TacsimEnv(task, cfg, **kw)
+        nominal = None if sensor is None else SensorConfig.from_dict(sensor["config"])
+        env = TacsimEnv(task, cfg, sensor_config=nominal, **kw)
         # Only suites with domain randomization get the factory's scene randomizer: its "restore the
         # nominal values" pass is not a no-op (changeDynamics(mass=...) makes PyBullet recompute a
         # link's inertia from its collision shape, replacing the URDF's), and a nominal episode must
@@ -209,7 +229,7 @@ def run_job(plan: dict, task: str, episode: int) -> dict:
     cfg = EvalConfig(**{**plan["config"], "tasks": tuple(plan["config"]["tasks"])})
     suite = Suite.from_dict(plan["suite"])
     video = episode < cfg.video_episodes
-    env, randomizer = _worker_env(task, plan["requirements"], video, suite, cfg.placement_scale)
+    env, randomizer = _worker_env(task, plan["requirements"], video, suite, cfg.placement_scale, plan.get("sensor"))
     policy = _worker_policy(cfg.policy)
     video_path = Path(cfg.out) / "videos" / f"{task.split('/')[-1]}_ep{episode:04d}.mp4" if video else None
     return run_episode(env, randomizer, policy, plan, suite, task, episode, video_path)

@@ -73,6 +73,15 @@ def other_sensor():
     return p
 
 
+def analytic_sensor():
+    """A touch-reading policy whose corpus came from the shipped sensor's analytic variant (`tacsim generate
+    --sensor` a YAML without the calibration line)."""
+    from tacsim.gelsight.config import SensorConfig, sensor_model_id
+    p = FixedChunkPolicy()
+    p.sensor_model = sensor_model_id(SensorConfig())
+    return p
+
+
 def recording():
     """Keeps every observation it is shown (tactile and markers)."""
     return FixedChunkPolicy(keep_obs=True)

@@ -240,11 +240,37 @@ def test_overlapping_seed_refused(tmp_path):
 def test_a_policy_trained_on_another_sensor_models_touch_is_refused(tmp_path):
     from tacsim.gelsight.config import sensor_model_id
     out = tmp_path / "sensor"
-    with pytest.raises(ValueError, match=rf"trained on touch from sensor model 0123456789abcdef and tacsim now renders "
-                                         rf"{sensor_model_id()}.*retrain"):
+    with pytest.raises(ValueError, match=rf"trained on touch from sensor model 0123456789abcdef and this eval renders "
+                                         rf"{sensor_model_id()} \(the shipped sensor.*retrain"):
         run_eval(EvalConfig(policy="tests.policy.eval.doubles:other_sensor", tasks=("PegInHole",), episodes=1,
                             out=str(out)), progress=False)
     assert not out.exists()
+
+
+def test_sensor_option_is_the_envs_sensor_and_part_of_the_identity(tmp_path):
+    """`tacsim eval --sensor YAML`: the policy's sensor check is against that sensor, and the folder's identity
+    holds it (path and content), so a resume with another sensor is refused; the shipped YAML named
+    explicitly is the default command."""
+    from policy.eval.records import check_folder
+    from policy.eval.runner import plan_eval
+    from tacsim.gelsight.config import DEFAULT_CONFIG_PATH, SensorConfig, sensor_model_id
+    analytic = tmp_path / "analytic.yaml"
+    SensorConfig().save_yaml(analytic)
+    trained = dict(policy="tests.policy.eval.doubles:analytic_sensor", tasks=("PegInHole",), episodes=1)
+    with pytest.raises(ValueError, match=r"this eval renders .*the shipped sensor"):
+        plan_eval(EvalConfig(**trained, out="unused"))
+    plan, _ = plan_eval(EvalConfig(**trained, out="unused", sensor=str(analytic)))
+    assert plan["identity"]["sensor"] == str(analytic.resolve())
+    assert plan["identity"]["sensor_model"] == plan["sensor"]["id"] == sensor_model_id(SensorConfig())
+    assert SensorConfig.from_dict(plan["sensor"]["config"]) == SensorConfig()
+    assert EvalConfig(**BASE, out="x", sensor=str(DEFAULT_CONFIG_PATH)).sensor is None
+    default, _ = plan_eval(EvalConfig(**BASE, out="unused"))
+    check_folder(tmp_path / "ev", default["identity"])
+    other, _ = plan_eval(EvalConfig(**BASE, out="unused", sensor=str(analytic)))
+    with pytest.raises(ValueError, match=r"differs in sensor, sensor_model"):
+        check_folder(tmp_path / "ev", other["identity"])
+    with pytest.raises(ValueError, match=r"--sensor: sensor config .* not found"):
+        plan_eval(EvalConfig(**BASE, out="unused", sensor=str(tmp_path / "nope.yaml")))
 
 
 @pytest.mark.parametrize("kw,match", [
@@ -339,3 +365,26 @@ def test_all_tasks_through_the_cli(tmp_path):
     assert last["episodes"] == 5 and last["average"] == 0.0
     assert "| tacsim/LightbulbScrewing-v0 | 1 |" in r.stdout
     assert {x["task"] for x in read_records(out / "episodes.jsonl")} == set(last["tasks"])
+
+
+def test_cli_sensor_option_reaches_the_config(monkeypatch, tmp_path):
+    import policy.eval
+    from tacsim.cli.main import build_parser
+
+    class Planned(Exception):
+        pass
+
+    seen = []
+
+    def fake_run_eval(cfg, progress=True):
+        seen.append(cfg)
+        raise Planned
+
+    monkeypatch.setattr(policy.eval, "run_eval", fake_run_eval)
+    yaml_path = tmp_path / "s.yaml"
+    common = ["eval", "--policy", "expert", "--task", "PegInHole", "--episodes", "1", "--out", str(tmp_path / "x")]
+    for argv, want in ((common, None), (common + ["--sensor", str(yaml_path)], str(yaml_path.resolve()))):
+        args = build_parser().parse_args(argv)
+        with pytest.raises(Planned):
+            args.func(args)
+        assert seen[-1].sensor == want
