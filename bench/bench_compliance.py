@@ -46,26 +46,21 @@ import time
 
 import numpy as np
 
-from tacsim.gelsight.config import load_sensor_config
+from tacsim.gelsight.config import resolve_sensor_config
 
 
 def _sensor(compliance: str):
-    cfg = load_sensor_config()
+    cfg = resolve_sensor_config()
     return cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance))
 
 
 def mode_env(task: str, compliance: str, tactile_scale: float = 0.25):
     """A TacsimEnv of `task` with the shipped sensor (calibrated optics) in compliance mode `compliance`,
-    touch on, cameras off. (bench/compare_gels.py builds its envs here too.)"""
-    import tempfile
-    from pathlib import Path
-
+    touch on, cameras off; the sensor is handed to the env as a config object (its EnvConfig.sensor stays
+    None, the shipped YAML it was derived from). (bench/compare_gels.py builds its envs here too.)"""
     from tasks.env import EnvConfig, TacsimEnv
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "sensor.yaml"
-        # save_yaml writes the resolved calibration name; a preset stays a preset.
-        _sensor(compliance).save_yaml(path)
-        return TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale, sensor=str(path)))
+    return TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale),
+                     sensor_config=_sensor(compliance))
 
 
 def press_rows(compliance: str) -> list[dict]:

@@ -3,8 +3,9 @@
     .venv/bin/python bench/bench_optics.py [--rounds 3] [--seconds 1.5]
 
 The numpy reference (optics_numpy.render_frame) and the fast path (optics_fast.render_frame) are
-timed in alternation, `--rounds` times each, in the shipped (calibrated) sensor and the analytic
-model, so a machine whose load changes during the run affects both alike. Each line carries the
+timed in alternation, `--rounds` times each, in the default sensor (`resolve_sensor_config()`: the
+shipped YAML, calibrated optics; rows `.../calibrated/...`) and then its analytic variant (the same
+config without `optics.calibration`; rows `.../analytic/...`, skipped with `--only calibrated`), so a machine whose load changes during the run affects both alike. Each line carries the
 wall-clock frames/s and the frames/s per CPU second (what the call costs one core when other
 processes share it; `cpu_share` is their ratio).
 """
@@ -12,6 +13,7 @@ processes share it; `cpu_share` is their ratio).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -26,7 +28,7 @@ import torch  # noqa: E402
 from tacsim.gelsight import optics_fast as of  # noqa: E402
 from tacsim.gelsight import optics_numpy as on  # noqa: E402
 from tacsim.gelsight import optics_torch as ot  # noqa: E402
-from tacsim.gelsight.config import SensorConfig, load_sensor_config  # noqa: E402
+from tacsim.gelsight.config import resolve_sensor_config  # noqa: E402
 from tacsim.gelsight.constants import build_constants  # noqa: E402
 from tests.tacsim.gelsight.helpers import sphere_indentation  # noqa: E402
 
@@ -36,9 +38,16 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3, help="alternations of numpy and fast per case")
     ap.add_argument("--seconds", type=float, default=1.5, help="timed seconds per measurement")
     ap.add_argument("--no-torch", action="store_true", help="skip the torch twin")
+    ap.add_argument("--only", choices=("calibrated", "analytic"), default=None,
+                    help="time one optical model only (default: both, the default sensor's calibrated first)")
     args = ap.parse_args()
-    modes = {"calibrated": load_sensor_config(), "analytic": SensorConfig()}
+    default = resolve_sensor_config()
+    modes = {"calibrated": default,
+             "analytic": default.replace(optics=dataclasses.replace(default.optics, calibration=None))}
+    assert default.optics.calibration is not None, "the default sensor is expected to be the calibrated one"
     for mode, cfg in modes.items():
+        if args.only not in (None, mode):
+            continue
         const = build_constants(cfg)
         cases = {
             "sphere_r5_d1": sphere_indentation(cfg, 5.0, 1.0),            # the typical contact

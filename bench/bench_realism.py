@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 
 from tacsim.gelsight import optics_numpy as on  # noqa: E402
 from tacsim.gelsight.calibration import PRESETS  # noqa: E402
-from tacsim.gelsight.config import load_sensor_config  # noqa: E402
+from tacsim.gelsight.config import resolve_sensor_config  # noqa: E402
 from tacsim.gelsight.constants import build_constants  # noqa: E402
 from tacsim.gelsight.real_frames import load_real_presses, taxim_calib_dir  # noqa: E402
 
@@ -80,7 +80,7 @@ def ball_indentation(shape, centre_px, contact_radius_px, mm_per_px, ball_mm):
 
 def sensor_at(real, calibration: str | None):
     """The shipped sensor at the real frame's size and scale, marker-less and noise-free."""
-    base = load_sensor_config()
+    base = resolve_sensor_config()
     h, w = real.background.shape[:2]
     return base.replace(width_px=w, height_px=h, mm_per_px=real.mm_per_px,
                         optics=dataclasses.replace(base.optics, calibration=calibration),
@@ -163,7 +163,7 @@ def main() -> None:
     for name, const in (("analytic", analytic), ("calibrated", calibrated)):
         s = timeit(lambda: on.render_frame(ind, const), min_seconds=args.speed_seconds)
         emit(f"realism/tacsim_{name}/640x480", s, resolution="640x480")
-    native = load_sensor_config()
+    native = resolve_sensor_config()
     native_cal = native.replace(optics=dataclasses.replace(native.optics, calibration=PRESET))
     for name, cfg in (("analytic", native), ("calibrated", native_cal)):
         const = build_constants(cfg)

@@ -3,11 +3,17 @@
 (b) in contact: PyBullet step + SAPIEN depth capture + optical model + markers;
 (c) no contact: PyBullet step + contact query, render skipped, reference frame returned.
 
-    .venv/bin/python bench/bench_sensor.py
+    .venv/bin/python bench/bench_sensor.py [--optics calibrated|analytic] [--seconds 1.5]
+
+The sensor is the default one (`resolve_sensor_config()`: the shipped YAML, calibrated optics);
+`--optics analytic` times its analytic variant (the same config without `optics.calibration`, what
+BENCHMARKS.md's issue-2 table (b)/(c) measured). Each row names its optics.
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -16,7 +22,7 @@ from bench._common import emit, pin_one_core, timeit  # noqa: E402
 
 pin_one_core()
 
-from tacsim.gelsight.config import SensorConfig  # noqa: E402
+from tacsim.gelsight.config import SensorConfig, resolve_sensor_config  # noqa: E402
 from tacsim.gelsight.sensor import GelSightSensor  # noqa: E402
 from tacsim.render_device import probe_render_device  # noqa: E402
 from tacsim.transforms import Pose  # noqa: E402
@@ -36,9 +42,17 @@ def scene(cfg: SensorConfig, touching: bool):
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--optics", choices=("calibrated", "analytic"), default="calibrated",
+                    help="the default sensor's calibrated optics or its analytic variant (default: calibrated)")
+    ap.add_argument("--seconds", type=float, default=1.5, help="timed seconds per measurement (default: 1.5)")
+    args = ap.parse_args()
+    base = resolve_sensor_config()
+    if args.optics == "analytic":
+        base = base.replace(optics=dataclasses.replace(base.optics, calibration=None))
     dev = probe_render_device()
     for scale in (0.5, 1.0):
-        cfg = SensorConfig(depth_render_scale=scale)
+        cfg = base.replace(depth_render_scale=scale)
         w, sensor = scene(cfg, touching=True)
 
         def frame():
@@ -46,21 +60,22 @@ def main() -> None:
             return sensor.read()
         f = frame()
         assert f.in_contact, "benchmark scene lost contact"
-        s = timeit(frame, warmup=10)
-        emit(f"sensor_frame_contact/depth_{int(cfg.width_px * scale)}x{int(cfg.height_px * scale)}", s,
+        s = timeit(frame, warmup=10, min_seconds=args.seconds)
+        emit(f"sensor_frame_contact/{args.optics}/depth_{int(cfg.width_px * scale)}x{int(cfg.height_px * scale)}", s,
              resolution="320x240", render_device=dev.name, normal_force_n=round(f.normal_force_n, 2))
         # Where the time goes: the depth capture alone.
-        s_depth = timeit(sensor.capture_indentation, warmup=5)
+        s_depth = timeit(sensor.capture_indentation, warmup=5, min_seconds=args.seconds)
         emit(f"depth_capture_only/depth_{int(cfg.width_px * scale)}x{int(cfg.height_px * scale)}", s_depth,
              render_device=dev.name)
         w.close()
-    w, sensor = scene(SensorConfig(), touching=False)
+    w, sensor = scene(base, touching=False)
 
     def free():
         w.step(substeps=1)
         return sensor.read()
     assert not free().in_contact
-    emit("sensor_frame_no_contact", timeit(free), resolution="320x240", renders=sensor.renders)
+    emit(f"sensor_frame_no_contact/{args.optics}", timeit(free, min_seconds=args.seconds), resolution="320x240",
+         renders=sensor.renders)
     w.close()
 
 
