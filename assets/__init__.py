@@ -23,7 +23,7 @@ _LAZY = {
     "BuiltAsset": "build", "cache_root": "build", "ENV_CACHE_DIR": "files",
     "load_pybullet": "loaders", "load_sapien": "loaders", "asset_to_base": "loaders",
     "base_to_asset": "loaders", "pybullet_link_index": "loaders", "PYBULLET_COLLISION_MARGIN_M": "loaders",
-    "ASSETS": "registry", "resolve": "registry",
+    "ASSETS": "parametric", "resolve": "registry",
     "PAIRS": "pairs", "InsertionPair": "pairs",
     "CoacdSettings": "spec",
     "LightbulbParams": "lightbulb", "PlugParams": "plug", "PegParams": "peg",

@@ -113,7 +113,7 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from tacsim.outputs import check_out_file
+    from assets.outputs import check_out_file
 
     from .api import build_asset
     from .show import render_png

@@ -61,7 +61,7 @@ def render_png(asset: Any, out: str | Path, dpi: int = 110) -> Path:
 
     from .build import read_obj
 
-    from tacsim.outputs import MARK, check_out_file
+    from assets.outputs import MARK, check_out_file
     out = check_out_file(out, (".png",))
     out.parent.mkdir(parents=True, exist_ok=True)
     colours = {}
@@ -109,6 +109,6 @@ def render_png(asset: Any, out: str | Path, dpi: int = 110) -> Path:
     ext = asset.meta.get("extents_mm") or [0, 0, 0]
     fig.suptitle(f"{asset.name}  ({ext[0]:.1f} x {ext[1]:.1f} x {ext[2]:.1f} mm, {asset.hull_count} hulls)")
     fig.tight_layout()
-    fig.savefig(out, dpi=dpi, metadata={"Software": MARK})  # a re-run may replace it (tacsim.outputs)
+    fig.savefig(out, dpi=dpi, metadata={"Software": MARK})  # a re-run may replace it (assets.outputs)
     plt.close(fig)
     return out

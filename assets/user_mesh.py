@@ -22,6 +22,7 @@ from typing import Any
 
 from .files import sha256_file
 from .errors import AssetFileNotFoundError, AssetParameterError, MeshCheckError
+from .parametric import ASSETS
 from .spec import (AssetGeometry, AssetSpec, CoacdJob, CoacdSettings, LinkGeometry, VisualPiece, check,
                    check_int_range, check_positive, rgba)
 
@@ -183,8 +184,6 @@ def user_spec(name: str, cache_dir: Any = None) -> tuple[AssetSpec, UserMeshPara
 def user_params(path: str | Path, name: str, *, units: str = "m", mass_g: float = 100.0,
                 coacd_threshold: float = 0.05, coacd_max_hulls: int = 16, remesh: bool = False) -> UserMeshParams:
     """Validate the name and the file (it must load and pass repair), return the parameters."""
-    from .registry import ASSETS
-
     if not NAME_RE.match(name):
         raise AssetParameterError(f"name={name!r}: use 1-64 lowercase letters, digits, '_' or '-'")
     if name in ASSETS:

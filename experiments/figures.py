@@ -20,7 +20,8 @@ import numpy as np
 from assets.files import write_json_atomic
 from experiments import paper
 from experiments import plan as P
-from experiments.stages import StageStore
+from experiments.provenance import provenance, provenance_markdown
+from experiments.stages import StageStore, episode_records
 from tacsim.plain import to_plain
 from tasks.base import PHASES
 
@@ -50,8 +51,6 @@ def knn_task_purity(x: np.ndarray, task: np.ndarray, mask: np.ndarray, k: int = 
 
 
 def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Planner, seeds: int) -> list[str]:
-    from experiments.report import provenance, provenance_markdown
-
     st = planner.primitives()
     prov = provenance(store, marker, P.plan("fig-primitives", planner.cfg, seeds, planner.versions), planner, seeds)
     md = ["# Figure: t-SNE of per-frame latent contact primitives", ""]
@@ -159,8 +158,6 @@ def _phase_time(t: dict) -> np.ndarray:
 
 
 def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, seeds: int) -> list[str]:
-    from experiments.report import episode_records, provenance, provenance_markdown
-
     stages = [planner.evaluation(paper.FIGURE_METHOD, s, paper.GATE_TASK, "nominal") for s in P.seed_list(seeds)]
     prov = provenance(store, marker, P.plan("fig-gate", planner.cfg, seeds, planner.versions), planner, seeds)
     records = [r for st in stages for r in (episode_records(store, st) or [])]

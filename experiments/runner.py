@@ -20,30 +20,15 @@ from pathlib import Path
 
 from assets.files import write_json_atomic
 from experiments import plan as P
-from experiments.config import ExperimentConfig, from_dict, load_preset
+from experiments.config import ExperimentConfig, load_preset
+from experiments.folder import (FORMAT, MARKER, ExperimentFolderError, folder_state, folder_versions, read_marker,
+                                requested)
 from experiments.stages import STAGE_VERSIONS, StageStore
-
-FORMAT = "tacsim-experiment-1"
-MARKER = "experiment.json"
-
-
-class ExperimentFolderError(ValueError):
-    """The --out folder cannot be used (someone else's files, another preset, another runner in it)."""
-
-
-def _read_marker(root: Path) -> dict | None:
-    p = root / MARKER
-    if not p.is_file():
-        return None
-    d = json.loads(p.read_text())
-    if d.get("format") != FORMAT:
-        raise ExperimentFolderError(f"{p} is not a tacsim experiment folder marker (format {d.get('format')!r})")
-    return d
 
 
 def _check_foreign(root: Path, flag: str, what: str) -> None:
-    """A folder without the marker must be new or empty (tacsim.outputs.check_out_dir, the check every verb makes)."""
-    from tacsim.outputs import check_out_dir
+    """A folder without the marker must be new or empty (assets.outputs.check_out_dir, the check every verb makes)."""
+    from assets.outputs import check_out_dir
     try:
         check_out_dir(root, writer=f"tacsim did not write there (it is not {what})", flag=flag)
     except ValueError as exc:
@@ -53,7 +38,7 @@ def _check_foreign(root: Path, flag: str, what: str) -> None:
 def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
     """Create or reopen the experiment folder for `cfg`; returns its marker."""
     root = Path(out)
-    marker = _read_marker(root) if root.exists() else None
+    marker = read_marker(root) if root.exists() else None
     if marker is None:
         _check_foreign(root, "--out", "an experiment folder")
         root.mkdir(parents=True, exist_ok=True)
@@ -84,12 +69,6 @@ def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
     return marker
 
 
-def folder_versions(marker: dict) -> dict:
-    """The stage code versions a folder's stages were keyed with (experiments.stages.STAGE_VERSIONS
-    when it was made); folders from before they were recorded were all version 1."""
-    return dict(marker.get("stage_versions") or {k: 1 for k in STAGE_VERSIONS})
-
-
 def _identity(cfg):
     """The config without what does not change results (description, time estimates, worker and thread counts)."""
     if isinstance(cfg, dict):
@@ -111,24 +90,6 @@ def _lock(root: Path):
     finally:
         fcntl.flock(f, fcntl.LOCK_UN)
         f.close()
-
-
-def folder_state(out: str | Path) -> tuple[Path, dict, ExperimentConfig]:
-    root = Path(out)
-    marker = _read_marker(root) if root.is_dir() else None
-    if marker is None:
-        raise ExperimentFolderError(f"{root} is not an experiment folder (no {MARKER}); run `tacsim experiment run` first")
-    return root, marker, from_dict(marker["config"], f"{root / MARKER} config")
-
-
-def requested(marker: dict) -> dict:
-    """{experiment: seeds} asked for in this folder (`all` expanded): the union of the seeds of every
-    run into it (a marker's older form stores a count n, seeds 0..n-1)."""
-    out: dict = {}
-    for name, seeds in marker["experiments"].items():
-        for n in P.expand(name):
-            out[n] = P.seed_union(out.get(n, ()), seeds)
-    return out
 
 
 def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progress: bool = True,
@@ -157,7 +118,7 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
     root = Path(out)
     store = StageStore(root)
     with _lock(root):
-        marker = _read_marker(root)
+        marker = read_marker(root)
         marker["experiments"][name] = list(P.seed_union(marker["experiments"].get(name, 0), seed_set))
         command = command or (f"experiments.runner.run({name!r}, {preset!r}, {str(out)!r}, seeds={seeds}, "
                               f"first_seed={first_seed})")
@@ -294,7 +255,7 @@ def export(src: str | Path, into: str | Path) -> dict:
     if marker.get("results_only"):
         raise ExperimentFolderError(f"{root} is itself an exported results folder; export the run folder it came from")
     dest = Path(into)
-    dmarker = _read_marker(dest) if dest.is_dir() else None
+    dmarker = read_marker(dest) if dest.is_dir() else None
     if dmarker is None:
         _check_foreign(dest, "--into", "an experiment results folder")
         dest.mkdir(parents=True, exist_ok=True)
@@ -330,7 +291,7 @@ def export(src: str | Path, into: str | Path) -> dict:
             shutil.copy2(rec_path, work / "stage.json")
             os.rename(work, target)  # the commit point, as StageStore.execute's
             copied += 1
-        dmarker = _read_marker(dest)
+        dmarker = read_marker(dest)
         for name, seeds in marker["experiments"].items():
             dmarker["experiments"][name] = list(P.seed_union(dmarker["experiments"].get(name, 0), seeds))
         dmarker["commands"] += [c for c in marker.get("commands", []) if c not in dmarker["commands"]]

@@ -260,3 +260,16 @@ class StageStore:
             if not p.parent.name.startswith("."):
                 out.append(json.loads(p.read_text()))
         return out
+
+
+def episode_records(store: StageStore, st: Stage) -> list[dict] | None:
+    """The evaluation's per-episode records (episodes.jsonl), or None if the stage is not done."""
+    if not store.is_done(st):
+        return None
+    path = store.output(st) / "episodes.jsonl"
+    out = []
+    for line in path.read_text().splitlines():
+        line = line.strip()
+        if line:
+            out.append(json.loads(line))
+    return out

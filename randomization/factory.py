@@ -449,7 +449,7 @@ def _claim_out_dir(cfg: GenerateConfig) -> None:
     LeRobot dataset uses the same file names as ours."""
     import json
 
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     root = Path(cfg.out)
     ours = root.is_dir() and ((root / OWNER_MARKER).is_file() or bool(list_manifests(root)))
     if not ours:
@@ -474,7 +474,7 @@ def _run_jobs(cfg: GenerateConfig, plans: list[ShardPlan], on_result, pool=None)
         return
     if cfg.backend == "ray":
         from randomization.ray_backend import run_with_ray
-        run_with_ray(jobs, cfg.workers, on_result)
+        run_with_ray(jobs, cfg.workers, on_result, fn=run_shard)
     elif pool is None:
         for j in jobs:
             on_result(run_shard(*j))

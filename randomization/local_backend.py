@@ -90,16 +90,15 @@ class WorkerPool:
 
     Args:
         workers: processes at most (slots are started as a batch needs them).
-        fn: the job function (defaults to factory.run_shard).
+        fn: the job function, a module-level function the spawned workers can import (the factory passes
+            its run_shard, the evaluator its run_job): this module runs jobs and knows none of them.
         max_restarts: worker deaths allowed over the pool's life, then WorkerDied.
         max_tasks_per_child: jobs a process runs before it is replaced (bounds what the simulators leak).
     """
 
-    def __init__(self, workers: int, fn=None, max_restarts: int = 3, max_tasks_per_child: int = 16):
+    def __init__(self, workers: int, fn, max_restarts: int = 3, max_tasks_per_child: int = 16):
         if workers < 1 or max_tasks_per_child < 1:
             raise ValueError(f"workers and max_tasks_per_child must be at least 1, got {workers}, {max_tasks_per_child}")
-        if fn is None:
-            from randomization.factory import run_shard as fn
         self.fn, self.workers = fn, workers
         self.max_restarts, self.max_tasks_per_child = max_restarts, max_tasks_per_child
         self.slots: list[_Slot] = []
@@ -158,10 +157,10 @@ class WorkerPool:
         self.slots = []
 
 
-def run_with_processes(jobs: list, workers: int, on_result, fn=None, max_restarts: int = 3,
+def run_with_processes(jobs: list, workers: int, on_result, fn, max_restarts: int = 3,
                        max_tasks_per_child: int = 16) -> None:
-    """Run fn(*job) for every job in ``workers`` spawned processes (fn defaults to factory.run_shard) and
-    call on_result(result) in the calling process as each finishes (in completion order).
+    """Run fn(*job) for every job (fn: a module-level function, as for `WorkerPool`) in ``workers``
+    spawned processes and call on_result(result) in the calling process as each finishes (in completion order).
 
     Workers are spawned, not forked (no copied SAPIEN/PyBullet state), and replaced after
     ``max_tasks_per_child`` jobs; not more often, since a fresh process pays the renderer's set-up again.

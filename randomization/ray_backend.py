@@ -17,15 +17,13 @@ def _import_roots() -> list[str]:
     return [str(Path(randomization.__file__).resolve().parents[1])]
 
 
-def run_with_ray(jobs: list, workers: int, on_result, fn=None) -> None:
-    """Run fn(*job) for every job as a Ray task (fn defaults to factory.run_shard)."""
+def run_with_ray(jobs: list, workers: int, on_result, fn) -> None:
+    """Run fn(*job) for every job as a Ray task (the factory's run_shard, the evaluator's run_job)."""
     try:
         import ray
     except ImportError:
         raise ValueError("--backend ray needs the optional Ray extra: .venv/bin/pip install ray==2.60.0 "
                          "(or use --backend local)") from None
-    if fn is None:
-        from randomization.factory import run_shard as fn
     started = False
     if not ray.is_initialized():
         address = os.environ.get("RAY_ADDRESS")

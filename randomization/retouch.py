@@ -258,7 +258,7 @@ def plan(cfg: RetouchConfig) -> list[tuple[int, int, int]]:
 
 def _claim(cfg: RetouchConfig) -> None:
     """The --out folder: new or empty (then marked as this command's), or this command's earlier one."""
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     out = Path(cfg.out)
     marker = out / OWNER_MARKER
     if marker.is_file():

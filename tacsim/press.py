@@ -231,8 +231,8 @@ PRESS_FILES = ("tactile.png", "reference.png", "indentation.npy", "markers.npz",
 
 
 def check_out_dir(out_dir: str | Path, allowed: tuple[str, ...] = PRESS_FILES) -> None:
-    """Refuse a folder holding anything but what press writes there (see tacsim.outputs.check_out_dir)."""
-    from tacsim.outputs import check_out_dir as check
+    """Refuse a folder holding anything but what press writes there (see assets.outputs.check_out_dir)."""
+    from assets.outputs import check_out_dir as check
     check(out_dir, allowed)
 
 

@@ -35,7 +35,7 @@ LOSSLESS_PRESETS = {"fast": "ultrafast", "small": "veryfast"}
 
 class VideoWriter:
     """Append frames (H, W, 3 uint8) to one MP4. Single-threaded x264 on baseline SIMD, so the same
-    frames give the same bytes in any process. `mark`: tag the file as tacsim's (`tacsim.outputs`), for a
+    frames give the same bytes in any process. `mark`: tag the file as tacsim's (`assets.outputs`), for a
     video written under a name the user chose, which a re-run may then replace."""
 
     def __init__(self, path: Path, fps: float, height: int, width: int, lossless: bool,
@@ -51,7 +51,7 @@ class VideoWriter:
         self.path = Path(path)
         self.container = av.open(str(self.path), "w", format="mp4")
         if mark:
-            from tacsim.outputs import MARK
+            from assets.outputs import MARK
             self.container.metadata["comment"] = MARK
         codec = "libx264rgb" if lossless else "libx264"
         self.stream = self.container.add_stream(codec, rate=Fraction(fps).limit_denominator(1000))

@@ -11,6 +11,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from tasks import catalog  # noqa: F401  (registers the ids `make` resolves)
 from tasks.base import PHASES, TASKS, resolve_task, run_control_step
 from tasks.outcome import HOLD_STEPS
 
@@ -353,6 +354,5 @@ def _pose(p):
 
 def make(task: str, config: EnvConfig | dict | None = None, **kw) -> gymnasium.Env:
     """``gymnasium.make`` for a tacsim task (id or short name)."""
-    import tasks  # noqa: F401  (registers the ids)
     return gymnasium.make(resolve_task(task), config=config, **kw)
 

@@ -28,7 +28,7 @@ class RolloutConfig:
         if not isinstance(self.episodes, int) or self.episodes < 1:
             raise ValueError(f"--episodes must be a positive integer, got {self.episodes!r}")
         if self.video is not None:
-            from tacsim.outputs import check_out_file
+            from assets.outputs import check_out_file
             # Before any episode runs: a file of the user's is never replaced (one rollout wrote may be).
             check_out_file(self.video, (".mp4",), flag="--video")
         if self.max_steps is not None and self.max_steps < 1:

@@ -75,7 +75,7 @@ def check_folder(out: Path, identity: dict) -> None:
         EvalFolderError: a non-empty folder that is not an eval folder, or one written by a different
             command (the message names the differing fields).
     """
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     out = Path(out)
     cfg_path = out / CONFIG
     if not cfg_path.is_file():

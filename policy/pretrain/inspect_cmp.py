@@ -34,7 +34,7 @@ OUTPUT_FILES = ("frames.csv", "primitives.npz", "summary.json", "tsne.png", "sig
 
 def check_out_dir(out: Path) -> None:
     """Refuse a folder holding files inspect did not write: nothing else is ever overwritten."""
-    from tacsim.outputs import check_out_dir as check
+    from assets.outputs import check_out_dir as check
     check(out, OUTPUT_FILES, writer="cmp inspect did not write")
 
 

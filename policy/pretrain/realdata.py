@@ -67,9 +67,9 @@ def import_plain_folder(src: str | Path, out: str | Path, state_dim: int = 7, fp
             same as tacsim's sensor), None to accept any.
     Raises:
         RealDataError: on any mismatch, naming the episode and the stream; a missing `src`.
-        ValueError: `out` is not a new or empty folder (tacsim.outputs.check_out_dir).
+        ValueError: `out` is not a new or empty folder (assets.outputs.check_out_dir).
     """
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     src, out = Path(src), Path(out)
     if not src.is_dir():
         raise RealDataError(f"{src}: {'is a file, not a folder' if src.exists() else 'no such folder'} (the recordings "

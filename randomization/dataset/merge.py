@@ -18,7 +18,7 @@ from randomization.dataset.writer import finalize, list_manifests
 
 def merge(out: str | Path, dirs: list[str | Path]) -> dict:
     """Episode indices and task indices are renumbered; each source must validate first."""
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     out = Path(out)
     check_out_dir(out)  # merge writes a new dataset
     seen: dict[Path, str] = {}

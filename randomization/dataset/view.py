@@ -35,7 +35,7 @@ def view_episode(root: str | Path, episode: int, out: str | Path, height: int = 
         ValueError: `out` is not .mp4/.png, is a folder or a file tacsim did not write, or the episode is
             not in the dataset.
     """
-    from tacsim.outputs import check_out_file, write_png
+    from assets.outputs import check_out_file, write_png
     out = check_out_file(out, (".mp4", ".png"))
     r = DatasetReader(root)
     if episode not in r.episodes:

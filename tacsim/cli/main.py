@@ -23,7 +23,7 @@ COMMAND_MODULES = (
     "tacsim.cli.sensor",
     "tacsim.cli.demo",
     "assets.cli",
-    "tasks.cli",
+    "tacsim.cli.rollout",
     "randomization.cli",
     "policy.cli",
     "policy.eval.cli",

@@ -51,7 +51,7 @@ def run_calibrate(args) -> int:
 def run_export(args) -> int:
     from tacsim.gelsight.calibration import write_press_folder
     from tacsim.gelsight.real_frames import load_real_presses
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     d = load_real_presses()
     names = [f"press_{i:03d}.png" for i in range(len(d))]
     check_out_dir(args.out, ("background.png", "contacts.csv", *names))

@@ -12,6 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from tacsim.gelsight.config import SensorConfig
+from tacsim.gelsight.dots import draw_dots
 
 # Elastic fields (the gel's spread, marker motion) are smooth on the scale of the smallest kernel
 # (~0.25 mm = 4 px), so they are computed on a grid this many times coarser than the image: 1/16 of
@@ -189,8 +190,9 @@ def build_constants(cfg: SensorConfig) -> OpticalConstants:
         noisy_background=np.clip(np.rint(bg.astype(np.float32)[None] + noise), 0, 255).astype(np.uint8),
         reference_images=np.zeros((0, h, w, 3), np.uint8), **calibrated,
     )
-    # Imported here: optics_numpy depends on this module for the constants' type.
-    from tacsim.gelsight.optics_numpy import reference_image
-    refs = np.stack([reference_image(const, k) for k in range(cfg.noise.bank_size)])
+    # The untouched gel with its markers at rest, once per noise frame (optics_numpy.reference_image).
+    visible = const.markers_initial[const.markers_visible]
+    refs = np.stack([draw_dots(const.background, visible, const.dot_radius_px, const.dot_rgb, const.noise_bank[k])
+                     for k in range(cfg.noise.bank_size)])
     object.__setattr__(const, "reference_images", refs)
     return const

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from tacsim.gelsight.constants import FIELD_DOWNSAMPLE, OpticalConstants, shading
+from tacsim.gelsight.dots import dot_patches, draw_dots
 
 # Where the spread deformation stays below this (mm), its slope is below ~1e-3 and the shading
 # changes by under ~0.1 digital number: the fast path treats such pixels as flat gel.
@@ -257,31 +258,13 @@ def marker_displacement(initial_px: np.ndarray, spread_coarse: np.ndarray, stick
     return (initial_px + d_mm / const.mm_per_px + stick * twist_px).astype(np.float32)
 
 
-def dot_patches(positions_px: np.ndarray, radius_px: float, height: int, width: int):
-    """Pixels covered by antialiased dots: (flat pixel indices, coverage in [0, 1]) for in-image pixels."""
-    r = int(math.ceil(radius_px + 1))
-    offs = np.arange(-r, r + 1)
-    cx = np.rint(positions_px[:, 0]).astype(np.int64)
-    cy = np.rint(positions_px[:, 1]).astype(np.int64)
-    px = cx[:, None, None] + offs[None, None, :]
-    py = cy[:, None, None] + offs[None, :, None]
-    dist = np.sqrt((px - positions_px[:, 0, None, None]) ** 2 + (py - positions_px[:, 1, None, None]) ** 2)
-    cov = np.clip(radius_px + 0.5 - dist, 0.0, 1.0).astype(np.float32)
-    ok = (px >= 0) & (px < width) & (py >= 0) & (py < height) & (cov > 0)
-    return (py * width + px)[ok], cov[ok]
-
-
 def compose(clean: np.ndarray, positions_px: np.ndarray, const: OpticalConstants, noise: np.ndarray) -> np.ndarray:
-    """Draw the dots into a clean float image (H, W, 3), add noise, round and clip to uint8.
+    """Draw the visible dots into a clean float image (H, W, 3), add noise, round and clip to uint8.
 
     This is the reference formulation; render_frame does the same work only where the image differs
     from the precomputed noisy background.
     """
-    img = clean.reshape(-1, 3).copy()
-    idx, cov = dot_patches(positions_px[const.markers_visible], const.dot_radius_px, const.height, const.width)
-    img[idx] = img[idx] * (1.0 - cov[:, None]) + const.dot_rgb[None, :] * cov[:, None]
-    out = np.rint(img.reshape(clean.shape) + noise)
-    return np.clip(out, 0, 255).astype(np.uint8)
+    return draw_dots(clean, positions_px[const.markers_visible], const.dot_radius_px, const.dot_rgb, noise)
 
 
 def contact_centre(indentation_coarse: np.ndarray, width: int, height: int,

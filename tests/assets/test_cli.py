@@ -73,7 +73,7 @@ def test_build_list_show(tmp_path, capsys):
 
     # the visual is one colour (shaded), the 37 parts are drawn in many distinct colours
     assert hues(right) > 3 * max(hues(left), 1)
-    from tacsim.outputs import is_tacsim_file
+    from assets.outputs import is_tacsim_file
     assert is_tacsim_file(png)  # marked: a re-run may replace it
     mine = tmp_path / "mine.png"
     mine.write_bytes(b"the user's own picture")

@@ -40,7 +40,7 @@ def test_the_pinned_writer_is_the_one_used(tmp_path, monkeypatch):
 
     monkeypatch.setattr(tacsim.video, "VideoWriter", Spy)
     _episode(tmp_path / "c.mp4", steps=1)
-    assert made == [{"lossless": False, "mark": True}]  # marked: a re-run may replace it (tacsim.outputs)
+    assert made == [{"lossless": False, "mark": True}]  # marked: a re-run may replace it (assets.outputs)
 
 
 def test_rollout_and_generate_share_the_camera_size_default_and_its_floor():

@@ -5,7 +5,7 @@ import pytest
 
 from randomization.factory import GenerateConfig, generate
 from tacsim.cli.main import main
-from tacsim.outputs import is_tacsim_file
+from assets.outputs import is_tacsim_file
 from tests.randomization.fake_factory import fake_shards
 
 

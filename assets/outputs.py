@@ -7,6 +7,12 @@ carries their own marker (generate, eval, experiment) recognise it first and cal
 A single file (a PNG contact sheet, an MP4) is fine when it is missing or carries tacsim's mark
 (`MARK`, written by `write_png` and `VideoWriter(mark=True)`): a re-run replaces what tacsim wrote,
 never a file of the user's.
+
+It lives in ``assets``, the bottom layer, beside ``assets.files`` (the other file helpers every layer
+shares), for the same reason: every verb of every package calls it, the assets verbs (`assets show`)
+included, and ``assets`` may not import ``tacsim`` (which imports ``assets`` and loads PyBullet). It
+imports the standard library only (PIL and PyAV inside the functions that read or write images), so
+a verb that checks its ``--out`` first pays nothing for it.
 """
 
 from __future__ import annotations

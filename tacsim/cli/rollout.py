@@ -1,4 +1,8 @@
-"""`tacsim rollout`: run a task's scripted expert (or random actions) for N episodes."""
+"""`tacsim rollout`: run a task's scripted expert (or random actions) for N episodes.
+
+The verb lives in the CLI layer, not in `tasks`: with --perturb/--dr/--spec it draws episodes as the
+factory does (randomization), which sits above tasks. The episodes themselves are `tasks.rollout`'s.
+"""
 
 from __future__ import annotations
 
@@ -32,8 +36,7 @@ def register(subparsers) -> None:
 
 def _factory_draws(args, env_id: str):
     """With --perturb/--dr/--spec, episode i is `tacsim generate --seed S`'s draw i of this task: the same
-    randomization applied the same way, reset with the draw's own seed. The CLI is the one layer that
-    may import every package; tasks itself never imports randomization."""
+    randomization applied the same way, reset with the draw's own seed."""
     from randomization.factory import apply_draw
     from randomization.sampling import draw_episode
     from randomization.scene_dr import SceneRandomizer
