@@ -84,7 +84,8 @@ def sim2real(args) -> None:
     same number of steps; evaluate both on the remaining (held-out) real episodes."""
     from policy.pretrain.data import CMPFrames
     from policy.pretrain.metrics import run_cmp, summarize
-    from policy.pretrain.trainer import load_checkpoint, load_cmp, train_cmp
+    from policy.common.checkpoint import load_checkpoint
+    from policy.pretrain.trainer import load_cmp, train_cmp
     from randomization.dataset.reader import DatasetReader
 
     ft_eps = [int(e) for e in args.ft_episodes.split(",")]
@@ -150,7 +151,8 @@ def bounds(args) -> None:
                   decoder of prototypes could reach (a data bound, independent of the model).
     Also the prediction MSE of vision's mu against the mean mu's (vision generalises where it is lower)."""
     from policy.pretrain.data import CMPFrames, split_episodes
-    from policy.pretrain.trainer import load_checkpoint, load_cmp
+    from policy.common.checkpoint import load_checkpoint
+    from policy.pretrain.trainer import load_cmp
 
     torch.set_num_threads(1)
     ck = load_checkpoint(args.ckpt, "cmp")

@@ -130,7 +130,8 @@ def run_primitives(st: Stage, work: Path, deps: dict) -> dict:
 
     from policy.pretrain.data import CMPFrames
     from policy.pretrain.metrics import run_cmp as cmp_frames, summarize
-    from policy.pretrain.trainer import load_checkpoint, load_cmp
+    from policy.common.checkpoint import load_checkpoint
+    from policy.pretrain.trainer import load_cmp
     from policy.pretrain.tsne import tsne
 
     i = st.inputs

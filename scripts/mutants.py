@@ -66,13 +66,13 @@ def _shard_never_complete(m):
 
 def _finetune_skips_init(m):
     import sys as _sys
-    orig = m._load_weights
+    orig = m.load_weights
 
-    def _load_weights(model, state, path):
+    def load_weights(model, state, path):
         if _sys._getframe(1).f_code.co_name == "train_cmp":  # only the --init load; resume and loaders keep it
             return None
         return orig(model, state, path)
-    m._load_weights = _load_weights
+    m.load_weights = load_weights
 
 
 def _optics_flat(m):

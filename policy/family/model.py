@@ -185,7 +185,7 @@ def count_parameters(model: nn.Module, trainable_only: bool = True) -> int:
     return sum(p.numel() for p in model.parameters() if p.requires_grad or not trainable_only)
 
 
-KIND = "policy"  # the checkpoint kind (policy.pretrain.trainer.Workspace) of a trained policy
+KIND = "policy"  # the checkpoint kind (policy.common.training.Workspace) of a trained policy
 
 
 def build_model(cfg: PolicyConfig, frozen: FrozenTactile | None, frozen_info: dict | None,

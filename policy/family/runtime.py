@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from policy.common.checkpoint import CheckpointError, load_checkpoint, load_weights
 from policy.family import action_space as AS
 from policy.family import config as PC
 from policy.family.instruction import encode_instructions
@@ -39,7 +40,6 @@ from policy.family.model import KIND, build_model
 from policy.interface import ObsRequirements, PolicyOutput
 from policy.pretrain.config import TactileNormConfig
 from policy.pretrain.data import PREV_ACTION_KEY, normalize_tactile, resize_frames
-from policy.pretrain.trainer import CheckpointError, _load_weights, load_checkpoint
 
 TACTILE_KEY = "observation.tactile.image"
 STATE_KEY = "observation.state"
@@ -215,7 +215,7 @@ def load(path: str | Path) -> LoadedPolicy:
     cfg = PC.from_dict(PC.PolicyConfig, ck["config"]["model"])
     frozen = _frozen_from_state(cfg, run, ck["inference_model"])
     model = build_model(cfg, frozen, run.get("frozen"), len(run["stats_tasks"]) + 1)
-    _load_weights(model, ck["inference_model"], path)
+    load_weights(model, ck["inference_model"], path)
     pol = LoadedPolicy(model, cfg, run, path)
     pol.step = int(ck["step"])
     return pol

@@ -1,11 +1,11 @@
-"""Behaviour cloning of every method (`tacsim train policy`), on the CMP trainer's checkpoint machinery.
+"""Behaviour cloning of every method (`tacsim train policy`), on the trainers' shared checkpoint machinery.
 
 `train_policy(data, out, method, ...)` builds the method's config (policy.family.config), loads the
 frozen CMP / tactile AE a tactile method needs, holds the dataset in memory (policy.family.data), and
-trains with AdamW (0.9, 0.95), linear warm-up + cosine decay (trainer.Workspace.lr_at), gradient
+trains with AdamW (0.9, 0.95), linear warm-up + cosine decay (Workspace.lr_at), gradient
 clipping and an EMA of the weights. Evaluation and the saved inference weights use the EMA.
 
-Checkpoints are trainer.Workspace files of kind "policy" (atomic save, RNG states, resolved config)
+Checkpoints are policy.common.training.Workspace files of kind "policy" (atomic save, RNG states, resolved config)
 with the EMA weights added; the run config carries the dataset's identity (path, fingerprint, episode
 count, seeds, every training draw), the normalisation stats (also buffers of the model), the frozen
 checkpoints used and the camera / tactile sizes the env must render. Training again with the same
@@ -27,13 +27,13 @@ import torch
 
 from assets.files import sha256_file
 from policy.common.augment import random_shift
+from policy.common.checkpoint import CheckpointError, load_checkpoint, own_checkpoint
+from policy.common.training import MetricsLog, Workspace, eval_subset, seed_all
 from policy.family import config as PC
 from policy.family.data import PolicyData
 from policy.family.model import KIND, PolicyModel, build_model, count_parameters
 from policy.family.tactile_tokens import FrozenTactile
 from policy.pretrain.data import corpus_sensor_model, sensor_model_mismatch, split_episodes
-from policy.pretrain.trainer import (CheckpointError, Workspace, _eval_subset, _Log, _seed_all, load_checkpoint,
-                                     own_checkpoint)
 
 
 
@@ -235,7 +235,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
     out = Path(out)
     if t.num_threads:
         torch.set_num_threads(t.num_threads)
-    _seed_all(t.seed)
+    seed_all(t.seed)
     frozen, finfo = load_frozen(cfg, cmp, tactile_ae)
     clash = finfo and sensor_model_mismatch(finfo["path"], finfo.get("sensor_model"), data, corpus_sensor_model(data))
     if clash:
@@ -305,7 +305,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         ws.restore(ck, out)
     else:
         ws.init_ema()
-    log = _Log(out, fresh or ws.step == 0)
+    log = MetricsLog(out, fresh or ws.step == 0)
     n_copies = 0
     if encoder is not None:
         from policy.family.frozen_prefix import build_cache, cache_bytes
@@ -314,7 +314,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         n_copies = t.feature_copies + 1
         log.write({"event": "prefix_cache", "seconds": pdata.frozen_cache["seconds"], "copies": n_copies,
                    "bytes": cache_bytes(pdata.frozen_cache)})
-    ev = _eval_subset(va, t.val_frames)
+    ev = eval_subset(va, t.val_frames)
     rows_tr = torch.as_tensor(tr)
     mean_action = model.normalize_actions(pdata.action[rows_tr] if pdata.chunk_labels is None
                                           else pdata.chunk_labels[rows_tr], pdata.stats_row[rows_tr]).mean(0)

@@ -47,7 +47,8 @@ def inspect_cmp(ckpt: str | Path, data: str | Path, out: str | Path, tsne_points
     import matplotlib.pyplot as plt
 
     from policy.pretrain.data import CMPFrames
-    from policy.pretrain.trainer import load_checkpoint, load_cmp
+    from policy.common.checkpoint import load_checkpoint
+    from policy.pretrain.trainer import load_cmp
     from policy.pretrain.tsne import tsne
 
     out = Path(out)

@@ -1,10 +1,9 @@
 """Trainers of the tactile autoencoder and the CMP, around one checkpointed Workspace.
 
-A Workspace owns everything a resumed run needs: the model, the optimizer, the step, the batch
-sampler's and torch's RNG states and the resolved config (model, training, run). `save` writes it
-atomically (temporary file, fsync, rename), so a killed run leaves either the old or the new
-checkpoint. Training again with the same --out resumes from the checkpoint there (same batches,
-same dropout masks: resuming gives the uninterrupted run's weights on CPU); `fresh=True` starts over.
+The Workspace (model, optimizer, step, RNG states, resolved config; atomic save) and the checkpoint file
+are policy.common.training and policy.common.checkpoint, shared with the policy trainer. Training again
+with the same --out resumes from the checkpoint there (same batches, same dropout masks: resuming gives
+the uninterrupted run's weights on CPU); `fresh=True` starts over.
 
 Next to a checkpoint CKPT the trainer writes CKPT.metrics.jsonl (one line per log / eval event)
 and CKPT.metrics.json (the final evaluation).
@@ -13,18 +12,15 @@ and CKPT.metrics.json (the final evaluation).
 from __future__ import annotations
 
 import json
-import math
-import os
-import platform
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from assets.versions import package_versions
 from policy.common.augment import random_shift
+from policy.common.checkpoint import CheckpointError, load_checkpoint, load_weights, own_checkpoint
+from policy.common.training import MetricsLog, Workspace, eval_subset, seed_all
 from policy.pretrain import config as C
 from policy.pretrain.cmp import CrossModalPredictor
 from policy.pretrain.data import CMPFrames, corpus_sensor_model, sensor_model_mismatch, split_episodes
@@ -32,65 +28,13 @@ from policy.pretrain.metrics import run_cmp, summarize
 from policy.pretrain.primitives import code_usage
 from policy.pretrain.tactile_ae import TactileAutoencoder
 
-FORMAT = "tacsim-policy-ckpt-1"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint is missing, of the wrong kind, or does not fit the request."""
-
-
-def _versions() -> dict:
-    """What a checkpoint records of the software that trained it."""
-    return {"python": platform.python_version(),
-            **package_versions({"torch": "torch", "vector_quantize_pytorch": "vector-quantize-pytorch"})}
-
-
-def load_checkpoint(path: str | Path, kind: str | None = None) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"no checkpoint at {path}")
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # truncated, empty or garbage: torch/pickle raise a dozen different types
-        raise CheckpointError(f"{path} cannot be read as a checkpoint ({type(exc).__name__}: "
-                              f"{str(exc).strip().splitlines()[0][:120] if str(exc).strip() else 'no detail'}); "
-                              "it is damaged or not a tacsim checkpoint: retrain it, or pass another file") from None
-    if not isinstance(ck, dict) or ck.get("format") != FORMAT:
-        raise CheckpointError(f"{path} is not a tacsim policy checkpoint")
-    if kind is not None and ck["kind"] != kind:
-        raise CheckpointError(f"{path} holds a {ck['kind']} checkpoint, expected {kind}")
-    return ck
-
-
-def own_checkpoint(out: Path) -> dict:
-    """The checkpoint at `out` (of any kind), or CheckpointError if tacsim did not write it: a training's
-    --out may only resume or (--fresh) replace one of ours. Returned so that a resume reads it once."""
-    try:
-        return load_checkpoint(out)
-    except CheckpointError as exc:
-        raise CheckpointError(f"--out {out} exists and is not a tacsim checkpoint ({exc}); tacsim never overwrites "
-                              "a file it did not write: choose another --out") from None
-
-
-def _load_weights(model: torch.nn.Module, state: dict, path: str | Path) -> None:
-    """load_state_dict with an error that says what probably happened instead of torch's key lists."""
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise CheckpointError(
-            f"{path}: its weights do not fit the model its saved config describes ({first[:160]}). It was probably "
-            "written by an older tacsim whose config lacked a field that now has another default (tactile "
-            "feature_norm was 'group' before 2026-12-15, now 'none'): add the field with its old value to the "
-            "checkpoint's config['model'], or retrain") from None
-
 
 def load_tactile_ae(path: str | Path, ck: dict | None = None) -> TactileAutoencoder:
     """A trained tactile autoencoder (eval mode) from a `tacsim train tactile-ae` checkpoint (`ck`: that
     file's `load_checkpoint`, when the caller has already read it)."""
     ck = load_checkpoint(path, "tactile-ae") if ck is None else ck
     model = TactileAutoencoder(C.from_dict(C.TactileAEConfig, ck["config"]["model"]))
-    _load_weights(model, ck["model"], path)
+    load_weights(model, ck["model"], path)
     return model.eval()
 
 
@@ -99,59 +43,8 @@ def load_cmp(path: str | Path) -> CrossModalPredictor:
     ck = load_checkpoint(path, "cmp")
     model = CrossModalPredictor(C.from_dict(C.CMPConfig, ck["config"]["model"]),
                                 freeze_ae=ck["config"]["run"].get("freeze_ae", False))
-    _load_weights(model, ck["model"], path)
+    load_weights(model, ck["model"], path)
     return model.eval()
-
-
-@dataclass
-class Workspace:
-    kind: str
-    model_cfg: object
-    train_cfg: C.TrainConfig
-    run: dict
-    model: torch.nn.Module
-    optimizer: torch.optim.Optimizer
-    sampler: np.random.Generator
-    step: int = 0
-    history: list = field(default_factory=list)
-
-    def config(self) -> dict:
-        return {"model": C.to_dict(self.model_cfg), "train": C.to_dict(self.train_cfg), "run": self.run}
-
-    def state(self) -> dict:
-        return {"format": FORMAT, "kind": self.kind, "config": self.config(), "step": self.step,
-                "model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "rng": {"torch": torch.get_rng_state(), "sampler": self.sampler.bit_generator.state},
-                "versions": _versions()}
-
-    def save(self, path: str | Path) -> None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".tmp-{path.name}")
-        with open(tmp, "wb") as f:
-            torch.save(self.state(), f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-
-    def restore(self, ck: dict, path: str | Path) -> None:
-        _load_weights(self.model, ck["model"], path)
-        self.optimizer.load_state_dict(ck["optimizer"])
-        self.step = int(ck["step"])
-        torch.set_rng_state(ck["rng"]["torch"])
-        self.sampler.bit_generator.state = ck["rng"]["sampler"]
-
-    def lr_at(self, step: int) -> float:
-        t = self.train_cfg
-        if step < t.warmup_steps:
-            return t.lr * (step + 1) / t.warmup_steps
-        frac = (step - t.warmup_steps) / max(1, t.steps - t.warmup_steps)
-        return t.lr * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, frac))))
-
-
-def _seed_all(seed: int) -> None:
-    torch.manual_seed(seed)
-    np.random.seed(seed)
 
 
 def _optimizer(model, t: C.TrainConfig):
@@ -159,24 +52,7 @@ def _optimizer(model, t: C.TrainConfig):
     return torch.optim.AdamW(params, lr=t.lr, weight_decay=t.weight_decay, betas=(0.9, 0.95))
 
 
-def _eval_subset(idx: np.ndarray, n: int) -> np.ndarray:
-    if len(idx) <= n:
-        return idx
-    return idx[np.linspace(0, len(idx) - 1, n).round().astype(int)]
-
-
-class _Log:
-    def __init__(self, out: Path, fresh: bool):
-        self.path = Path(str(out) + ".metrics.jsonl")
-        if fresh and self.path.exists():
-            self.path.unlink()
-
-    def write(self, rec: dict) -> None:
-        with open(self.path, "a") as f:
-            f.write(json.dumps(rec) + "\n")
-
-
-def _loop(ws: Workspace, out: Path, step_fn, eval_fn, n_train: int, progress: bool, log: _Log) -> dict:
+def _loop(ws: Workspace, out: Path, step_fn, eval_fn, n_train: int, progress: bool, log: MetricsLog) -> dict:
     t = ws.train_cfg
     bar = None
     if progress:
@@ -246,7 +122,7 @@ def train_tactile_ae(data: str | Path, out: str | Path, model_cfg: C.TactileAECo
     out = Path(out)
     if train_cfg.num_threads:
         torch.set_num_threads(train_cfg.num_threads)
-    _seed_all(train_cfg.seed)
+    seed_all(train_cfg.seed)
     frames = CMPFrames(data, C.CMPConfig(tactile=model_cfg), with_images=False)
     tr, va = split_episodes(frames.episode, val_fraction, train_cfg.seed)
     va = va if len(va) else tr
@@ -254,7 +130,7 @@ def train_tactile_ae(data: str | Path, out: str | Path, model_cfg: C.TactileAECo
     run = {"data": str(data), "train_frames": int(len(tr)), "val_frames": int(len(va)),
            "tactile_source_hw": list(frames.source_hw), "sensor_model": corpus_sensor_model(data)}
     ws = _start("tactile-ae", out, model_cfg, train_cfg, run, model, fresh)
-    ev = _eval_subset(va, train_cfg.eval_frames)
+    ev = eval_subset(va, train_cfg.eval_frames)
 
     def tactile(idx):
         idx = torch.as_tensor(idx)
@@ -285,7 +161,7 @@ def train_tactile_ae(data: str | Path, out: str | Path, model_cfg: C.TactileAECo
             res.update(codes_used=u["used"], perplexity=u["perplexity"])
         return res
 
-    return _loop(ws, out, step_fn, eval_fn, len(tr), progress, _Log(out, fresh or ws.step == 0))
+    return _loop(ws, out, step_fn, eval_fn, len(tr), progress, MetricsLog(out, fresh or ws.step == 0))
 
 
 def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_cfg: C.TrainConfig,
@@ -306,7 +182,7 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
     out = Path(out)
     if train_cfg.num_threads:
         torch.set_num_threads(train_cfg.num_threads)
-    _seed_all(train_cfg.seed)
+    seed_all(train_cfg.seed)
     freeze_ae, init_state, source_hw = False, None, None
     if init is not None:
         ck = load_checkpoint(init, "cmp")
@@ -329,14 +205,14 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
     va = va if len(va) else tr
     model = CrossModalPredictor(model_cfg, ae=ae, freeze_ae=freeze_ae)
     if init_state is not None:
-        _load_weights(model, init_state, init)
+        load_weights(model, init_state, init)
     run = {"data": str(data), "tactile_ae": None if tactile_ae is None else str(tactile_ae),
            "init": None if init is None else str(init), "freeze_ae": freeze_ae,
            "train_frames": int(len(tr)), "val_frames": int(len(va)), "episodes": episodes,
            "tactile_source_hw": list(frames.source_hw), "contact_source": frames.contact_source,
            "sensor_model": corpus_sensor_model(data)}
     ws = _start("cmp", out, model_cfg, train_cfg, run, model, fresh)
-    ev = _eval_subset(va, train_cfg.eval_frames)
+    ev = eval_subset(va, train_cfg.eval_frames)
 
     def step_fn(i):
         b = frames.batch(tr[i])
@@ -347,4 +223,4 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
     def eval_fn():
         return summarize(run_cmp(model, frames, ev, var_weight=train_cfg.var_weight), model)
 
-    return _loop(ws, out, step_fn, eval_fn, len(tr), progress, _Log(out, fresh or ws.step == 0))
+    return _loop(ws, out, step_fn, eval_fn, len(tr), progress, MetricsLog(out, fresh or ws.step == 0))

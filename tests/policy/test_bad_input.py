@@ -7,7 +7,7 @@ import sys
 import pytest
 import torch
 
-from policy.pretrain.trainer import CheckpointError, load_checkpoint
+from policy.common.checkpoint import CheckpointError, load_checkpoint
 
 
 def _bad(tmp_path, kind):

@@ -245,7 +245,8 @@ def test_frozen_touch_models_refuse_a_corpus_of_another_sensor_model(factory, tm
     # on another's, would read out-of-distribution touch without anything saying so.
     import shutil
 
-    from policy.pretrain.trainer import CheckpointError, load_checkpoint, train_cmp
+    from policy.common.checkpoint import CheckpointError, load_checkpoint
+    from policy.pretrain.trainer import train_cmp
     from policy.pretrain import config as C
     from tacsim.gelsight.config import sensor_model_id
     root, cmp, ae = factory

@@ -5,12 +5,13 @@ import pytest
 import torch
 
 import policy
+from policy.common.checkpoint import CheckpointError, load_checkpoint
 from policy.family import config as PC
 from policy.family.data import PolicyData
 from policy.family.trainer import MissingCheckpointError, PolicyWorkspace, load_frozen, train_policy
 from policy.pretrain.data import StreamMismatchError
 from policy.pretrain.synthetic import make_synthetic_corpus
-from policy.pretrain.trainer import CheckpointError, load_checkpoint, load_cmp
+from policy.pretrain.trainer import load_cmp
 from tests.policy.family.corpora import feature_cache, smoke_train, syn, wrist_config  # noqa: F401
 
 

@@ -5,10 +5,10 @@ import json
 import pytest
 import torch
 
+from policy.common.checkpoint import CheckpointError, load_checkpoint
 from policy.pretrain import config as C
 from policy.pretrain.data import CMPFrames, StreamMismatchError
-from policy.pretrain.trainer import (CheckpointError, load_checkpoint, load_cmp, load_tactile_ae, train_cmp,
-                                     train_tactile_ae)
+from policy.pretrain.trainer import load_cmp, load_tactile_ae, train_cmp, train_tactile_ae
 
 
 def _weights(path):
@@ -88,7 +88,7 @@ def test_fine_tune_starts_from_the_pretrained_weights(corpus, smoke_cmp_cfg, smo
     fine-tune checkpoint holds exactly the pre-trained parameters, which differ from the fresh init the
     same seed gives; after 2 steps it has moved away from them.
 
-    Injected bug (scripts/mutants.py finetune-skips-pretrained-weights): `_load_weights(model,
+    Injected bug (scripts/mutants.py finetune-skips-pretrained-weights): `load_weights(model,
     init_state, init)` skipped in train_cmp, so "pre-trained" silently becomes "from scratch". The
     earlier check (config, step count, episode list) passed with it; this test fails at its first
     assertion (the step-0 fine-tune weights are the fresh init, not the pre-trained ones)."""
