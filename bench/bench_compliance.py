@@ -34,33 +34,18 @@ Holding (`--only holding`): how steady a held part's imprint is under each mode 
 fix of 2026-12-20 the feedback's fluctuated, docs/sensor.md "Gel mechanics"). Over an expert episode's free-space steps
 (approach and pre-contact: the part held, touching nothing else), per mode: the sensor's reported
 normal force (mean, sd), the part's rotation and slip in the hand since the first such step,
-PyBullet's contact point counts on the gel and the stiffness range.
+PyBullet's contact point counts on the gel and the stiffness range (tasks.held_part.held_part_trace).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 
 import numpy as np
 
-from tacsim.gelsight.config import resolve_sensor_config
-
-
-def _sensor(compliance: str):
-    cfg = resolve_sensor_config()
-    return cfg.replace(gel=dataclasses.replace(cfg.gel, compliance=compliance))
-
-
-def mode_env(task: str, compliance: str, tactile_scale: float = 0.25):
-    """A TacsimEnv of `task` with the shipped sensor (calibrated optics) in compliance mode `compliance`,
-    touch on, cameras off; the sensor is handed to the env as a config object (its EnvConfig.sensor stays
-    None, the shipped YAML it was derived from). (bench/compare_gels.py builds its envs here too.)"""
-    from tasks.env import EnvConfig, TacsimEnv
-    return TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale),
-                     sensor_config=_sensor(compliance))
+from tasks.held_part import compliance_env, held_part_trace, sensor_with_compliance
 
 
 def press_rows(compliance: str) -> list[dict]:
@@ -68,7 +53,8 @@ def press_rows(compliance: str) -> list[dict]:
     rows = []
     for indenter in ("sphere", "edge", "cylinder", "cube"):
         for depth in (0.5, 1.0, 2.0):
-            r = run_press(PressConfig(indenter=indenter, radius_mm=4.0, depth_mm=depth, sensor=_sensor(compliance)))
+            r = run_press(PressConfig(indenter=indenter, radius_mm=4.0, depth_mm=depth,
+                                      sensor=sensor_with_compliance(compliance)))
             rows.append({"indenter": indenter, "depth_mm": depth, "measured_depth_mm": r.measured_depth_mm,
                          "model_n": r.frame.normal_force_n, "engine_n": r.engine_normal_force_n,
                          "ratio": r.engine_normal_force_n / max(r.frame.normal_force_n, 1e-9),
@@ -81,7 +67,7 @@ def press_rows(compliance: str) -> list[dict]:
 def grasp_episode(task: str, seed: int, compliance: str, tactile_scale: float = 0.25) -> dict:
     """One expert episode; per contact frame the engine's and the model's normal force on the gel."""
     from tasks.base import MAX_STEPS
-    env = mode_env(task, compliance, tactile_scale)
+    env = compliance_env(task, compliance, tactile_scale)
     sensor = env.robot.sensor
     t = time.perf_counter()
     obs, info = env.reset(seed=seed)
@@ -105,37 +91,6 @@ def grasp_episode(task: str, seed: int, compliance: str, tactile_scale: float = 
             "points_range": [int(min(points)), int(max(points))] if points else None,
             "wall_s": time.perf_counter() - t,
             "trace": {"model_n": model, "engine_n": engine, "stiffness_n_per_m": stiff}}
-
-
-def held_part_trace(task: str, seed: int, compliance: str) -> dict:
-    """The task's expert holding its part before the part meets the world (phases approach and
-    pre-contact), touch at quarter size: per step the reported normal force, PyBullet's force,
-    points and stiffness on the gel, and how far the part turned (deg) and slipped (mm) in the hand
-    since the first step. (tests/tacsim/gelsight/test_mechanics.py reads it too.)"""
-    from tasks.base import MAX_STEPS
-    env = mode_env(task, compliance)
-    out = {k: [] for k in ("model_n", "engine_n", "points", "stiffness_n_per_m", "turn_deg", "slip_mm")}
-    try:
-        sensor = env.robot.sensor
-        obs, info = env.reset(seed=seed)
-        expert, first = env.expert(), None
-        for _ in range(MAX_STEPS[env.env_id]):
-            obs, _, term, trunc, info = env.step(expert.act(obs, info))
-            if info["phase"] not in ("approach", "pre-contact") or term or trunc:
-                break
-            rel = env.robot.tcp_pose().inv() * env.task.part_pose()
-            first = rel if first is None else first
-            d = first.inv() * rel
-            out["model_n"].append(info["tactile_normal_force_n"])
-            out["engine_n"].append(sensor.engine_normal_force_n)
-            out["points"].append(len(sensor.contacts()))
-            out["stiffness_n_per_m"].append(sensor.contact_stiffness_n_per_m)
-            out["turn_deg"].append(float(np.degrees(np.linalg.norm(d.rotation.as_rotvec()))))
-            out["slip_mm"].append(float(np.linalg.norm(d.p) * 1000.0))
-        out["task"] = env.env_id
-    finally:
-        env.close()
-    return out
 
 
 def holding(task: str, seed: int, compliance: str) -> dict:

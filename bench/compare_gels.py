@@ -19,10 +19,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def episode(task: str, seed: int, compliance: str) -> list[dict]:
-    from bench.bench_compliance import mode_env
     from tasks.base import MAX_STEPS
+    from tasks.held_part import compliance_env
 
-    env = mode_env(task, compliance)
+    env = compliance_env(task, compliance)
     try:
         obs, info = env.reset(seed=seed)
         expert, rows = env.expert(), []

@@ -1,0 +1,18 @@
+"""experiments.run_details: the readings bench/cpu_run_details.py prints, on a folder the fakes ran."""
+
+from experiments import paper, run_details, runner
+from tests.experiments import fakes
+
+
+def test_table1_per_seed_and_stage_times_read_the_finished_stages(tmp_path):
+    out = tmp_path / "exp"
+    runner.run("table1", "smoke", out, progress=False, functions=fakes.FUNCTIONS, log=lambda *_: None)
+    rows = run_details.table1_per_seed(out)
+    assert rows[0].startswith("Table I per seed (0)")
+    assert rows[1] == "| Method | " + " | ".join(c.name for c in paper.TABLE1.cells) + " | Avg per seed |"
+    assert [r.split("`")[1] for r in rows[3:]] == list(paper.TABLE1.methods)
+    assert all("-" not in r.split("|")[2] for r in rows[3:])  # every cell done: counts, not dashes
+    times = run_details.stage_times(out, seed=0)
+    assert times[-1].startswith("all: ") and any(t.startswith("eval: ") for t in times)
+    evals = list(run_details.nominal_evaluations(out, ["vla"]))
+    assert evals and all(m == "vla" and s == 0 for m, s, _ in evals)
