@@ -201,7 +201,7 @@ def seed_union(*seeds) -> tuple[int, ...]:
 def plan(names, cfg: ExperimentConfig, seeds, versions: dict | None = None) -> list[Stage]:
     """The stages of experiments `names` in run order; `seeds` (a count or the seeds, see seed_list)
     for all of them, or a dict of it by experiment; `versions`: the stage code versions to key them by
-    (a folder's recorded ones, `runner.folder_versions`), default this code's."""
+    (a folder's recorded ones, `folder.folder_versions`), default this code's."""
     pl = Planner(cfg, versions)
     for n in ([names] if isinstance(names, str) else names):
         pl.add(n, seeds[n] if isinstance(seeds, dict) else seeds)
