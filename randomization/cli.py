@@ -42,6 +42,10 @@ def register(sub) -> None:
                    help="do not store the touch record (per frame, what the sensor's optics were given: the "
                         "indentation, shear, twist, forces; docs/factory.md), which lets a corpus be re-touched "
                         "without simulating it again; on by default (3-10 kB per frame in contact, ~3-9 %% of a corpus)")
+    g.add_argument("--no-pose-record", dest="pose_record", action="store_false",
+                   help="do not store the pose record (per frame, every rendered link's and camera's pose; "
+                        "docs/factory.md), which lets `tacsim dataset rerender` render the cameras again without "
+                        "simulating; on by default (~0.3 kB a frame)")
     g.add_argument("--placement-scale", type=float, default=1.0,
                    help="spread of the tasks' initial placements (target pose, hand start) relative to their own "
                         "ranges, in [0, 1]; the grasp offsets still vary")
@@ -49,7 +53,7 @@ def register(sub) -> None:
                    help="dataset folder: new, empty, or this command's earlier folder (resumed)")
     g.set_defaults(func=run_generate)
 
-    d = sub.add_parser("dataset", help="validate, inspect, merge, upgrade, re-touch or view a dataset")
+    d = sub.add_parser("dataset", help="validate, inspect, merge, upgrade, re-touch, re-render or view a dataset")
     dsub = d.add_subparsers(dest="dataset_command", metavar="VERB", required=True)
     v = dsub.add_parser("validate", help="check structure, counts, timestamps and hashes")
     v.add_argument("dir")
@@ -87,6 +91,22 @@ def register(sub) -> None:
     r.add_argument("--variants", type=int, default=1, help="re-touched copies per source episode (needs --dr tactile)")
     r.add_argument("--workers", type=int, default=1)
     r.set_defaults(func=run_retouch)
+    rr = dsub.add_parser("rerender", help="a corpus's cameras rendered again from its pose record with new visual "
+                                          "draws, another size or other views, without simulating it",
+                         description="Re-render SRC into a new dataset --out DST: its camera streams rendered again "
+                                     "from SRC's pose record (no physics); every other stream carried over. "
+                                     "Resumable; with the source's own visual draws and size it reproduces SRC's "
+                                     "cameras exactly (docs/factory.md).")
+    rr.add_argument("src", metavar="SRC", help="a dataset `tacsim generate` made (with its pose record)")
+    rr.add_argument("--out", required=True, help="the new dataset: a new or empty folder, or this command's earlier one")
+    rr.add_argument("--dr", default=None, help="visual: new visual draws (default: each episode keeps its own)")
+    rr.add_argument("--spec", default=None, help="the visual draws' ranges: a preset or YAML (its visual part)")
+    rr.add_argument("--seed", type=int, default=None, help="the draws' seed (default: the source's)")
+    rr.add_argument("--camera-size", type=int, default=None, help="camera size, square pixels (default: the source's)")
+    rr.add_argument("--views", default=None, help="camera views to render, a comma list of base, side, wrist "
+                                                   "(default: the source's)")
+    rr.add_argument("--workers", type=int, default=1)
+    rr.set_defaults(func=run_rerender)
     w = dsub.add_parser("view", help="one episode's streams side by side, as MP4 or a PNG contact sheet")
     w.add_argument("dir")
     w.add_argument("--episode", type=int, required=True, help="episode index (`dataset info` lists them)")
@@ -125,7 +145,8 @@ def run_generate(args) -> int:
                          tactile_scale=args.tactile_scale, tactile_compression=args.tactile_compression,
                          max_steps=args.max_steps, max_draws=args.max_draws, keep_failures=args.keep_failures,
                          cmp_views=tuple(v.strip() for v in args.views.split(",") if v.strip()), sensor=args.sensor,
-                         placement_scale=args.placement_scale, touch_record=args.touch_record)
+                         placement_scale=args.placement_scale, touch_record=args.touch_record,
+                         pose_record=args.pose_record)
     summary = generate(cfg)
     print(json.dumps(summary))
     return 0
@@ -180,6 +201,22 @@ def run_retouch(args) -> int:
                         dr_tactile=bool(groups), spec=load_spec(args.spec) if args.spec else RandomizationSpec(),
                         seed=args.seed, variants=args.variants, workers=args.workers)
     print(json.dumps(retouch(cfg)))
+    return 0
+
+
+def run_rerender(args) -> int:
+    from randomization.rerender import RerenderConfig, rerender
+    from randomization.specs import RandomizationSpec, load_spec
+    groups = [g.strip() for g in (args.dr or "").split(",") if g.strip()]
+    if any(g != "visual" for g in groups):
+        raise ValueError(f"--dr: a rerender draws only visual randomization, got {args.dr!r}")
+    if args.spec and not groups:
+        raise ValueError("--spec sets the ranges of new visual draws: give it with --dr visual")
+    views = None if args.views is None else tuple(v.strip() for v in args.views.split(",") if v.strip())
+    cfg = RerenderConfig(src=args.src, out=args.out, dr_visual=bool(groups),
+                         spec=load_spec(args.spec) if args.spec else RandomizationSpec(), seed=args.seed,
+                         camera_size=args.camera_size, views=views, workers=args.workers)
+    print(json.dumps(rerender(cfg)))
     return 0
 
 

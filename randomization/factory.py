@@ -59,6 +59,9 @@ class GenerateConfig:
     # Store the touch record (randomization.dataset.touch_record): per frame, every input the sensor's
     # optics and markers got after the depth render, so the corpus can be re-touched (issue 32).
     touch_record: bool = True
+    # Store the pose record (randomization.dataset.pose_record): per frame, every drawing entity's and view
+    # camera's pose (with visibilities and free colours), so the cameras can be re-rendered (issue 32).
+    pose_record: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", tuple(self.tasks))
@@ -226,16 +229,22 @@ def shard_versions(sensor=None) -> dict:
             "sensor_model": sensor_model_id(sensor)}
 
 
-def make_env(cfg: GenerateConfig, task: str):
+def task_options(task: str, dr: tuple[str, ...], placement_scale: float = 1.0) -> dict:
+    """The task options a command's env is built with (its scene: `dataset rerender` rebuilds it)."""
     import tasks  # noqa: F401  (registers the ids)
     from tasks.base import TASKS
-    from tasks.env import TacsimEnv
     # Tasks that can vary their clearance load their counterpart's clearance levels only when the
     # physics group is drawn (the parked copies cost a little per physics step).
-    kw = {"clearance_levels": True} if "physics" in cfg.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
-    if cfg.placement_scale != 1.0:
-        kw["placement_scale"] = cfg.placement_scale
-    return TacsimEnv(task, cfg.env_config(), sensor_config=cfg.sensor_config(), **kw)
+    kw = {"clearance_levels": True} if "physics" in dr and getattr(TASKS[task], "supports_clearance", False) else {}
+    if placement_scale != 1.0:
+        kw["placement_scale"] = placement_scale
+    return kw
+
+
+def make_env(cfg: GenerateConfig, task: str):
+    from tasks.env import TacsimEnv
+    return TacsimEnv(task, cfg.env_config(), sensor_config=cfg.sensor_config(),
+                     **task_options(task, cfg.spec.dr, cfg.placement_scale))
 
 
 def episode_sensor_config(cfg: GenerateConfig, draw_values: dict):
@@ -262,9 +271,12 @@ def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
     return {"randomization": draw.values}, applied
 
 
-def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_randomizer=None):
-    """One expert episode. Returns (EpisodeRecord or None, summary dict)."""
-    from randomization.dataset import touch_record
+def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_randomizer=None, scene_recorder=None):
+    """One expert episode. Returns (EpisodeRecord or None, summary dict).
+
+    scene_recorder: the env's tacsim.scene_record.SceneRecorder for the pose record (made here when
+    cfg.pose_record and none is given)."""
+    from randomization.dataset import pose_record, touch_record
     from randomization.scene_dr import SceneRandomizer
     from tasks.base import MAX_STEPS
     from tasks.env import CONTROLLER_TARGET
@@ -284,10 +296,16 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     prev = np.zeros(7, np.float32)
     touching = []
     touch = [] if cfg.touch_record and env.robot.sensor is not None else None
+    scene = [] if cfg.pose_record and env.world.scene is not None else None
+    if scene is not None and scene_recorder is None:
+        from tacsim.scene_record import SceneRecorder
+        scene_recorder = SceneRecorder(env.world, env.cameras)
 
     def record(obs, info, action, prev):
         if touch is not None:  # what the sensor's optics were given for this observation, as stored
             touch.append(touch_record.encode(env.touch_record))
+        if scene is not None:  # what this observation's cameras were shown (poses mirrored by _observe)
+            scene.append(scene_recorder.capture())
         rec["observation.state"].append(obs["observation.state"])
         # The target before `action` is applied, as the env observed it: frame t+1's is where frame t's
         # action moved it (up to the controller's clamp), and minus the state it is the preload.
@@ -336,8 +354,9 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
             "steps": summary["steps"]}
     if not success:
         meta["failure"] = summary["failure"]  # --keep-failures: stored, flagged
+    poses = None if scene is None else pose_record.PoseTrack(scene_recorder.layout, np.stack(scene))
     return EpisodeRecord(plan.first_global_episode + ep - plan.episodes[0], plan.task_index,
-                         env.task.instruction, frames, meta, draw_index=ep, touch=touch), summary
+                         env.task.instruction, frames, meta, draw_index=ep, touch=touch, poses=poses), summary
 
 
 def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
@@ -351,8 +370,12 @@ def run_shard(cfg_dict: dict, plan_dict: dict) -> dict:
     try:
         records, summaries = [], []
         randomizer = SceneRandomizer(env)
+        recorder = None
+        if cfg.pose_record and env.world.scene is not None:
+            from tacsim.scene_record import SceneRecorder
+            recorder = SceneRecorder(env.world, env.cameras)
         for ep in plan.episodes:
-            rec, s = run_episode(env, cfg, plan, ep, randomizer)
+            rec, s = run_episode(env, cfg, plan, ep, randomizer, recorder)
             summaries.append(s)
             if rec is not None:
                 records.append(rec)
@@ -382,7 +405,8 @@ def config_from_dict(d: dict) -> GenerateConfig:
 # as 1, tested), so a run started one way resumes another.
 NOT_IDENTITY = ("out", "workers", "backend", "max_draws")
 # Fields added to GenerateConfig after datasets were written: a stored config without them had these values.
-ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None, "placement_scale": 1.0, "touch_record": False}
+ADDED_FIELDS = {"keep_failures": False, "max_draws": None, "sensor": None, "placement_scale": 1.0, "touch_record": False,
+                "pose_record": False}
 
 
 def _identity(config: dict) -> dict:

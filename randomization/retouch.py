@@ -181,7 +181,8 @@ def _features(manifest: dict) -> list[layout.Feature]:
 
 
 def _source_episodes(src: Path, m: dict):
-    """(episodes table rows, frame arrays per episode, touch records per episode) of one source shard."""
+    """(episodes table rows, frame arrays per episode, touch records per episode or None when the shard has
+    no touch record) of one source shard."""
     from randomization.dataset.touch_record import read_records
     data = pq.read_table(src / layout.data_path(m["shard"]))
     eps = pq.read_table(src / layout.episodes_path(m["shard"])).to_pylist()
@@ -194,18 +195,19 @@ def _source_episodes(src: Path, m: dict):
         flat = col.combine_chunks().flatten().to_numpy() if f["shape"] != [1] else col.to_numpy()
         cols[k] = flat.reshape(data.num_rows, *f["shape"]) if f["shape"] != [1] else flat.reshape(-1, 1)
     # The camera streams are copied file by file (retouch_shard), not decoded.
-    records = read_records(src / m["touch_record"]["path"])
+    records = read_records(src / m["touch_record"]["path"]) if m.get("touch_record") else None
     out = []
     for row in eps:
         lo, hi = row["dataset_from_index"] - m["index_offset"], row["dataset_to_index"] - m["index_offset"]
         frames = {k: v[lo:hi] for k, v in cols.items()}
-        out.append((row, frames, records[lo:hi]))
+        out.append((row, frames, None if records is None else records[lo:hi]))
     return out
 
 
 def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) -> dict:
     """Re-touch variant `variant` of one source shard into destination shard `dst_shard` (any process)."""
     from randomization.dataset import touch_record
+    from randomization.dataset.pose_record import PoseTrack, read_states
     from randomization.factory import shard_versions
     from randomization.sensor_dr import randomized_sensor_config
     from tacsim.gelsight.config import sensor_model_id
@@ -219,8 +221,11 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
     m = next(x for x in list_manifests(src) if x["shard"] == src_shard)
     features = _features(m)
     listed = {e["episode_index"]: e for e in m["episodes"]}
+    # The pose record travels with the cameras it can re-render (randomization.rerender).
+    poses = read_states(src / m["pose_record"]["path"]) if m.get("pose_record") else None
     records = []
     for row, frames, touch in _source_episodes(src, m):
+        lo, hi = row["dataset_from_index"] - m["index_offset"], row["dataset_to_index"] - m["index_offset"]
         meta = json.loads(row["meta/json"])
         draw = tactile_draw(cfg, info, m["task"], row["draw_index"], variant, meta.get("draw", {}))
         const = build_constants(randomized_sensor_config(base, draw))
@@ -233,7 +238,8 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
         # Provisional numbers, unique and in the source's order; finalize makes them 0..N-1.
         records.append(EpisodeRecord(row["episode_index"] * cfg.variants + variant,
                                      listed[row["episode_index"]]["task_index"], row["tasks"][0], frames, meta,
-                                     draw_index=row.get("draw_index"), touch=[touch_record.encode(r) for r in touch]))
+                                     draw_index=row.get("draw_index"), touch=[touch_record.encode(r) for r in touch],
+                                     poses=None if poses is None else PoseTrack(poses[0], poses[1][lo:hi])))
     gen = info["tacsim_generate"]
     extra = {k: m[k] for k in ("task", "task_index", "seeds") if k in m}
     # The shard's episodes in the source's order: its camera files hold exactly their frames.
@@ -315,7 +321,8 @@ def retouch(cfg: RetouchConfig, progress: bool = True) -> dict:
                 on_result(retouch_shard(*j))
     finally:
         bar.close()
-    finalized = finalize(out, {"tacsim_generate": info["tacsim_generate"], "tacsim_retouch": cfg.to_dict(),
+    carried = {k: info[k] for k in ("tacsim_rerender", "rerendered_from") if k in info}  # a re-rendered source's
+    finalized = finalize(out, {"tacsim_generate": info["tacsim_generate"], **carried, "tacsim_retouch": cfg.to_dict(),
                                "retouched_from": cfg.src,
                                "tacsim_sensor": {"id": sensor_model_id(sensor), "config": sensor.to_dict()}})
     problems = validate(out)

@@ -79,15 +79,19 @@ class SceneRandomizer:
                         part.material.base_color = list(colors[i])
                     i += 1
 
+    def camera_pose(self, name: str, v) -> Pose:
+        """Camera `name`'s pose under the visual draw `v` (None: nominal): a world pose, or for a mounted
+        camera its pose on the link."""
+        nominal = self.cameras[name]
+        if not v:
+            return nominal
+        shift = np.asarray(v["camera_shift_axis"]) * v["camera_position_jitter_mm"] / 1000.0
+        rot = Rotation.from_rotvec(np.asarray(v["camera_rotation_axis"]) * np.radians(v["camera_rotation_jitter_deg"]))
+        return Pose.from_rotation(nominal.p + shift, rot * nominal.rotation)
+
     def _set_cameras(self, v) -> None:
         for name, cam in self.env.cameras.items():
-            nominal = self.cameras[name]
-            if v is None:
-                pose = nominal
-            else:
-                shift = np.asarray(v["camera_shift_axis"]) * v["camera_position_jitter_mm"] / 1000.0
-                rot = Rotation.from_rotvec(np.asarray(v["camera_rotation_axis"]) * np.radians(v["camera_rotation_jitter_deg"]))
-                pose = Pose.from_rotation(nominal.p + shift, rot * nominal.rotation)
+            pose = self.camera_pose(name, v)
             if cam.mount is not None:
                 cam.mount = (cam.mount[0], cam.mount[1], pose)
             else:

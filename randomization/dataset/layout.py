@@ -11,6 +11,8 @@
     videos/<key>/chunk-CCC/file-FFF.mp4          the shard's episodes back to back
     record/chunk-CCC/file-FFF.parquet            tacsim: the touch record, one row per frame (what the
                                                  optics were given; touch_record.py), not a LeRobot feature
+    record/poses/chunk-CCC/file-FFF.parquet      tacsim: the pose record, one row per frame (what the
+                                                 cameras were shown; pose_record.py), not a LeRobot feature
 
 A shard is the unit of work and of crash safety; shard s is file s % 1000 of chunk s // 1000.
 Every video is lossless RGB H.264 (libx264rgb, crf 0, the preset by ``GenerateConfig.tactile_compression``):
@@ -41,6 +43,8 @@ EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.par
 MANIFEST_PATH = "meta/manifests/shard-{shard:06d}.json"
 # tacsim's touch record (issue 32; randomization.dataset.touch_record): not a LeRobot feature.
 RECORD_PATH = "record/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+# tacsim's pose record (issue 32; randomization.dataset.pose_record): not a LeRobot feature.
+POSE_RECORD_PATH = "record/poses/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 TACTILE_VIDEO_KEY = "observation.tactile.image"  # lossless in every tacsim dataset, old or new
 # tacsim's own dataset format marker (meta/info.json "tacsim_format"; absent means 1). 2: LeRobot-loadable
 # metadata (video axis names, flat 2-D features, per-channel video stats, tasks.parquet's index, int fps).
@@ -72,6 +76,11 @@ def episodes_path(shard: int) -> str:
 def record_path(shard: int) -> str:
     c, f = shard_location(shard)
     return RECORD_PATH.format(chunk_index=c, file_index=f)
+
+
+def pose_record_path(shard: int) -> str:
+    c, f = shard_location(shard)
+    return POSE_RECORD_PATH.format(chunk_index=c, file_index=f)
 
 
 def manifest_path(shard: int) -> str:

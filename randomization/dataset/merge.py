@@ -97,6 +97,12 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
                     shutil.copyfile(d / m["touch_record"]["path"], dst)
                     rels.append(layout.record_path(shard_out))
                     new["touch_record"] = dict(m["touch_record"], path=layout.record_path(shard_out))
+                if m.get("pose_record"):  # the same: one row per frame, in the frames' order
+                    dst = out / layout.pose_record_path(shard_out)
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(d / m["pose_record"]["path"], dst)
+                    rels.append(layout.pose_record_path(shard_out))
+                    new["pose_record"] = dict(m["pose_record"], path=layout.pose_record_path(shard_out))
             new["episodes"] = [dict(e, episode_index=e["episode_index"] + ep_offset,
                                     task_index=remap_task[e["task_index"]]) for e in m["episodes"]]
             new["files"] = [file_entry(out, r) for r in rels]

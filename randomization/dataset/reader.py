@@ -48,6 +48,8 @@ class DatasetReader:
         self._cols = {k: self._column(k) for k in (*layout.INDEX_COLUMNS, *self.numeric_keys)}
         # shard -> its touch record file (touch_record.py), for the shards that have one
         self._touch = {m["shard"]: self.root / m["touch_record"]["path"] for m in manifests if m.get("touch_record")}
+        # shard -> its pose record file (pose_record.py), for the shards that have one
+        self._poses = {m["shard"]: self.root / m["pose_record"]["path"] for m in manifests if m.get("pose_record")}
         self.episodes = {}
         for m in manifests:
             e = pq.read_table(self.root / layout.episodes_path(m["shard"])).to_pylist()
@@ -123,6 +125,32 @@ class DatasetReader:
                                    "`tacsim generate` to record it")
         records = read_records(self._touch[shard])
         return [records[r] for r in self._row[rows]]
+
+
+    @property
+    def has_pose_record(self) -> bool:
+        """Every shard with frames stores the pose record (what the cameras were shown)."""
+        return len(self) > 0 and set(self._poses) == set(int(x) for x in np.unique(self._shard))
+
+    def pose_track(self, episode_index: int):
+        """The episode's scene states (a pose_record.PoseTrack: layout, one float32 state per frame).
+
+        Raises:
+            KeyError: no such episode.
+            PoseRecordError: its shard stores no pose record (a corpus made before it was recorded or with
+                --no-pose-record) or a malformed one.
+        """
+        from randomization.dataset.pose_record import PoseRecordError, PoseTrack, read_states
+        rows = self.episode_frames(episode_index)
+        if len(rows) == 0:
+            raise KeyError(f"no episode {episode_index} in {self.root}")
+        shard = int(self._shard[rows[0]])
+        if shard not in self._poses:
+            raise PoseRecordError(f"{self.root}: episode {episode_index} (shard {shard}) has no pose record: the "
+                                  "dataset was made before it was recorded or with --no-pose-record; make it again "
+                                  "with `tacsim generate` to record it")
+        lay, states = read_states(self._poses[shard])
+        return PoseTrack(lay, states[self._row[rows]])
 
 
 class ActionChunkDataset:

@@ -105,6 +105,7 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
             if nf != n:
                 problems.append(f"{rel}: {nf} frames, the shard has {n}")
         problems += _touch_record_problems(root, m, fi)
+        problems += _pose_record_problems(root, m, fi)
         frames_total += m["frames"]
         episodes_total += len(m["episodes"])
         expected_index += n
@@ -122,6 +123,10 @@ def validate(root: str | Path, check_hash: bool = True) -> list[str]:
     if info.get("tacsim_touch_record") and any("touch_record" not in m for m in framed):
         lack = [m["shard"] for m in framed if "touch_record" not in m]
         problems.append(f"meta/info.json: declares a touch record but shard(s) {lack[:5]} have none (edited by hand?); "
+                        "re-run the command that made the dataset to rewrite its metadata")
+    if info.get("tacsim_pose_record") and any("pose_record" not in m for m in framed):
+        lack = [m["shard"] for m in framed if "pose_record" not in m]
+        problems.append(f"meta/info.json: declares a pose record but shard(s) {lack[:5]} have none (edited by hand?); "
                         "re-run the command that made the dataset to rewrite its metadata")
     for sub in ("data", "videos", "meta/episodes", "record"):
         for p in sorted((root / sub).rglob("*")) if (root / sub).is_dir() else []:
@@ -146,6 +151,27 @@ def _touch_record_problems(root: Path, m: dict, frame_index: np.ndarray) -> list
         fi = frame_indices(root / rel)
     except Exception as exc:
         return [f"{rel}: unreadable touch record ({exc})"]
+    if len(fi) != len(frame_index) or not np.array_equal(fi, frame_index):
+        return [f"{rel}: {len(fi)} rows whose frame_index does not follow the shard's {len(frame_index)} frames"]
+    return []
+
+
+def _pose_record_problems(root: Path, m: dict, frame_index: np.ndarray) -> list[str]:
+    """A shard's pose record (pose_record.py), when its manifest declares one: listed with the shard's files,
+    readable, one row per frame in the data's order."""
+    from randomization.dataset.pose_record import RECORD_FORMAT, frame_indices
+    pr = m.get("pose_record")
+    if not pr:
+        return []
+    rel = pr.get("path", layout.pose_record_path(m["shard"]))
+    if rel not in {f["path"] for f in m["files"]}:
+        return [f"{layout.manifest_path(m['shard'])}: declares a pose record {rel} it does not list with its files"]
+    if pr.get("format") != RECORD_FORMAT:
+        return [f"{rel}: pose record format {pr.get('format')!r}, this tacsim reads {RECORD_FORMAT}"]
+    try:
+        fi = frame_indices(root / rel)
+    except Exception as exc:
+        return [f"{rel}: unreadable pose record ({exc})"]
     if len(fi) != len(frame_index) or not np.array_equal(fi, frame_index):
         return [f"{rel}: {len(fi)} rows whose frame_index does not follow the shard's {len(frame_index)} frames"]
     return []

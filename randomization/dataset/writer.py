@@ -37,6 +37,9 @@ class EpisodeRecord:
     # Per frame, what the sensor's optics were given (tacsim.gelsight.record.TouchRecord, or its row as
     # touch_record.encode makes it): the shard's touch record (touch_record.py) when every episode has one.
     touch: list | None = None
+    # Per frame, what the cameras were shown (pose_record.PoseTrack: every drawing entity's and view camera's
+    # pose, visibilities, free colours): the shard's pose record (pose_record.py) when every episode has one.
+    poses: object | None = None
 
     @property
     def length(self) -> int:
@@ -118,7 +121,7 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
     chunk, file_index = layout.shard_location(shard)
     total = sum(e.length for e in episodes)
     lossless = {f.key: lossless_cameras or f.key == layout.TACTILE_VIDEO_KEY for f in features if f.is_video}
-    touch = None
+    touch = poses = None
     if episodes:
         # Frames: the provisional `index` is shard-local; finalize() makes it global.
         cols: dict[str, list] = {k: [] for k in layout.INDEX_COLUMNS}
@@ -193,6 +196,9 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
         touch = _write_touch_record(root, shard, episodes)
         if touch:
             rels.append(touch["path"])
+        poses = _write_pose_record(root, shard, episodes)
+        if poses:
+            rels.append(poses["path"])
     manifest = {
         "shard": shard, "fps": fps, "frames": total, "format": layout.TACSIM_FORMAT,
         "episodes": [{"episode_index": e.episode_index, "length": e.length, "task_index": e.task_index,
@@ -205,6 +211,7 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
         "files": [file_entry(root, r) for r in rels],
         "index_offset": 0,
         **({"touch_record": touch} if touch else {}),
+        **({"pose_record": poses} if poses else {}),
         **manifest_extra,
     }
     write_json_atomic(root / layout.manifest_path(shard), manifest)
@@ -227,6 +234,24 @@ def _write_touch_record(root: Path, shard: int, episodes: list[EpisodeRecord]) -
     touch_record.write_record(touch_record.record_table([e.touch for e in episodes]), _tmp(path))
     atomic_replace(_tmp(path), path)
     return {"format": touch_record.RECORD_FORMAT, "path": rel}
+
+
+def _write_pose_record(root: Path, shard: int, episodes: list[EpisodeRecord]) -> dict | None:
+    """The shard's pose record file when its episodes carry one (all or none of them); returns the
+    manifest's `pose_record` entry."""
+    from randomization.dataset import pose_record
+
+    have = [e.poses is not None for e in episodes]
+    if not any(have):
+        return None
+    if not all(have) or any(len(e.poses) != e.length for e in episodes):
+        raise ValueError("every episode of a shard needs one scene state per frame, or none has any")
+    rel = layout.pose_record_path(shard)
+    path = root / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pose_record.write_record(pose_record.record_table([e.poses for e in episodes]), _tmp(path))
+    atomic_replace(_tmp(path), path)
+    return {"format": pose_record.RECORD_FORMAT, "path": rel}
 
 
 def shard_is_complete(root: Path, shard: int, check_hash: bool = True) -> bool:
@@ -381,6 +406,7 @@ def finalize(root: Path, info_extra: dict | None = None, *, frames_untouched: bo
     # The touch record (touch_record.py) when every shard with frames has one.
     framed = [m for m in manifests if m["frames"]]
     touch = framed and all("touch_record" in m for m in framed)
+    poses = framed and all("pose_record" in m for m in framed)
     all_features = dict(features)
     for k, dt in (("timestamp", "float32"), ("frame_index", "int64"), ("episode_index", "int64"),
                   ("index", "int64"), ("task_index", "int64")):
@@ -396,6 +422,8 @@ def finalize(root: Path, info_extra: dict | None = None, *, frames_untouched: bo
         "shards": [m["shard"] for m in manifests],
         **({"tacsim_touch_record": {"format": framed[0]["touch_record"]["format"], "path": layout.RECORD_PATH}}
            if touch else {}),
+        **({"tacsim_pose_record": {"format": framed[0]["pose_record"]["format"], "path": layout.POSE_RECORD_PATH}}
+           if poses else {}),
         **(info_extra or {}),
     }
     write_json_atomic(root / "meta" / "stats.json", stats)

@@ -75,7 +75,7 @@ def test_no_touch_record_leaves_it_out_and_a_different_choice_is_another_command
     cfg = _config(tmp_path / "off", episodes=1, max_steps=3, touch_record=False)
     generate(cfg, progress=False)
     out = tmp_path / "off"
-    assert validate(out) == [] and not (out / "record").exists()
+    assert validate(out) == [] and not list((out / "record").glob("chunk-*"))  # (record/poses: the pose record)
     assert "tacsim_touch_record" not in json.loads((out / "meta" / "info.json").read_text())
     r = DatasetReader(out)
     assert not r.has_touch_record
