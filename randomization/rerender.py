@@ -265,7 +265,7 @@ def plan(cfg: RerenderConfig) -> list[tuple[int, int]]:
 
 def _claim(cfg: RerenderConfig) -> None:
     """The --out folder: new or empty (then marked as this command's), or this command's earlier one."""
-    from tacsim.outputs import check_out_dir
+    from assets.outputs import check_out_dir
     out = Path(cfg.out)
     marker = out / OWNER_MARKER
     if marker.is_file():
