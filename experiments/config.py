@@ -15,6 +15,7 @@ from typing import Any
 import yaml
 
 from experiments import paper
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE
 from tacsim.plain import to_plain
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -41,7 +42,7 @@ class CorpusConfig:
     mode: str = "full"
     perturb: tuple[str, ...] = ()
     dr: tuple[str, ...] = ()
-    camera_size: int = 96
+    camera_size: int = DEFAULT_CAMERA_SIZE
     tactile_scale: float = 1.0
     views: tuple[str, ...] = ("wrist",)   # cmp mode only
     max_steps: int | None = None

@@ -19,6 +19,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+
 VIEWS = ("base", "side", "wrist")
 
 
@@ -36,7 +38,7 @@ class ObsRequirements:
     """
 
     views: tuple[str, ...] = VIEWS
-    camera_size: int = 96
+    camera_size: int = DEFAULT_CAMERA_SIZE
     tactile: bool = False
     markers: bool = False
     tactile_scale: float = 1.0

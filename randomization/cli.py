@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+
 
 def register(sub) -> None:
     g = sub.add_parser("generate", help="generate a randomized visuo-tactile dataset (LeRobot v3 layout)")
@@ -24,7 +26,7 @@ def register(sub) -> None:
                    help="full: every stream; cmp: what CMP pre-training needs (wrist view, touch, state, ...)")
     g.add_argument("--views", default="wrist", help="cmp mode: camera views to keep (comma list)")
     g.add_argument("--shard-size", type=int, default=4, help="episodes per shard (the unit of crash safety)")
-    g.add_argument("--camera-size", type=int, default=96, help="RGB camera size (square, pixels)")
+    g.add_argument("--camera-size", type=int, default=DEFAULT_CAMERA_SIZE, help="RGB camera size (square, pixels)")
     g.add_argument("--tactile-scale", type=float, default=1.0, help="GelSight image size relative to 240x320")
     g.add_argument("--tactile-compression", choices=("fast", "small"), default="fast",
                    help="lossless video (touch, and the cameras): fast (x264 ultrafast, ~4x quicker to encode "

@@ -24,6 +24,7 @@ from randomization.dataset.video import LOSSLESS_PRESETS
 from randomization.dataset.writer import EpisodeRecord, clean_partial, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.sampling import draw_episode
 from randomization.specs import RandomizationSpec
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE
 
 MODES = ("full", "cmp")
 # The packages whose versions a shard manifest records (a resume refuses shards made with other ones).
@@ -43,7 +44,7 @@ class GenerateConfig:
     workers: int = 1
     backend: str = "local"
     shard_size: int = 4
-    camera_size: int = 96
+    camera_size: int = DEFAULT_CAMERA_SIZE
     tactile_scale: float = 1.0
     tactile_compression: str = "fast"
     cmp_views: tuple[str, ...] = ("wrist",)

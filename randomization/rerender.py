@@ -27,6 +27,7 @@ from assets.files import write_json_atomic
 from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.specs import RandomizationSpec
+from tacsim.camera_size import check_camera_size
 
 # Written first into a new output folder (as generate's and retouch's markers): the folder is rerender's
 # from then on, and a rerun with the same arguments resumes it.
@@ -72,9 +73,11 @@ class RerenderConfig:
             if len(set(views)) < len(views):
                 raise RerenderError(f"--views names a view twice ({','.join(views)}); name each once")
             object.__setattr__(self, "views", tuple(v for v in VIEWS if v in views))  # the factory's order
-        if self.camera_size is not None and (not isinstance(self.camera_size, int) or isinstance(self.camera_size, bool)
-                                             or not 8 <= self.camera_size <= 2048):
-            raise RerenderError(f"--camera-size must be an integer in [8, 2048] pixels, got {self.camera_size!r}")
+        if self.camera_size is not None:
+            try:
+                check_camera_size(self.camera_size, "--camera-size")
+            except ValueError as exc:
+                raise RerenderError(str(exc)) from None
         if not isinstance(self.workers, int) or self.workers < 1:
             raise RerenderError(f"--workers must be a positive integer, got {self.workers!r}")
         if self.seed is not None and (not isinstance(self.seed, int) or self.seed < 0):
@@ -129,6 +132,8 @@ def source_views(info: dict) -> tuple[str, ...]:
 def source_camera_size(info: dict) -> int:
     for v in source_views(info):
         return int(info["features"][IMAGE_PREFIX + v]["shape"][0])
+    # 96: generate's default when the source was made (corpora that do not record their size predate any
+    # other), a fact about those corpora, not today's DEFAULT_CAMERA_SIZE.
     return int(info["tacsim_generate"].get("camera_size", 96))
 
 

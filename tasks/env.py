@@ -13,6 +13,7 @@ from gymnasium import spaces
 
 from tasks import catalog  # noqa: F401  (registers the ids `make` resolves)
 from tasks.base import PHASES, TASKS, resolve_task, run_control_step
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.outcome import HOLD_STEPS
 
 IMAGE_KEYS = ("observation.images.base", "observation.images.side", "observation.images.wrist")
@@ -31,7 +32,8 @@ class EnvConfig:
     """Env settings (JSON-serialisable; units in names).
 
     Attributes:
-        camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels).
+        camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels; default
+            tacsim.camera_size.DEFAULT_CAMERA_SIZE, every command's default too; range checked there).
         cameras: render the RGB cameras (off: the image keys hold zeros).
         camera_views: which of base, side, wrist are rendered when cameras is on (the others hold
             zeros): a CMP corpus that keeps only the wrist view need not pay for the other two.
@@ -46,8 +48,8 @@ class EnvConfig:
             (``TacsimEnv(..., sensor_config=...)``); this path is then the record of where it came from.
     """
 
-    camera_height: int = 128
-    camera_width: int = 128
+    camera_height: int = DEFAULT_CAMERA_SIZE
+    camera_width: int = DEFAULT_CAMERA_SIZE
     cameras: bool = True
     camera_views: tuple = ("base", "side", "wrist")
     tactile: bool = True
@@ -60,9 +62,7 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         for k in ("camera_height", "camera_width"):
-            v = getattr(self, k)
-            if not isinstance(v, int) or isinstance(v, bool) or not 8 <= v <= 2048:
-                raise ValueError(f"EnvConfig.{k} must be an integer in [8, 2048] pixels, got {v!r}")
+            check_camera_size(getattr(self, k), f"EnvConfig.{k}")
         if not 0.05 <= self.tactile_scale <= 1.0:
             raise ValueError(f"EnvConfig.tactile_scale must be in [0.05, 1], got {self.tactile_scale!r}")
         if not 1 <= self.control_hz <= 100:

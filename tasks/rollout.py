@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.base import TWO_PHASE
 
 
@@ -19,7 +20,7 @@ class RolloutConfig:
     seed: int = 0
     expert: bool = True
     video: str | None = None
-    camera_size: int = 96          # the factory's default too, so a rollout shows what a dataset holds
+    camera_size: int = DEFAULT_CAMERA_SIZE  # the factory's default too, so a rollout shows what a dataset holds
     tactile_scale: float = 1.0
     cameras: bool | None = None   # None: on only when recording a video
     max_steps: int | None = None
@@ -34,10 +35,9 @@ class RolloutConfig:
         if self.max_steps is not None and self.max_steps < 1:
             raise ValueError(f"--max-steps must be positive, got {self.max_steps!r}")
         from tacsim.video import MIN_LOSSY_SIDE_PX
-        if not isinstance(self.camera_size, int) or self.camera_size < MIN_LOSSY_SIDE_PX:
-            # The env renders at this size; a video of smaller frames is not reproducible (see tacsim.video),
-            # and generate refuses the same sizes.
-            raise ValueError(f"--camera-size must be at least {MIN_LOSSY_SIDE_PX} px, got {self.camera_size!r}")
+        # The env renders at this size; a video of smaller frames is not reproducible (see tacsim.video), so a
+        # rollout, whose video is lossy, takes no less with or without --video (generate's lossless cameras may).
+        check_camera_size(self.camera_size, "--camera-size", floor=MIN_LOSSY_SIDE_PX)
 
 
 @dataclass

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -19,7 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=1)
     p.add_argument("--seed", type=int, default=0, help="first episode seed (episode i uses seed + i)")
     p.add_argument("--video", default=None, help="write an MP4: three cameras, tactile image, phase/force overlay")
-    p.add_argument("--camera-size", type=int, default=96,
+    p.add_argument("--camera-size", type=int, default=DEFAULT_CAMERA_SIZE,
                    help="RGB camera size in pixels (square; generate's default too)")
     p.add_argument("--tactile-scale", type=float, default=1.0, help="tactile image size relative to 240x320")
     p.add_argument("--cameras", action=argparse.BooleanOptionalAction, default=None,

@@ -46,11 +46,18 @@ def test_the_pinned_writer_is_the_one_used(tmp_path, monkeypatch):
 def test_rollout_and_generate_share_the_camera_size_default_and_its_floor():
     import pytest
 
+    from policy.interface import ObsRequirements
     from randomization.factory import GenerateConfig
+    from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+    from tasks.env import EnvConfig
     from tasks.rollout import RolloutConfig
-    assert RolloutConfig(task="PegInHole").camera_size == GenerateConfig(tasks=("x",), episodes=1, out="o").camera_size
-    with pytest.raises(ValueError, match="--camera-size must be at least 32 px"):
+    assert (RolloutConfig(task="PegInHole").camera_size == GenerateConfig(tasks=("x",), episodes=1, out="o").camera_size
+            == ObsRequirements().camera_size == EnvConfig().camera_height == EnvConfig().camera_width
+            == DEFAULT_CAMERA_SIZE)
+    with pytest.raises(ValueError, match=r"^--camera-size must be an integer in \[32, 2048\] pixels, got 16$"):
         RolloutConfig(task="PegInHole", camera_size=16, video="x.mp4")
+    with pytest.raises(ValueError, match=r"^--camera-size must be an integer in \[32, 2048\] pixels, got 4096$"):
+        RolloutConfig(task="PegInHole", camera_size=4096)
 
 
 def test_a_video_path_holding_a_users_file_is_refused_before_any_episode(tmp_path):
