@@ -102,12 +102,16 @@ class GenerateConfig:
             raise ValueError(str(exc).replace("EnvConfig.tactile_scale", "--tactile-scale")
                              .replace("EnvConfig.camera_height", "--camera-size")) from None
 
-    def env_config(self):
-        """The tasks.env.EnvConfig every shard's env is built with."""
-        from tasks.env import EnvConfig
+    def env_choices(self) -> dict:
+        """This command's cameras and touch, as randomization.episode_env.env_spec takes them."""
         views = ("base", "side", "wrist") if self.mode == "full" else self.cmp_views
-        return EnvConfig(camera_height=self.camera_size, camera_width=self.camera_size, cameras=True,
-                         camera_views=views, tactile=True, tactile_scale=self.tactile_scale, sensor=self.sensor)
+        return {"camera_size": self.camera_size, "views": views, "cameras": True, "tactile": True,
+                "tactile_scale": self.tactile_scale, "sensor": self.sensor}
+
+    def env_config(self):
+        """The tasks.env.EnvConfig every shard's env is built with (make_env's, any task)."""
+        from tasks.env import EnvConfig
+        return EnvConfig.square(**self.env_choices())
 
     def sensor_config(self):
         """The nominal (unscaled, unrandomized) sensor config every episode starts from (resolved once,
@@ -230,22 +234,10 @@ def shard_versions(sensor=None) -> dict:
             "sensor_model": sensor_model_id(sensor)}
 
 
-def task_options(task: str, dr: tuple[str, ...], placement_scale: float = 1.0) -> dict:
-    """The task options a command's env is built with (its scene: `dataset rerender` rebuilds it)."""
-    import tasks  # noqa: F401  (registers the ids)
-    from tasks.base import TASKS
-    # Tasks that can vary their clearance load their counterpart's clearance levels only when the
-    # physics group is drawn (the parked copies cost a little per physics step).
-    kw = {"clearance_levels": True} if "physics" in dr and getattr(TASKS[task], "supports_clearance", False) else {}
-    if placement_scale != 1.0:
-        kw["placement_scale"] = placement_scale
-    return kw
-
-
 def make_env(cfg: GenerateConfig, task: str):
-    from tasks.env import TacsimEnv
-    return TacsimEnv(task, cfg.env_config(), sensor_config=cfg.sensor_config(),
-                     **task_options(task, cfg.spec.dr, cfg.placement_scale))
+    """A shard's env for `task`: the episode seam's (randomization.episode_env.env_spec) with the command's sensor."""
+    from randomization.episode_env import env_spec
+    return env_spec(task, cfg.spec.dr, cfg.placement_scale, **cfg.env_choices()).make(cfg.sensor_config())
 
 
 def episode_sensor_config(cfg: GenerateConfig, draw_values: dict):

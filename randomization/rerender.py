@@ -157,14 +157,12 @@ def visual_draw(cfg: RerenderConfig, info: dict, task: str, draw_index: int, met
 def _build_env(info: dict, task: str, size: int, views: tuple[str, ...]):
     """The source command's scene (its task options, sensor and tactile scale), cameras at `size`; no touch
     (the touch is carried over, and the gel's depth camera makes no view)."""
-    from randomization.factory import task_options
+    from randomization.episode_env import env_spec
     from tacsim.gelsight.config import SensorConfig
-    from tasks.env import EnvConfig, TacsimEnv
     gen = info["tacsim_generate"]
-    cfg = EnvConfig(camera_height=size, camera_width=size, cameras=True, camera_views=views, tactile=False,
-                    tactile_scale=gen.get("tactile_scale", 1.0))
-    return TacsimEnv(task, cfg, sensor_config=SensorConfig.from_dict(info["tacsim_sensor"]["config"]),
-                     **task_options(task, tuple(gen["spec"].get("dr", ())), gen.get("placement_scale", 1.0)))
+    spec = env_spec(task, tuple(gen["spec"].get("dr", ())), gen.get("placement_scale", 1.0), camera_size=size,
+                    views=views, cameras=True, tactile=False, tactile_scale=gen.get("tactile_scale", 1.0))
+    return spec.make(SensorConfig.from_dict(info["tacsim_sensor"]["config"]))
 
 
 def render_episode(env, recorder, randomizer, states: np.ndarray, views: tuple[str, ...], source_visual,

@@ -25,6 +25,7 @@ STATE = "observation.state"
 # so a policy that reads it sees how hard it presses (issue 30).
 CONTROLLER_TARGET = "observation.controller_target"
 INSTRUCTION = "task"  # LeRobot's name for the language instruction
+CAMERA_VIEWS = ("base", "side", "wrist")
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class EnvConfig:
     camera_height: int = DEFAULT_CAMERA_SIZE
     camera_width: int = DEFAULT_CAMERA_SIZE
     cameras: bool = True
-    camera_views: tuple = ("base", "side", "wrist")
+    camera_views: tuple = CAMERA_VIEWS
     tactile: bool = True
     tactile_scale: float = 1.0
     control_hz: float = 20.0
@@ -71,6 +72,21 @@ class EnvConfig:
         bad = [v for v in self.camera_views if v not in ("base", "side", "wrist")]
         if bad:
             raise ValueError(f"EnvConfig.camera_views: unknown view(s) {bad}; use base, side, wrist")
+
+    @classmethod
+    def square(cls, camera_size: int = DEFAULT_CAMERA_SIZE, views: tuple | None = None, *, cameras: bool | None = None,
+               tactile: bool = True, tactile_scale: float = 1.0, sensor: str | None = None) -> "EnvConfig":
+        """An episode env's config as every command builds it (randomization.episode_env.env_spec): square
+        cameras of `camera_size` for `views` (None: all three), rendered when `cameras` (None: when any view is
+        named; with none, the views stay all three and hold zeros), touch as given.
+
+        Raises:
+            ValueError: a size, scale or view this config refuses.
+        """
+        views = CAMERA_VIEWS if views is None else tuple(views)
+        return cls(camera_height=camera_size, camera_width=camera_size,
+                   cameras=bool(views) if cameras is None else cameras, camera_views=views or CAMERA_VIEWS,
+                   tactile=tactile, tactile_scale=tactile_scale, sensor=sensor)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -39,6 +39,11 @@ class RolloutConfig:
         # rollout, whose video is lossy, takes no less with or without --video (generate's lossless cameras may).
         check_camera_size(self.camera_size, "--camera-size", floor=MIN_LOSSY_SIDE_PX)
 
+    @property
+    def renders_cameras(self) -> bool:
+        """Whether the env renders its RGB cameras: `cameras`, or when that is None, whether a video is made."""
+        return self.video is not None if self.cameras is None else self.cameras
+
 
 @dataclass
 class EpisodeResult:
@@ -53,7 +58,8 @@ class EpisodeResult:
     detail: dict = field(default_factory=dict, repr=False)
 
 
-def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: dict | None = None) -> dict:
+def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: dict | None = None,
+                 env_config=None) -> dict:
     """Run ``cfg.episodes`` episodes with seeds ``seed, seed + 1, ...``.
 
     Args:
@@ -63,6 +69,9 @@ def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: d
             factory's per-episode draw (the randomization package lies above tasks, so it comes in from
             the CLI). ``detail`` (a dict) is added to the episode's row.
         task_kwargs: options of the task class (e.g. ``clearance_levels=True`` to randomize clearance).
+        env_config: the env's tasks.env.EnvConfig (`tacsim rollout` passes the episode seam's,
+            randomization.episode_env.env_spec, with its task_kwargs); None: ``EnvConfig.square`` of cfg's
+            camera size, cameras and tactile scale, the same config.
 
     Returns:
         A summary dict: task, episodes, success_rate, alignment_rate (two-phase tasks), mean steps,
@@ -73,10 +82,10 @@ def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: d
     import tasks
     from tasks.base import MAX_STEPS, resolve_task
     env_id = resolve_task(cfg.task)
-    cameras = cfg.video is not None if cfg.cameras is None else cfg.cameras
-    env = gymnasium.make(env_id, config=tasks.EnvConfig(camera_height=cfg.camera_size, camera_width=cfg.camera_size,
-                                                        cameras=cameras, tactile=True,
-                                                        tactile_scale=cfg.tactile_scale), **(task_kwargs or {}))
+    if env_config is None:
+        env_config = tasks.EnvConfig.square(cfg.camera_size, cameras=cfg.renders_cameras, tactile_scale=cfg.tactile_scale)
+    cameras = env_config.cameras
+    env = gymnasium.make(env_id, config=env_config, **(task_kwargs or {}))
     max_steps = cfg.max_steps or MAX_STEPS[env_id]
     writer = _VideoWriter(cfg.video, fps=env.unwrapped.config.control_hz) if cfg.video else None
     results: list[EpisodeResult] = []

@@ -170,15 +170,15 @@ def _worker_policy(spec: str):
     return _WORKER["policy"][1]
 
 
-def env_config(req: dict, video: bool, sensor: str | None = None):
-    """The env an episode needs: touch always (the gel's compliance is part of the physics), RGB only
-    for the views the policy reads, at its size; all three when the episode is filmed. `sensor`: the
-    eval's sensor YAML (EvalConfig.sensor; None: the shipped one)."""
-    from tasks.env import EnvConfig
-    views = tuple(VIEWS) if video else tuple(req["views"])
-    size = int(req["camera_size"])
-    return EnvConfig(camera_height=size, camera_width=size, cameras=bool(views), camera_views=views or VIEWS,
-                     tactile=True, tactile_scale=float(req["tactile_scale"]), sensor=sensor)
+def env_spec(task: str, req: dict, video: bool, suite, placement_scale: float = 1.0, sensor: str | None = None):
+    """The env an episode needs, through the episode seam (randomization.episode_env.env_spec): touch always
+    (the gel's compliance is part of the physics), RGB only for the views the policy reads, at its size; all
+    three when the episode is filmed; the suite's groups decide the task options as the factory's do.
+    `sensor`: the eval's sensor YAML (EvalConfig.sensor; None: the shipped one)."""
+    from randomization.episode_env import env_spec as episode_env_spec
+    return episode_env_spec(task, suite.spec.dr, placement_scale, camera_size=int(req["camera_size"]),
+                            views=tuple(VIEWS) if video else tuple(req["views"]), tactile=True,
+                            tactile_scale=float(req["tactile_scale"]), sensor=sensor)
 
 
 def _worker_env(task: str, req: dict, video: bool, suite, placement_scale: float = 1.0, sensor: dict | None = None):
@@ -188,12 +188,8 @@ def _worker_env(task: str, req: dict, video: bool, suite, placement_scale: float
     None: the shipped sensor."""
     from randomization.scene_dr import SceneRandomizer
     from tacsim.gelsight.config import SensorConfig
-    from tasks.base import TASKS
-    from tasks.env import TacsimEnv
-    cfg = env_config(req, video, None if sensor is None else sensor["yaml"])
-    kw = {"clearance_levels": True} if "physics" in suite.spec.dr and getattr(TASKS[task], "supports_clearance", False) else {}
-    if placement_scale != 1.0:
-        kw["placement_scale"] = placement_scale
+    spec = env_spec(task, req, video, suite, placement_scale, None if sensor is None else sensor["yaml"])
+    cfg, kw = spec.config, spec.task_kwargs
     # The suite's randomization groups are part of the key: an env whose scene a DR suite changed must
     # not serve a suite without a randomizer to restore it (in-process callers may switch suites).
     key = json.dumps([task, cfg.to_dict(), kw, sorted(suite.spec.dr), None if sensor is None else sensor["id"]],
@@ -204,7 +200,7 @@ def _worker_env(task: str, req: dict, video: bool, suite, placement_scale: float
             _, (old, _) = envs.popitem(last=False)
             old.close()
         nominal = None if sensor is None else SensorConfig.from_dict(sensor["config"])
-        env = TacsimEnv(task, cfg, sensor_config=nominal, **kw)
+        env = spec.make(nominal)
         # Only suites with domain randomization get the factory's scene randomizer: its "restore the
         # nominal values" pass is not a no-op (changeDynamics(mass=...) makes PyBullet recompute a
         # link's inertia from its collision shape, replacing the URDF's), and a nominal episode must

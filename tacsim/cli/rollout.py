@@ -60,23 +60,24 @@ def _factory_draws(args, env_id: str):
 def _run(args) -> int:
     import json
 
+    from randomization.episode_env import env_spec
     from tasks.base import resolve_task
     from tasks.rollout import RolloutConfig, format_table, run_rollouts
     cfg = RolloutConfig(task=args.task, episodes=args.episodes, seed=args.seed, expert=args.expert, video=args.video,
                         camera_size=args.camera_size, tactile_scale=args.tactile_scale, cameras=args.cameras,
                         max_steps=args.max_steps)
-    prepare, task_kwargs = None, {}
-    if args.placement_scale != 1.0:
-        task_kwargs["placement_scale"] = args.placement_scale  # the task checks it (before a world is made)
+    env_id = resolve_task(args.task)
+    prepare, dr = None, ()
     if args.perturb or args.dr or args.spec:
-        from tasks.base import TASKS
-        env_id = resolve_task(args.task)
         prepare, spec = _factory_draws(args, env_id)
-        if "physics" in spec.dr and getattr(TASKS[env_id], "supports_clearance", False):
-            task_kwargs["clearance_levels"] = True  # as the factory builds it (factory.make_env)
+        dr = spec.dr
         print(f"randomization: perturb {', '.join(spec.perturb) or 'none'}; dr {', '.join(spec.dr) or 'none'} "
               f"(episode i = generate --seed {args.seed}'s draw i)", flush=True)
-    summary = run_rollouts(cfg, prepare=prepare, task_kwargs=task_kwargs,
+    # The env as the factory builds it (the episode seam: clearance levels under physics DR, the placement
+    # scale, which the task checks before a world is made); cameras only when asked for or filmed.
+    env = env_spec(env_id, dr, args.placement_scale, camera_size=cfg.camera_size, cameras=cfg.renders_cameras,
+                   tactile_scale=cfg.tactile_scale)
+    summary = run_rollouts(cfg, prepare=prepare, task_kwargs=env.task_kwargs, env_config=env.config,
                            progress=lambda r: print(f"seed {r.seed}: success={r.success} steps={r.steps} "
                                                     f"({r.seconds:.1f} s)"
                                                     + (f" applied {', '.join(r.detail['applied'])}" if r.detail else ""),
