@@ -105,12 +105,12 @@ def holding(task: str, seed: int, compliance: str) -> dict:
 
 def same_physics(task: str, seed: int) -> dict:
     """One expert episode twice, with different observations; where the world states first differ."""
+    from randomization.episode_env import env_spec
     from tasks.base import MAX_STEPS
-    from tasks.env import EnvConfig, TacsimEnv
     runs = []
-    for cfg in (EnvConfig(cameras=True, tactile=True, tactile_scale=1.0),
-                EnvConfig(cameras=False, tactile=True, tactile_scale=0.25)):
-        env = TacsimEnv(task, cfg)
+    for spec in (env_spec(task, tactile_scale=1.0),
+                 env_spec(task, views=(), tactile_scale=0.25)):
+        env = spec.make()
         obs, info = env.reset(seed=seed)
         expert = env.expert()
         digests = []

@@ -404,7 +404,7 @@ def interface(args) -> None:
     from tasks.base import MAX_STEPS, resolve_task
 
     cfg = A.ActionSpaceConfig()
-    env_cfg = tasks.EnvConfig(cameras=False, tactile=True, tactile_scale=args.tactile_scale)
+    env_cfg = tasks.EnvConfig.square(views=(), tactile_scale=args.tactile_scale)  # the episode seam's config
     seeds = [args.seed + i for i in range(args.draws)]
     print(json.dumps({"name": "interface_setup", "tasks": args.tasks, "sigmas": args.sigmas, "seeds": seeds,
                       "chunk": args.chunk, "execute": args.execute, "env": env_cfg.to_dict(),

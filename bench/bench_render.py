@@ -30,12 +30,12 @@ def child(faces: int, sizes: list[int]) -> None:
     import tacsim.robot as robot
     robot.VISUAL_FACES_PER_LINK = faces
     import tasks  # noqa: F401
-    from tasks.env import EnvConfig, TacsimEnv
+    from randomization.episode_env import env_spec
     label = "decimated" if faces < 10 ** 6 else "full-detail"
     import time
     for i, size in enumerate(sizes):
         t0 = time.perf_counter()
-        env = TacsimEnv("tacsim/PegInHole-v0", EnvConfig(camera_height=size, camera_width=size, camera_views=("wrist",)))
+        env = env_spec("tacsim/PegInHole-v0", camera_size=size, views=("wrist",)).make()
         env.reset(seed=0)  # renders the first pictures
         start = time.perf_counter() - t0
         print(json.dumps({"name": f"render/env_start/{'new_render_system' if i == 0 else 'reused_render_system'}/{label}",

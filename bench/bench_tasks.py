@@ -40,9 +40,9 @@ def expert_rates(task: str, episodes: int, seed: int) -> dict:
 def perturbed_rates(task: str, episodes: int, seed: int, perturb: str, touch: bool = True) -> dict:
     from randomization.sampling import draw_episode
     from randomization.specs import PRESETS
+    from randomization.episode_env import env_spec
     from tasks.base import MAX_STEPS
-    from tasks.env import EnvConfig, TacsimEnv
-    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=touch))
+    env = env_spec(task, views=(), tactile=touch).make()
     t, ok, steps, applied, failed = time.perf_counter(), 0, [], 0, []
     for ep in range(episodes):
         draw = draw_episode(PRESETS[f"paper-{perturb}"], seed, env.env_id, ep)
@@ -71,9 +71,9 @@ def expert_episodes(task: str, seeds: range, max_steps: int, tactile_scale: floa
     image size), cameras off. Per episode: success, steps, failure reason, and the gel's hold over the final
     steps (``last_gel_contact``: steps from the end to the last step with gel contact, 0 = at the last step),
     which the drop test (tasks.outcome.HOLD_STEPS) must leave a margin to."""
-    from tasks.env import EnvConfig, TacsimEnv
+    from randomization.episode_env import env_spec
     from tasks.outcome import failure_reason
-    env = TacsimEnv(task, EnvConfig(cameras=False, tactile=True, tactile_scale=tactile_scale))
+    env = env_spec(task, views=(), tactile_scale=tactile_scale).make()
     rows = []
     for seed in seeds:
         t = time.perf_counter()

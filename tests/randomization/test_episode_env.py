@@ -1,0 +1,38 @@
+"""The episode seam (issue 34): one rule for an episode env's task options and EnvConfig."""
+
+import pytest
+
+from randomization.episode_env import env_spec, task_options
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
+from tasks.base import TASKS
+from tasks.env import CAMERA_VIEWS, EnvConfig
+
+
+def test_clearance_levels_only_under_physics_dr_and_only_where_the_task_has_them():
+    for task, cls in TASKS.items():
+        want = {"clearance_levels": True} if getattr(cls, "supports_clearance", False) else {}
+        assert task_options(task, ("physics", "visual")) == want
+        assert task_options(task, ("visual", "tactile")) == {}
+    assert any(getattr(c, "supports_clearance", False) for c in TASKS.values())
+
+
+def test_the_placement_scale_is_passed_only_when_it_is_not_the_tasks_default():
+    assert task_options("tacsim/PegTransfer-v0", (), 1.0) == {}
+    assert task_options("tacsim/PegTransfer-v0", (), 0.5) == {"placement_scale": 0.5}
+
+
+def test_the_env_config_rule():
+    spec = env_spec("tacsim/PegInHole-v0")
+    assert spec.config == EnvConfig() and spec.config.camera_height == DEFAULT_CAMERA_SIZE and spec.task_kwargs == {}
+    # No views: no cameras, the image keys (all three) hold zeros, as the eval's vision-free policies run.
+    assert env_spec("tacsim/PegInHole-v0", views=()).config == EnvConfig(cameras=False)
+    assert env_spec("tacsim/PegInHole-v0", views=("wrist",), camera_size=48).config == EnvConfig(
+        camera_height=48, camera_width=48, camera_views=("wrist",))
+    assert EnvConfig.square(cameras=False).camera_views == CAMERA_VIEWS
+
+
+def test_one_camera_size_message():
+    with pytest.raises(ValueError, match=r"^--camera-size must be an integer in \[8, 2048\] pixels, got 4$"):
+        check_camera_size(4, "--camera-size")
+    with pytest.raises(ValueError, match=r"^EnvConfig.camera_width must be an integer in \[8, 2048\] pixels, got True$"):
+        EnvConfig(camera_width=True)
