@@ -13,6 +13,7 @@ from gymnasium import spaces
 
 from tasks import catalog  # noqa: F401  (registers the ids `make` resolves)
 from tasks.base import PHASES, TASKS, resolve_task, run_control_step
+from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.outcome import HOLD_STEPS
 
 IMAGE_KEYS = ("observation.images.base", "observation.images.side", "observation.images.wrist")
@@ -24,6 +25,7 @@ STATE = "observation.state"
 # so a policy that reads it sees how hard it presses (issue 30).
 CONTROLLER_TARGET = "observation.controller_target"
 INSTRUCTION = "task"  # LeRobot's name for the language instruction
+CAMERA_VIEWS = ("base", "side", "wrist")
 
 
 @dataclass(frozen=True)
@@ -31,7 +33,8 @@ class EnvConfig:
     """Env settings (JSON-serialisable; units in names).
 
     Attributes:
-        camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels).
+        camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels; default
+            tacsim.camera_size.DEFAULT_CAMERA_SIZE, every command's default too; range checked there).
         cameras: render the RGB cameras (off: the image keys hold zeros).
         camera_views: which of base, side, wrist are rendered when cameras is on (the others hold
             zeros): a CMP corpus that keeps only the wrist view need not pay for the other two.
@@ -46,10 +49,10 @@ class EnvConfig:
             (``TacsimEnv(..., sensor_config=...)``); this path is then the record of where it came from.
     """
 
-    camera_height: int = 128
-    camera_width: int = 128
+    camera_height: int = DEFAULT_CAMERA_SIZE
+    camera_width: int = DEFAULT_CAMERA_SIZE
     cameras: bool = True
-    camera_views: tuple = ("base", "side", "wrist")
+    camera_views: tuple = CAMERA_VIEWS
     tactile: bool = True
     tactile_scale: float = 1.0
     control_hz: float = 20.0
@@ -60,9 +63,7 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         for k in ("camera_height", "camera_width"):
-            v = getattr(self, k)
-            if not isinstance(v, int) or isinstance(v, bool) or not 8 <= v <= 2048:
-                raise ValueError(f"EnvConfig.{k} must be an integer in [8, 2048] pixels, got {v!r}")
+            check_camera_size(getattr(self, k), f"EnvConfig.{k}")
         if not 0.05 <= self.tactile_scale <= 1.0:
             raise ValueError(f"EnvConfig.tactile_scale must be in [0.05, 1], got {self.tactile_scale!r}")
         if not 1 <= self.control_hz <= 100:
@@ -71,6 +72,21 @@ class EnvConfig:
         bad = [v for v in self.camera_views if v not in ("base", "side", "wrist")]
         if bad:
             raise ValueError(f"EnvConfig.camera_views: unknown view(s) {bad}; use base, side, wrist")
+
+    @classmethod
+    def square(cls, camera_size: int = DEFAULT_CAMERA_SIZE, views: tuple | None = None, *, cameras: bool | None = None,
+               tactile: bool = True, tactile_scale: float = 1.0, sensor: str | None = None) -> "EnvConfig":
+        """An episode env's config as every command builds it (randomization.episode_env.env_spec): square
+        cameras of `camera_size` for `views` (None: all three), rendered when `cameras` (None: when any view is
+        named; with none, the views stay all three and hold zeros), touch as given.
+
+        Raises:
+            ValueError: a size, scale or view this config refuses.
+        """
+        views = CAMERA_VIEWS if views is None else tuple(views)
+        return cls(camera_height=camera_size, camera_width=camera_size,
+                   cameras=bool(views) if cameras is None else cameras, camera_views=views or CAMERA_VIEWS,
+                   tactile=tactile, tactile_scale=tactile_scale, sensor=sensor)
 
     def to_dict(self) -> dict:
         return asdict(self)
