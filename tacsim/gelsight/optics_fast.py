@@ -12,7 +12,7 @@ tolerance against it, in both optical modes). Only the layout of the work differ
 - rounding into the image, the marker displacement and the dots are one loop each.
 fastmath only where it reorders a few float32 operations (the look-up, a row sum): the image stays
 within a rounding of the reference's. Kernels compile at first use (a few seconds) and numba caches
-them on disk beside this file. Loops index arrays directly: a view made inside an inner loop costs
+them on disk, in a folder named by the content of the sources they are built from (`_kernel_cache_dir`). Loops index arrays directly: a view made inside an inner loop costs
 reference counting that is slower than the arithmetic.
 """
 
@@ -20,7 +20,12 @@ from __future__ import annotations
 
 import math
 
+import hashlib
+import os
+from pathlib import Path
+
 import cv2
+import numba
 import numpy as np
 from numba import njit
 
@@ -28,6 +33,30 @@ from tacsim.gelsight import optics_numpy as on
 from tacsim.gelsight.constants import FIELD_DOWNSAMPLE, OpticalConstants
 from tacsim.gelsight.optics_numpy import FLAT_EPS_MM, TactileFrame
 
+
+
+def _kernel_cache_dir() -> Path:
+    """Where numba keeps these kernels: $TACSIM_CACHE_DIR/numba/<hash of the sources and numba's version>.
+
+    numba's own cache (beside this file, or under $NUMBA_CACHE_DIR) is keyed by this file's mtime and size
+    only, while the kernels freeze module constants read from optics_numpy and constants at compile time.
+    A checkout whose `__pycache__` held kernels compiled from other sources was served them again, and its
+    touch images differed from a fresh compile's (found by tests/test_outputs_unchanged.py, 2026-12-24).
+    Keyed by content, a change to any of the three files compiles afresh.
+    """
+    from assets.files import cache_home
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(numba.__version__.encode())
+    for name in ("optics_fast.py", "optics_numpy.py", "constants.py"):
+        h.update((here / name).read_bytes())
+    root = Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR") else cache_home() / "numba"
+    return root / h.hexdigest()[:16]
+
+
+# numba reads the cache folder when a kernel is decorated (numba.core.caching: a user-provided CACHE_DIR wins):
+# set it for these kernels, then put back whatever the process had.
+_previous_cache_dir = numba.config.CACHE_DIR
+numba.config.CACHE_DIR = str(_kernel_cache_dir())
 _JIT = dict(cache=True, nogil=True)
 
 
@@ -464,3 +493,5 @@ def render_frame(indentation_mm: np.ndarray, const: OpticalConstants, shear_mm=(
 
 
 _NO_DIFF = np.zeros((1, 1, 3), np.float32)
+
+numba.config.CACHE_DIR = _previous_cache_dir  # every kernel above is decorated: the process's own setting again
