@@ -5,7 +5,7 @@ a sampled pose. The expert knows the part's pose in the hand (privileged) but on
 estimate of the target, off by up to ``estimate_error_mm`` (more than the clearance, about what a
 camera gives here): it lowers the part until the wrist force reports contact, then presses lightly
 and moves along an Archimedean spiral until the part drops into the hole (felt as the tcp sinking),
-then pushes it home. That is the search a person does by feel.
+then pushes it home with a bounded force. That is the search a person does by feel.
 """
 
 from __future__ import annotations
@@ -112,6 +112,7 @@ class SpiralInsertExpert(Expert):
     """Move above a coarse target estimate, descend to contact, spiral while pressing, insert."""
 
     press_n: float = 3.0
+    insert_press_n: float = 5.0  # the push home: a force, not a depth (see the insert stage)
     spiral_pitch_mm: float = 0.5
     spiral_step_mm: float = 0.5
     drop_mm: float = 1.0
@@ -233,6 +234,11 @@ class SpiralInsertExpert(Expert):
                 goal = self._tcp_for_part(self._part_goal([xy[0], xy[1], self.contact_z]))
                 goal = Pose(goal.p - [0, 0, self.press_n / k], goal.q)
                 return action_towards(robot, goal, -1.0, max_speed=1.0)
-        # insert: push down, laterally compliant (target follows the part).
-        goal = self._tcp_for_part(self._part_goal([rel.p[0], rel.p[1], -t.depth_m - 0.002]))
+        # insert: push down with a bounded force, laterally compliant (the target follows the part). The goal
+        # sits insert_press_n / stiffness below where the part is now (not at the hole's bottom): a part that
+        # slides goes home as fast as before, one that sticks is pushed with that force and no more. A goal
+        # at the bottom asked for (depth left) x stiffness, up to 30 N, in a jam; a policy that took a
+        # spiral state for an insert state imitated that push, and the peg slid up in the grasp (issue 30).
+        z = max(rel.p[2] - self.insert_press_n / k, -t.depth_m - 0.002)
+        goal = self._tcp_for_part(self._part_goal([rel.p[0], rel.p[1], z]))
         return action_towards(robot, goal, -1.0, max_speed=0.15)
