@@ -41,8 +41,9 @@ from assets.files import fsync_dir, write_json_atomic
 # encoder 1: the shared end-to-end `vla` whose observation side the methods freeze (issue 30).
 # demos / cmp-corpus 8: the sensor renders through the fused fast optics (issue 32; its touch images differ
 # from the numpy reference's by 1 DN on under 0.1 % of their values). 9: corpora store the touch record
-# (record/, what the optics were given per frame: issue 32, requirement 1).
-STAGE_VERSIONS = {"demos": 9, "cmp-corpus": 9, "tactile-ae": 1, "cmp": 1, "encoder": 1, "policy": 2, "eval": 3,
+# (record/, what the optics were given per frame: issue 32, requirement 1). 10: corpora store the pose record
+# (record/poses: issue 32, requirement 1) and the insertion experts push home with a bounded force (issue 30).
+STAGE_VERSIONS = {"demos": 10, "cmp-corpus": 10, "tactile-ae": 1, "cmp": 1, "encoder": 1, "policy": 2, "eval": 3,
                   "primitives": 1}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt", "encoder": "policy.pt",

@@ -78,7 +78,7 @@ def register(sub) -> None:
     pol.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
     pol.add_argument("--task", default=None, help="train on this task only (default: one policy over every task)")
     pol.add_argument("--horizon", type=int, default=None, help="actions per chunk H (default 16)")
-    pol.add_argument("--n-action-steps", type=int, default=None, help="actions executed before re-planning (default 8)")
+    pol.add_argument("--n-action-steps", type=int, default=None, help="actions executed before re-planning (default 2)")
     pol.add_argument("--action-space", choices=("target", "target-tcp", "delta"), default="target",
                      help="target: the controller target after each action and a gripper bit, with the preload in "
                           "the state (docs/policy.md); target-tcp: the same relative to the TCP at the query; delta: the env's delta action (the interface before issue 30, "

@@ -32,7 +32,7 @@ class PegInHole(InsertionTask):
       - success (I): aligned and inserted to at least 90 % of the hole depth (18 mm).
     """
 
-    eval_max_steps = 220  # 2 x the expert's p95 108 steps over seeds 1000-1049 (tasks.base.Task)
+    eval_max_steps = 230  # 2 x the expert's p95 114 steps over seeds 1000-1049 (tasks.base.Task)
 
     instruction = "insert the peg into the hole"
     clearance_mm = 0.4

@@ -33,7 +33,7 @@ class PlugInsertion(InsertionTask):
       - success (I): aligned and inserted to at least 90 % of the pin length (17.1 mm).
     """
 
-    eval_max_steps = 460  # 2 x the expert's p95 227 steps over seeds 1000-1049 (tasks.base.Task)
+    eval_max_steps = 470  # 2 x the expert's p95 233 steps over seeds 1000-1049 (tasks.base.Task)
 
     instruction = "insert the plug into the socket"
     yaw_symmetry_rad = math.pi

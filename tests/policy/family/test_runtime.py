@@ -62,7 +62,7 @@ def test_every_method_trains_loads_and_acts(trained, factory, method):
     path, metrics = trained[method]
     assert metrics["step"] == 8 and np.isfinite(metrics["val_action_mse"])
     p = policy.load(path)
-    assert isinstance(p, Policy) and p.name == method and p.n_action_steps == 8
+    assert isinstance(p, Policy) and p.name == method and p.n_action_steps == 2
     req = p.requirements
     assert req.views == ("base", "side", "wrist") and req.camera_size == 32
     assert req.tactile == (method in TACTILE) and req.tactile_scale == 0.25
