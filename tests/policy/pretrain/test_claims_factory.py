@@ -6,8 +6,8 @@ fixed seed, and every frame is evaluated. Contact versus free space is the facto
 `contact.environment` (the held peg on the world).
 
 What holds at this size, and is asserted: the corpus labels contact by the world, not by the sensor,
-the touch the claims rest on is there (the normalised tactile signal is several times larger in
-contact than in free space), free space collapses onto fewer codes than contact, and sigma is higher
+the touch the claims rest on is there (the normalised tactile signal is at least twice as large in
+contact as in free space; 2.3x with the foundation gel since the expert's push home is force-bounded), free space collapses onto fewer codes than contact, and sigma is higher
 in contact. "Fewer codes" is measured as perplexity (the effective number of codes, exp of the code
 entropy) with a margin; the raw count of codes touched is only asserted not to be larger in free
 space, since one stray frame adds a code. With the calibrated optics (the default since issue 17:
@@ -85,7 +85,10 @@ def test_factory_corpus_splits_by_the_world_and_shows_touch(factory_run):
     energy = {}
     for name, lab in (("contact", 1), ("free", 0)):
         energy[name] = float(frames.batch(np.flatnonzero(frames.contact == lab))["tactile"].pow(2).mean())
-    assert energy["contact"] > 3 * energy["free"], energy
+    # 3x until the insertion expert's push home became force-bounded (issue 30, 2026-12-24): its contact frames
+    # press 5 N in a jam instead of up to 30 N, and the foundation gel's touch energy ratio fell from 4.7x to 2.3x
+    # on this corpus (the penalty gel's stays above 3x).
+    assert energy["contact"] > 2 * energy["free"], energy
     assert all(np.isfinite(s[k]) for k in ("rec_mse", "nll", "sigma_contact", "sigma_free"))
 
 
