@@ -4,7 +4,7 @@
 touch) into the task's options and the `tasks.env.EnvConfig`; the data factory (`make_env`), `tacsim eval`
 (`policy.eval.runner`), `tacsim rollout`, `dataset rerender` and the benches that build envs as they do all
 call it, so an episode of one of them is an episode of the others. The draw is applied where it always was
-(`randomization.factory.apply_draw`). Heavy imports stay inside the functions (CLI parsers import this).
+(`randomization.episode_recording.apply_draw`). Heavy imports stay inside the functions (CLI parsers import this).
 """
 
 from __future__ import annotations

@@ -207,7 +207,7 @@ def rerender_shard(cfg_dict: dict, src_shard: int, dst_shard: int) -> dict:
     """Re-render one source shard into destination shard `dst_shard` (any process)."""
     from randomization.dataset import touch_record
     from randomization.dataset.pose_record import PoseTrack, read_states
-    from randomization.factory import shard_versions
+    from randomization.shard_provenance import shard_versions
     from randomization.retouch import _source_episodes
     from randomization.scene_dr import SceneRandomizer
     from tacsim.gelsight.config import SensorConfig

@@ -208,7 +208,7 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
     """Re-touch variant `variant` of one source shard into destination shard `dst_shard` (any process)."""
     from randomization.dataset import touch_record
     from randomization.dataset.pose_record import PoseTrack, read_states
-    from randomization.factory import shard_versions
+    from randomization.shard_provenance import shard_versions
     from randomization.sensor_dr import randomized_sensor_config
     from tacsim.gelsight.config import sensor_model_id
     from tacsim.gelsight.constants import build_constants

@@ -249,7 +249,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     draw = draw_episode(suite.spec, seed, task, episode)
     if randomizer is not None:
         # Imported here: the factory module pulls in the dataset writer (pyarrow, ~0.4 s a worker).
-        from randomization.factory import apply_draw
+        from randomization.episode_recording import apply_draw
         options, applied = apply_draw(env, draw, randomizer)
     else:  # perturbations only: the task applies them from the reset options
         options, applied = {"randomization": draw.values}, []
@@ -291,7 +291,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     last_chunk: dict = {}
     execute_contact = cfg.get("execute_contact")
     if execute_contact:  # the factory module pulls in the dataset writer: only where it is needed
-        from randomization.factory import ENV_CONTACT_N
+        from randomization.episode_recording import ENV_CONTACT_N
     since, contact_replans = 0, 0
     ensemble = None
     if cfg.get("ensemble") is not None:

@@ -7,6 +7,7 @@ import randomization.factory as factory
 from randomization.dataset.reader import DatasetReader
 from randomization.dataset.validate import validate
 from randomization.factory import GenerateConfig, generate
+from randomization.output_folder import claim_out_dir
 from tacsim.cli.main import main
 from tests.randomization.fake_factory import fake_shards
 
@@ -64,7 +65,7 @@ def test_a_run_stopped_before_its_first_shard_takes_back_what_it_wrote(tmp_path,
 
 def test_a_folder_started_by_another_command_says_no_shard_finished(tmp_path, monkeypatch):
     out = tmp_path / "g"
-    factory._claim_out_dir(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out=str(out), seed=1))
+    claim_out_dir(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out=str(out), seed=1))
     with pytest.raises(ValueError, match=r"was started by \(no shard finished: a run killed early\) a different "
                                          r"generate command \(differs in seed\)"):
         generate(GenerateConfig(tasks=("tacsim/PegInHole-v0",), episodes=1, out=str(out)), progress=False)

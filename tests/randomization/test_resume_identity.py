@@ -131,9 +131,9 @@ def test_an_empty_folder_is_taken_and_a_file_refused(tmp_path):
 
 
 def test_a_run_killed_before_its_first_shard_is_still_ours_and_only_the_same_command_resumes(tmp_path):
-    import randomization.factory as factory
+    from randomization.output_folder import claim_out_dir
     root = tmp_path / "early"
-    factory._claim_out_dir(_config(root))            # what a run does before simulating anything
+    claim_out_dir(_config(root))                     # what a run does before simulating anything
     (root / "data" / "chunk-000").mkdir(parents=True)
     (root / "data" / "chunk-000" / ".tmp-file-000.parquet").write_bytes(b"half a shard")  # killed mid-write
     with pytest.raises(ValueError, match="differs in seed"):
