@@ -29,7 +29,7 @@ import numpy as np
 from experiments import plan as P
 from experiments.folder import folder_state, folder_versions, requested
 from experiments.paper import TABLE1
-from experiments.report import table_data
+from experiments.results_reading import table_data
 from experiments.stages import StageStore, episode_records
 
 # The PegInHole comparisons RESULTS.md names: each tactile method against vision only.

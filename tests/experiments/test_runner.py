@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import paper, plan as P, report, runner
+from experiments import paper, plan as P, report, results_reading, runner
 from experiments.config import load_preset
 from experiments.stages import StageStore
 from tests.experiments import fakes
@@ -382,7 +382,7 @@ def test_progress_counts_the_furthest_phase_of_each_episode_once():
             {"phases_reached": {"approach": 0, "pre-contact": 5}, "success": False, "aligned": True},
             {"phases_reached": {"approach": 0, "pre-contact": 3, "alignment": 6, "interaction": 9, "success": 12},
              "success": True, "aligned": True}]
-    assert [report._furthest_phase(r) for r in recs] == [0, 2, 4]
+    assert [results_reading._furthest_phase(r) for r in recs] == [0, 2, 4]
     data = {m: {"reached": {f"{paper.PEG}|nominal": [0, 2, 4]} if m == "vla" else {}} for m in paper.TABLE1.methods}
     (row,) = report.progress_rows(paper.TABLE1, data)
     assert row["reached"] == {"pre-contact": 2 / 3, "alignment": 2 / 3, "interaction": 1 / 3, "success": 1 / 3}
