@@ -20,7 +20,7 @@ from typing import Any
 _LAZY = {
     "build_asset": "api", "build_assets": "api", "list_assets": "api", "add_user_asset": "api",
     "AssetStatus": "api",
-    "BuiltAsset": "build", "cache_root": "build", "ENV_CACHE_DIR": "files",
+    "BuiltAsset": "asset_cache", "cache_root": "asset_cache", "ENV_CACHE_DIR": "files",
     "load_pybullet": "loaders", "load_sapien": "loaders", "asset_to_base": "loaders",
     "base_to_asset": "loaders", "pybullet_link_index": "loaders", "PYBULLET_COLLISION_MARGIN_M": "loaders",
     "ASSETS": "parametric", "resolve": "registry",

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
-from .build import BuiltAsset, Progress, build_spec, entry_state
+from .asset_cache import BuiltAsset, entry_state
+from .build import Progress, build_spec
 from .registry import ASSETS, resolve
 
 
@@ -57,7 +58,7 @@ class AssetStatus:
 
 def list_assets(cache_dir: str | os.PathLike | None = None) -> list[AssetStatus]:
     """Status of every generated asset (default parameters) and every registered user mesh."""
-    from .build import cache_key
+    from .asset_cache import cache_key
     from .user_mesh import read_registry
 
     names = list(ASSETS) + sorted(read_registry(cache_dir))

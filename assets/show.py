@@ -18,7 +18,7 @@ def _asset_frame_parts(asset: Any) -> list[np.ndarray]:
     from scipy.spatial import ConvexHull
     from scipy.spatial.transform import Rotation
 
-    from .build import read_obj
+    from .mesh_io import read_obj
 
     out = []
     for info in asset.meta["links"]:
@@ -59,7 +59,7 @@ def render_png(asset: Any, out: str | Path, dpi: int = 110) -> Path:
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from .build import read_obj
+    from .mesh_io import read_obj
 
     from assets.outputs import MARK, check_out_file
     out = check_out_file(out, (".png",))

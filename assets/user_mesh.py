@@ -146,7 +146,7 @@ def _hull_bounds(p: UserMeshParams) -> tuple[int, int]:
 
 
 def _registry_path(cache_dir: Any) -> Path:
-    from .build import cache_root
+    from .asset_cache import cache_root
 
     return cache_root(cache_dir) / REGISTRY_FILE
 

@@ -11,7 +11,7 @@ import time
 import pytest
 
 import assets
-from assets.build import cache_key
+from assets.asset_cache import cache_key
 from assets.files import sha256_file
 from assets.registry import ASSETS
 

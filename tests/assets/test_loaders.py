@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import assets
-from assets.build import read_obj
+from assets.mesh_io import read_obj
 from assets.registry import ASSETS
 
 from .helpers import MM, bullet

@@ -9,9 +9,9 @@ import trimesh
 
 import assets
 from assets import geometry as g
-from assets.build import read_obj
 from assets.check import check_mesh
 from assets.errors import MeshCheckError
+from assets.mesh_io import read_obj
 from assets.registry import ASSETS
 
 # Documented hull bounds (docs/assets.md), default parameters.
