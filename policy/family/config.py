@@ -222,10 +222,10 @@ class PolicyConfig:
     """One method: trunk (vla | dp), observation encoder, tactile pathway, chunking.
 
     horizon: actions per chunk (H); n_action_steps: executed before re-planning. 2 (was 8, issue 30): at 20 Hz
-        an 8-step chunk runs 0.4 s open loop through the first touch; on PegInHole's 20 evaluation draws, six
-        policies paired episode by episode succeeded 32 times with 2 and not 8 against 15 the other way
-        (RESULTS.md "Interface pilot, second part"; DP 15/20 against 6/20, restacvla 10/20 against 2/20; no
-        difference for the policies trained on the force-bounded expert's demonstrations).
+        an 8-step chunk runs 0.4 s open loop through the first touch; on PegInHole's 20 evaluation draws, the four
+        policies trained on the old expert's demonstrations succeeded 24 times with 2 and not 8 against 5 the
+        other way (RESULTS.md "Interface pilot, second part"; DP 15/20 against 6/20, restacvla 10/20 against 2/20);
+        the three on the force-bounded expert's showed no difference (11 against 15).
     action_space: "target" (issue 30): the policy predicts the controller target after each action
         (policy.family.action_space, frame "base") and a gripper bit snapped with hysteresis, and reads a
         16-d state with the preload; "target-tcp": the same targets relative to the TCP observed at the chunk's
