@@ -139,13 +139,16 @@ def target_sensor(cfg: RetouchConfig, info: dict):
     else:
         base = SensorConfig.from_dict(info["tacsim_sensor"]["config"])
         what = "the source's sensor"
+    calibration = None
     if cfg.calibration is not None:
         from tacsim.gelsight.calibration import load_calibration
-        load_calibration(cfg.calibration)  # a bad file is refused here, with its own message
+        calibration = load_calibration(cfg.calibration)  # a bad file is refused here, with its own message
         base = base.replace(optics=dataclasses.replace(base.optics, calibration=cfg.calibration))
         what = f"the source's sensor with --calibration {cfg.calibration}"
     scale = info["tacsim_generate"].get("tactile_scale", 1.0)
     new, old = scaled_sensor_config(base, scale), source_sensor(info)
+    if calibration is not None:
+        check_calibration_window(calibration, new, cfg.calibration)
     geometry = lambda c: (c.width_px, c.height_px, c.mm_per_px, c.depth_render_scale)  # noqa: E731
     if not all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(geometry(new), geometry(old))):
         raise RetouchError(
@@ -154,6 +157,26 @@ def target_sensor(cfg: RetouchConfig, info: dict):
             f"{new.mm_per_px:.4g} mm/px, depth at {new.depth_render_scale:g} (at the source's tactile scale {scale:g}): "
             "give it the source's size, mm_per_px and depth_render_scale (the optics may differ)")
     return new
+
+
+# The least share of the record's gel window, per axis, a calibration's frames must cover: beyond them the
+# optics replicate the frames' edge (constants.resample_to_sensor), so a small calibration would paint most of
+# the gel with one edge row. The `taxim` GelSight Mini frames cover 93 % of the Mini's window (18.9 x 14.2 of
+# 20.3 x 15.2 mm).
+MIN_CALIBRATION_COVER = 0.8
+
+
+def check_calibration_window(calibration, sensor, path) -> None:
+    """Refuse a calibration whose frames cover too little of the sensor's gel window (RetouchError)."""
+    h, w = calibration.background.shape[:2]
+    cal_mm = (w * calibration.mm_per_px, h * calibration.mm_per_px)
+    gel_mm = (sensor.width_px * sensor.mm_per_px, sensor.height_px * sensor.mm_per_px)
+    if min(c / g for c, g in zip(cal_mm, gel_mm)) < MIN_CALIBRATION_COVER:
+        raise RetouchError(
+            f"--calibration {path} was fitted on {w} x {h} px frames at {calibration.mm_per_px:.4g} mm/px "
+            f"({cal_mm[0]:.1f} x {cal_mm[1]:.1f} mm), which cover less than {MIN_CALIBRATION_COVER:.0%} of the "
+            f"record's {gel_mm[0]:.1f} x {gel_mm[1]:.1f} mm gel window: calibrate from frames of the whole window "
+            "(`tacsim sensor calibrate` on full-size presses)")
 
 
 def tactile_draw(cfg: RetouchConfig, info: dict, task: str, draw_index: int, variant: int,

@@ -95,11 +95,18 @@ def test_retouch_refuses_what_it_cannot_serve(source, tmp_path, capsys):
     load_sensor_config().replace(width_px=400).save_yaml(big)
     with pytest.raises(RetouchError, match="the record serves a 80 x 60 px sensor.*is 100 x 60 px"):
         retouch(RetouchConfig(src=str(source), out=str(tmp_path / "y"), sensor=str(big)), progress=False)
+    # A calibration fitted on frames of a quarter of the gel: refused, not edge-replicated over the rest.
+    from tacsim.gelsight import calibration as cal
+    small = cal.Calibration(background=np.full((30, 40, 3), 90.0, np.float32),
+                            table=cal.GradientTable(np.zeros((31, 31, 3), np.float32), np.ones((31, 31), np.int64), 1.0),
+                            mm_per_px=0.127, blur_mm=0.1, ball_radius_mm=2.0, source="test").save(tmp_path / "small.npz")
+    with pytest.raises(RetouchError, match=r"40 x 30 px frames .* cover less than 80% of the record's 20.3 x 15.2 mm"):
+        retouch(RetouchConfig(src=str(source), out=str(tmp_path / "v"), calibration=str(small)), progress=False)
     with pytest.raises(RetouchError, match="needs --dr tactile"):
         RetouchConfig(src=str(source), out=str(tmp_path / "z"), variants=2)
     assert main(["dataset", "retouch", str(source), "--out", str(tmp_path / "w"), "--dr", "visual"]) == 2
     assert "only tactile" in capsys.readouterr().err
-    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists() and not (tmp_path / "v").exists()
 
 
 def test_another_calibration_or_sensor_changes_the_touch_and_nothing_else(source, tmp_path):
