@@ -188,13 +188,15 @@ def run_command(name: str, tree: Path, out: Path, timeout: float = 600) -> dict[
 
 
 def current_platform() -> dict:
-    """What the floats and pixels depend on: the machine, the render device, the pinned packages."""
+    """What the floats and pixels depend on: the machine, the CPU numba compiles the touch kernels for (its
+    fastmath reductions may vectorise differently on another CPU), the render device, the pinned packages."""
     try:
         from tacsim.render_device import probe_render_device
         device = probe_render_device().name
     except Exception as exc:  # no device: generate cannot run either; say so in the record
         device = f"none ({exc})"
-    return {"machine": platform.machine(), "system": platform.system(),
+    import llvmlite.binding
+    return {"machine": platform.machine(), "cpu": llvmlite.binding.get_host_cpu_name(), "system": platform.system(),
             "python": ".".join(platform.python_version_tuple()[:2]), "render_device": device,
             "packages": {p: version(p) for p in PACKAGES}}
 
