@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from assets.files import write_json_atomic
 from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, finalize, list_manifests, shard_is_complete, write_shard
+from randomization.derived_corpus import claim_out, generated_source_info, run_shards
 from randomization.specs import RandomizationSpec
 from tacsim.camera_size import check_camera_size
 
@@ -97,11 +97,6 @@ class RerenderConfig:
                       "views": tuple(d["views"]) if d.get("views") is not None else None})
 
 
-def _identity(d: dict) -> dict:
-    """What makes two rerender commands the same (where they run does not)."""
-    return {k: v for k, v in d.items() if k not in ("out", "workers")}
-
-
 # --- the source -------------------------------------------------------------------------------------
 
 def source_info(src: str | Path) -> dict:
@@ -110,14 +105,7 @@ def source_info(src: str | Path) -> dict:
     Raises:
         RerenderError: not a finalized dataset, not made by `tacsim generate`, or without a pose record.
     """
-    src = Path(src)
-    path = src / "meta" / "info.json"
-    if not path.is_file():
-        raise RerenderError(f"{src} is not a tacsim dataset (no meta/info.json); make one with `tacsim generate`")
-    info = json.loads(path.read_text())
-    if "tacsim_generate" not in info or "tacsim_sensor" not in info:
-        raise RerenderError(f"{src} was not made by `tacsim generate` (no recorded command or sensor): only a "
-                            "simulated corpus has the pose record a re-render draws from")
+    info = generated_source_info(src, RerenderError, "the pose record a re-render draws from")
     if not info.get("tacsim_pose_record"):
         raise RerenderError(f"{src} has no pose record (made before issue 32's pose record, or with "
                             "--no-pose-record): its cameras cannot be rendered again without simulating it; make it "
@@ -266,24 +254,6 @@ def plan(cfg: RerenderConfig) -> list[tuple[int, int]]:
     return [(s, i) for i, s in enumerate(shards)]
 
 
-def _claim(cfg: RerenderConfig) -> None:
-    """The --out folder: new or empty (then marked as this command's), or this command's earlier one."""
-    from assets.outputs import check_out_dir
-    out = Path(cfg.out)
-    marker = out / OWNER_MARKER
-    if marker.is_file():
-        stored = json.loads(marker.read_text())["tacsim_rerender"]
-        if _identity(stored) != _identity(cfg.to_dict()):
-            diff = sorted(k for k in stored.keys() | cfg.to_dict().keys()
-                          if k not in ("out", "workers") and stored.get(k) != cfg.to_dict().get(k))
-            raise RerenderError(f"{out} holds another rerender (differs in {', '.join(diff)}); use another --out, or "
-                                "the same arguments to resume")
-        return
-    check_out_dir(out, writer="of no tacsim rerender")
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(marker, {"tacsim_rerender": cfg.to_dict()})
-
-
 def rerender(cfg: RerenderConfig, progress: bool = True) -> dict:
     """Run (or resume) every destination shard, finalize, validate. Returns a summary.
 
@@ -291,38 +261,16 @@ def rerender(cfg: RerenderConfig, progress: bool = True) -> dict:
         RerenderError: the source has no pose record, or --out is foreign or another rerender's.
         ValueError: the source does not validate (its first problem is named).
     """
-    from tqdm import tqdm
-
     from randomization.dataset.validate import validate
     info = source_info(cfg.src)
     problems = validate(cfg.src, check_hash=False)
     if problems:
         raise ValueError(f"{cfg.src} does not validate ({problems[0]}); fix or regenerate it before a rerender")
-    _claim(cfg)
+    claim_out(cfg.out, OWNER_MARKER, "rerender", cfg.to_dict(), RerenderError)
     out = Path(cfg.out)
     jobs = [(cfg.to_dict(), s, d) for s, d in plan(cfg) if not shard_is_complete(out, d)]
     t0 = time.perf_counter()
-    stats = {"episodes": 0, "frames": 0}
-    bar = tqdm(total=len(jobs), unit="shard", disable=not progress, desc="rerendering")
-
-    def on_result(r: dict) -> None:
-        stats["episodes"] += r["episodes"]
-        stats["frames"] += r["frames"]
-        bar.update(1)
-
-    try:
-        if cfg.workers > 1 and len(jobs) > 1:
-            from randomization.local_backend import WorkerPool
-            pool = WorkerPool(cfg.workers, rerender_shard)
-            try:
-                pool.run(jobs, on_result)
-            finally:
-                pool.close()
-        else:
-            for j in jobs:
-                on_result(rerender_shard(*j))
-    finally:
-        bar.close()
+    stats = run_shards(jobs, rerender_shard, cfg.workers, progress, "rerendering")
     carried = {k: info[k] for k in ("tacsim_retouch", "retouched_from") if k in info}
     finalized = finalize(out, {"tacsim_generate": info["tacsim_generate"], **carried, "tacsim_rerender": cfg.to_dict(),
                                "rerendered_from": cfg.src, "tacsim_sensor": info["tacsim_sensor"]})

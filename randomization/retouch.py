@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from assets.files import write_json_atomic
 from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, finalize, list_manifests, shard_is_complete, write_shard
+from randomization.derived_corpus import claim_out, generated_source_info, run_shards
 from randomization.specs import RandomizationSpec
 
 # Written first into a new output folder (as generate's meta/tacsim-generate.json): the folder is
@@ -92,11 +92,6 @@ class RetouchConfig:
         return cls(**{**d, "spec": RandomizationSpec.from_dict(d["spec"])})
 
 
-def _identity(d: dict) -> dict:
-    """What makes two retouch commands the same (where they run does not)."""
-    return {k: v for k, v in d.items() if k not in ("out", "workers")}
-
-
 # --- the source -------------------------------------------------------------------------------------
 
 def source_info(src: str | Path) -> dict:
@@ -105,14 +100,7 @@ def source_info(src: str | Path) -> dict:
     Raises:
         RetouchError: not a finalized dataset, not made by `tacsim generate`, or without a touch record.
     """
-    src = Path(src)
-    path = src / "meta" / "info.json"
-    if not path.is_file():
-        raise RetouchError(f"{src} is not a tacsim dataset (no meta/info.json); make one with `tacsim generate`")
-    info = json.loads(path.read_text())
-    if "tacsim_generate" not in info or "tacsim_sensor" not in info:
-        raise RetouchError(f"{src} was not made by `tacsim generate` (no recorded command or sensor): only a "
-                           "simulated corpus has the touch record a retouch renders from")
+    info = generated_source_info(src, RetouchError, "the touch record a retouch renders from")
     if not info.get("tacsim_touch_record"):
         raise RetouchError(f"{src} has no touch record (made before issue 32, or with --no-touch-record): its touch "
                            "cannot be re-made without simulating it again; make it with `tacsim generate` (the "
@@ -285,24 +273,6 @@ def plan(cfg: RetouchConfig) -> list[tuple[int, int, int]]:
     return [(s, k, i * cfg.variants + k) for i, s in enumerate(shards) for k in range(cfg.variants)]
 
 
-def _claim(cfg: RetouchConfig) -> None:
-    """The --out folder: new or empty (then marked as this command's), or this command's earlier one."""
-    from assets.outputs import check_out_dir
-    out = Path(cfg.out)
-    marker = out / OWNER_MARKER
-    if marker.is_file():
-        stored = json.loads(marker.read_text())["tacsim_retouch"]
-        if _identity(stored) != _identity(cfg.to_dict()):
-            diff = sorted(k for k in stored.keys() | cfg.to_dict().keys()
-                          if k not in ("out", "workers") and stored.get(k) != cfg.to_dict().get(k))
-            raise RetouchError(f"{out} holds another retouch (differs in {', '.join(diff)}); use another --out, or "
-                               "the same arguments to resume")
-        return
-    check_out_dir(out, writer="of no tacsim retouch")
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(marker, {"tacsim_retouch": cfg.to_dict()})
-
-
 def retouch(cfg: RetouchConfig, progress: bool = True) -> dict:
     """Run (or resume) every destination shard, finalize, validate. Returns a summary.
 
@@ -310,8 +280,6 @@ def retouch(cfg: RetouchConfig, progress: bool = True) -> dict:
         RetouchError: the source has no touch record, the sensor does not fit it, --out is foreign.
         ValueError: the source does not validate (its first problem is named).
     """
-    from tqdm import tqdm
-
     from randomization.dataset.validate import validate
     from tacsim.gelsight.config import sensor_model_id
     info = source_info(cfg.src)
@@ -319,31 +287,11 @@ def retouch(cfg: RetouchConfig, progress: bool = True) -> dict:
     problems = validate(cfg.src, check_hash=False)
     if problems:
         raise ValueError(f"{cfg.src} does not validate ({problems[0]}); fix or regenerate it before a retouch")
-    _claim(cfg)
+    claim_out(cfg.out, OWNER_MARKER, "retouch", cfg.to_dict(), RetouchError)
     out = Path(cfg.out)
     jobs = [(cfg.to_dict(), s, k, d) for s, k, d in plan(cfg) if not shard_is_complete(out, d)]
     t0 = time.perf_counter()
-    stats = {"episodes": 0, "frames": 0}
-    bar = tqdm(total=len(jobs), unit="shard", disable=not progress, desc="retouching")
-
-    def on_result(r: dict) -> None:
-        stats["episodes"] += r["episodes"]
-        stats["frames"] += r["frames"]
-        bar.update(1)
-
-    try:
-        if cfg.workers > 1 and len(jobs) > 1:
-            from randomization.local_backend import WorkerPool
-            pool = WorkerPool(cfg.workers, retouch_shard)
-            try:
-                pool.run(jobs, on_result)
-            finally:
-                pool.close()
-        else:
-            for j in jobs:
-                on_result(retouch_shard(*j))
-    finally:
-        bar.close()
+    stats = run_shards(jobs, retouch_shard, cfg.workers, progress, "retouching")
     carried = {k: info[k] for k in ("tacsim_rerender", "rerendered_from") if k in info}  # a re-rendered source's
     finalized = finalize(out, {"tacsim_generate": info["tacsim_generate"], **carried, "tacsim_retouch": cfg.to_dict(),
                                "retouched_from": cfg.src,
