@@ -222,36 +222,32 @@ def _write_touch_record(root: Path, shard: int, episodes: list[EpisodeRecord]) -
     """The shard's touch record file when its episodes carry one (all or none of them); returns the
     manifest's `touch_record` entry."""
     from randomization.dataset import touch_record
-
-    have = [e.touch is not None for e in episodes]
-    if not any(have):
-        return None
-    if not all(have) or any(len(e.touch) != e.length for e in episodes):
-        raise ValueError("every episode of a shard needs one touch record per frame, or none has any")
-    rel = layout.record_path(shard)
-    path = root / rel
-    path.parent.mkdir(parents=True, exist_ok=True)
-    touch_record.write_record(touch_record.record_table([e.touch for e in episodes]), _tmp(path))
-    atomic_replace(_tmp(path), path)
-    return {"format": touch_record.RECORD_FORMAT, "path": rel}
+    return _write_side_record(root, layout.record_path(shard), [e.touch for e in episodes], episodes, touch_record,
+                              "one touch record per frame")
 
 
 def _write_pose_record(root: Path, shard: int, episodes: list[EpisodeRecord]) -> dict | None:
     """The shard's pose record file when its episodes carry one (all or none of them); returns the
     manifest's `pose_record` entry."""
     from randomization.dataset import pose_record
+    return _write_side_record(root, layout.pose_record_path(shard), [e.poses for e in episodes], episodes, pose_record,
+                              "one scene state per frame")
 
-    have = [e.poses is not None for e in episodes]
+
+def _write_side_record(root: Path, rel: str, tracks: list, episodes: list[EpisodeRecord], module,
+                       what: str) -> dict | None:
+    """One per-frame record file beside the shard's data (`module`: touch_record or pose_record, each with
+    record_table, write_record and RECORD_FORMAT), written crash-safely; None when no episode carries one."""
+    have = [t is not None for t in tracks]
     if not any(have):
         return None
-    if not all(have) or any(len(e.poses) != e.length for e in episodes):
-        raise ValueError("every episode of a shard needs one scene state per frame, or none has any")
-    rel = layout.pose_record_path(shard)
+    if not all(have) or any(len(t) != e.length for t, e in zip(tracks, episodes)):
+        raise ValueError(f"every episode of a shard needs {what}, or none has any")
     path = root / rel
     path.parent.mkdir(parents=True, exist_ok=True)
-    pose_record.write_record(pose_record.record_table([e.poses for e in episodes]), _tmp(path))
+    module.write_record(module.record_table(tracks), _tmp(path))
     atomic_replace(_tmp(path), path)
-    return {"format": pose_record.RECORD_FORMAT, "path": rel}
+    return {"format": module.RECORD_FORMAT, "path": rel}
 
 
 def shard_is_complete(root: Path, shard: int, check_hash: bool = True) -> bool:
