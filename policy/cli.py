@@ -35,8 +35,12 @@ def _train_args(p) -> None:
 
 
 def register(sub) -> None:
+    from dataclasses import fields
+
+    from policy.family.config import PolicyConfig
     from policy.family.config import train_preset as policy_train_preset
     from policy.pretrain.config import train_preset as pretrain_preset
+    chunking = {f.name: f.default for f in fields(PolicyConfig) if f.name in ("horizon", "n_action_steps")}
     train = sub.add_parser("train", help="train the tactile autoencoder or the Cross-Modal Predictor")
     tsub = train.add_subparsers(dest="model", metavar="MODEL", required=True)
     ae = tsub.add_parser("tactile-ae", help="UniT-style tactile autoencoder (128x160 -> 3x16x20)")
@@ -77,8 +81,8 @@ def register(sub) -> None:
     pol.add_argument("--seed", type=int, default=0)
     pol.add_argument("--threads", type=int, default=None, help="torch threads (default 1; 0 = torch's default)")
     pol.add_argument("--task", default=None, help="train on this task only (default: one policy over every task)")
-    pol.add_argument("--horizon", type=int, default=None, help="actions per chunk H (default 16)")
-    pol.add_argument("--n-action-steps", type=int, default=None, help="actions executed before re-planning (default 2)")
+    pol.add_argument("--horizon", type=int, default=None, help=f"actions per chunk H (default {chunking['horizon']})")
+    pol.add_argument("--n-action-steps", type=int, default=None, help=f"actions executed before re-planning (default {chunking['n_action_steps']})")
     pol.add_argument("--action-space", choices=("target", "target-tcp", "delta"), default="target",
                      help="target: the controller target after each action and a gripper bit, with the preload in "
                           "the state (docs/policy.md); target-tcp: the same relative to the TCP at the query; delta: the env's delta action (the interface before issue 30, "
