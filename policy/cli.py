@@ -40,7 +40,8 @@ def register(sub) -> None:
     from policy.family.config import PolicyConfig
     from policy.family.config import train_preset as policy_train_preset
     from policy.pretrain.config import train_preset as pretrain_preset
-    chunking = {f.name: f.default for f in fields(PolicyConfig) if f.name in ("horizon", "n_action_steps")}
+    chunking = {f.name: f.default for f in fields(PolicyConfig)
+                if f.name in ("horizon", "n_action_steps", "privileged_weight")}
     train = sub.add_parser("train", help="train the tactile autoencoder or the Cross-Modal Predictor")
     tsub = train.add_subparsers(dest="model", metavar="MODEL", required=True)
     ae = tsub.add_parser("tactile-ae", help="UniT-style tactile autoencoder (128x160 -> 3x16x20)")
@@ -87,6 +88,10 @@ def register(sub) -> None:
                      help="target: the controller target after each action and a gripper bit, with the preload in "
                           "the state (docs/policy.md); target-tcp: the same relative to the TCP at the query; delta: the env's delta action (the interface before issue 30, "
                           "to compare) (default: target)")
+    pol.add_argument("--privileged-weight", type=float, default=None,
+                     help="weight of an auxiliary loss predicting the task's fixture and part positions relative to "
+                          "the TCP from the image features (policy.family.privileged; needs the pose record) "
+                          f"(default: {chunking['privileged_weight']}, off)")
     pol.add_argument("--keep-every", type=int, default=None,
                      help="also keep the checkpoint of every N-th step as OUT.stepN.pt (a learning curve; default: "
                           "only the latest)")
@@ -209,7 +214,8 @@ def run_train_policy(args) -> int:
     PC.check_method(args.method)
     _check_steps(args)
     cfg = PC.method_config(args.method, args.preset, args.action_space)
-    over = {k: v for k, v in (("horizon", args.horizon), ("n_action_steps", args.n_action_steps)) if v is not None}
+    over = {k: v for k, v in (("horizon", args.horizon), ("n_action_steps", args.n_action_steps),
+                              ("privileged_weight", args.privileged_weight)) if v is not None}
     if over:
         cfg = PC.replace(cfg, **over)
     train_cfg = None

@@ -97,6 +97,10 @@ class Task:
     # to 10. Each task sets it. The registered max_episode_steps stays the Gymnasium limit and the factory's cap
     # for the experts; an evaluation (a TacsimEnv without Gymnasium's TimeLimit) may run longer than it.
     eval_max_steps: int = 0
+    # The names the task loads its two scene objects under (tasks.base.load_asset): the fixture the part goes to,
+    # then the part (the hole board and the peg). The pose record (tacsim.scene_record) files their poses under
+    # these names, which is how a policy's privileged auxiliary target finds them (policy.family.privileged).
+    scene_objects: tuple[str, str] = ()
 
     def __init__(self, placement_scale: float = 1.0, **kwargs: Any):
         if kwargs:

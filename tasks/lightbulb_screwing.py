@@ -51,6 +51,7 @@ class LightbulbScrewing(InsertionTask):
     """
 
     eval_max_steps = 770  # 2 x the expert's p95 380 steps over seeds 1000-1049 (tasks.base.Task)
+    scene_objects = ("bulb_socket", "lightbulb")
 
     # Grasp only: the socket carries the screw mechanism's constraint.
     perturbations = ("grasp",)
@@ -76,8 +77,8 @@ class LightbulbScrewing(InsertionTask):
         self.mouth_in_socket = Pose([0.0, 0.0, self.mouth_z - shell_bottom])
         self.depth_m = self.mouth_in_socket.p[2] - self.engaged_z
         self.clearance_mm = self.params.socket_clearance_mm
-        self.target_body = load_asset(world, self.socket_asset, "bulb_socket", Pose([0.5, 0, 0]), fixed=True)
-        self.part_body = load_asset(world, self.part_asset, "lightbulb", Pose([0.3, 0.3, 0.2]))
+        self.target_body = load_asset(world, self.socket_asset, self.scene_objects[0], Pose([0.5, 0, 0]), fixed=True)
+        self.part_body = load_asset(world, self.part_asset, self.scene_objects[1], Pose([0.3, 0.3, 0.2]))
         import assets as _a
         self.stop_link = _a.pybullet_link_index(self.target_body.uid, f["thread_stop_link"], world.pb._client)
         # Glass on silicone grips (Bullet multiplies friction values: 0.8 with the gel's 1.0, 0.32

@@ -33,6 +33,7 @@ class PegInHole(InsertionTask):
     """
 
     eval_max_steps = 230  # 2 x the expert's p95 114 steps over seeds 1000-1049 (tasks.base.Task)
+    scene_objects = ("hole_board", "peg")
 
     instruction = "insert the peg into the hole"
     clearance_mm = 0.4
@@ -55,8 +56,8 @@ class PegInHole(InsertionTask):
         f = self.board_asset.facts
         self.hole_in_board = Pose([f["round_hole_center_mm"][0] / 1000.0, f["round_hole_center_mm"][1] / 1000.0,
                                    f["top_z_mm"] / 1000.0])
-        self.target_body = load_asset(world, self.board_asset, "hole_board", Pose([0.5, 0, 0]), fixed=True)
-        self.part_body = load_asset(world, self.part_asset, "peg", Pose([0.3, 0.3, 0.1]))
+        self.target_body = load_asset(world, self.board_asset, self.scene_objects[0], Pose([0.5, 0, 0]), fixed=True)
+        self.part_body = load_asset(world, self.part_asset, self.scene_objects[1], Pose([0.3, 0.3, 0.1]))
         for b in (self.target_body, self.part_body):
             world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
         self.board_pose = Pose([0.5, 0, 0])

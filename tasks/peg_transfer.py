@@ -42,6 +42,7 @@ class PegTransfer(InsertionTask):
     """
 
     eval_max_steps = 180  # 2 x the expert's p95 90 steps over seeds 1000-1049 (tasks.base.Task)
+    scene_objects = ("peg_transfer_board", "ring")
 
     # The ring starts around its source post on the same board as the target: a board jump or a
     # height change would move the post through the held ring, and the ring's 1 mm clearance on the
@@ -69,8 +70,8 @@ class PegTransfer(InsertionTask):
         self.post_top_z = f["post_top_z_mm"] / 1000.0
         self.depth_m = self.post_top_z - self.top_z
         self.clearance_mm = float(self.params.clearance_mm)
-        self.target_body = load_asset(world, self.board_asset, "peg_transfer_board", Pose([0.5, 0, 0]), fixed=True)
-        self.part_body = load_asset(world, self.part_asset, "ring", Pose([0.3, 0.3, 0.1]))
+        self.target_body = load_asset(world, self.board_asset, self.scene_objects[0], Pose([0.5, 0, 0]), fixed=True)
+        self.part_body = load_asset(world, self.part_asset, self.scene_objects[1], Pose([0.3, 0.3, 0.1]))
         world.pb.changeDynamics(self.target_body.uid, -1, lateralFriction=0.3)
         world.pb.changeDynamics(self.part_body.uid, -1, lateralFriction=1.0)
         # A 2 g ring squeezed between the fingers (mass ratio ~1:100) lets the solver push the pads

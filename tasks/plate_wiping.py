@@ -47,6 +47,7 @@ class PlateWiping(Task):
     """
 
     eval_max_steps = 160  # 2 x the expert's p95 76 steps over seeds 1000-1049 (tasks.base.Task)
+    scene_objects = ("plate", "wiping_tool")
 
     instruction = "wipe the marked area of the plate"
     band_n = (2.0, 15.0)
@@ -72,8 +73,8 @@ class PlateWiping(Task):
         self.well_radius = pf["wipe_surface_radius_mm"] / 1000.0
         self.face_half = np.asarray(tf["wipe_face_size_mm"], float) / 2000.0
         self.grasp_z = tf["grasp_point_mm"][2] / 1000.0
-        self.plate_body = load_asset(world, self.plate_asset, "plate", Pose([0.5, 0, 0]), fixed=True)
-        self.tool_body = load_asset(world, self.tool_asset, "wiping_tool", Pose([0.3, 0.3, 0.2]))
+        self.plate_body = load_asset(world, self.plate_asset, self.scene_objects[0], Pose([0.5, 0, 0]), fixed=True)
+        self.tool_body = load_asset(world, self.tool_asset, self.scene_objects[1], Pose([0.3, 0.3, 0.2]))
         world.pb.changeDynamics(self.plate_body.uid, -1, lateralFriction=0.4)
         world.pb.changeDynamics(self.tool_body.uid, -1, lateralFriction=0.6, spinningFriction=0.05)
         nx, ny = self.grid

@@ -34,6 +34,7 @@ class PlugInsertion(InsertionTask):
     """
 
     eval_max_steps = 470  # 2 x the expert's p95 233 steps over seeds 1000-1049 (tasks.base.Task)
+    scene_objects = ("plug_socket", "plug")
 
     instruction = "insert the plug into the socket"
     yaw_symmetry_rad = math.pi
@@ -58,8 +59,8 @@ class PlugInsertion(InsertionTask):
         # Insertion frame at the socket face, raised by the pin length: the plug's asset frame (its
         # pin face) is there when the pin tips touch the face.
         self.mouth_in_socket = Pose([0.0, 0.0, (f["face_z_mm"] + self.params.pin_length_mm) / 1000.0])
-        self.target_body = load_asset(world, self.socket_asset, "plug_socket", Pose([0.5, 0, 0]), fixed=True)
-        self.part_body = load_asset(world, self.part_asset, "plug", Pose([0.3, 0.3, 0.1]))
+        self.target_body = load_asset(world, self.socket_asset, self.scene_objects[0], Pose([0.5, 0, 0]), fixed=True)
+        self.part_body = load_asset(world, self.part_asset, self.scene_objects[1], Pose([0.3, 0.3, 0.1]))
         for b in (self.target_body, self.part_body):
             world.pb.changeDynamics(b.uid, -1, lateralFriction=0.5)
         self.socket_pose = Pose([0.5, 0, 0])

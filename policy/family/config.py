@@ -238,6 +238,11 @@ class PolicyConfig:
         pre-trained VLM) and does not train: for the VLA the cameras' ResNet, the instruction and state
         embeddings and every layer's prefix weights, for DP the ResNet. Each method then trains on cached
         per-frame prefix keys / values (VLA) or ResNet maps (DP) (policy.family.frozen_prefix).
+    privileged_weight: weight of the auxiliary loss that predicts the sim's privileged state (the task's fixture
+        and part positions relative to the TCP, policy.family.privileged) from the image features, beside the
+        action loss; 0 (the default): no auxiliary head. A training target only, never an input; it needs a
+        corpus with the pose record and shapes the ResNet of a policy trained end to end (a frozen prefix
+        reads the encoder's features as they are).
     """
 
     method: str = "vla"
@@ -254,8 +259,14 @@ class PolicyConfig:
     gripper_open_above: float = 0.7
     gripper_close_below: float = 0.3
     prefix: str = "trained"
+    privileged_weight: float = 0.0
 
     def __post_init__(self):
+        if not self.privileged_weight >= 0.0:
+            raise ConfigError(f"privileged_weight must be >= 0, got {self.privileged_weight}")
+        if self.privileged_weight > 0 and self.prefix == "frozen":
+            raise ConfigError("privileged_weight shapes the image features, which a frozen prefix does not train: give "
+                              "it to the encoder's training instead")
         if self.prefix not in PREFIXES:
             raise ConfigError(f"prefix must be one of {PREFIXES}, got {self.prefix!r}")
         if self.action_space not in ACTION_SPACES:

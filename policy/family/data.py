@@ -15,6 +15,9 @@ DataLoader workers on a 2-core machine); a batch is one indexing operation.
     previous  row t-1 of the same episode (row t at an episode's start): Diffusion Policy's 2nd obs step
     tactile   the pathway's per-frame features: the normalised image's uint8 frames (T-ResNet), or the
               frozen CMP / AE outputs, computed once per (dataset, checkpoint) and cached on disk
+    privileged (N, 6) float, with PolicyConfig.privileged_weight > 0 only: the auxiliary target
+              (policy.family.privileged: the task's fixture and part relative to the TCP) from the corpus's
+              pose record, normalised per task with q01 / q99 of the training frames (`stats`)
 
 Online tactile normalisation. At inference the episode's no-contact frame (policy.pretrain.data's background)
 is not known in advance: the CMP trainer's median of the episode's contact-free frames needs the
@@ -118,6 +121,28 @@ def check_policy_streams(reader, cfg: PolicyConfig, frozen_views: tuple[str, ...
                                   + f". Streams present: {sorted(reader.features)}")
 
 
+def _privileged_objects(reader, episodes) -> dict[int, tuple[str, str]]:
+    """Each episode's task's (fixture, part) names (tasks.base.Task.scene_objects); raises StreamMismatchError for a
+    corpus without the pose record the privileged target is read from, or a task that names no objects."""
+    from tasks import TASKS, resolve_task  # the package registers every task
+
+    if not reader.has_pose_record:
+        raise StreamMismatchError(f"{reader.root} has no pose record, which the privileged auxiliary target is read "
+                                  "from (a corpus made before it or with --no-pose-record): make it again with "
+                                  "`tacsim generate`, or train with --privileged-weight 0")
+    out = {}
+    for e in episodes:
+        draw = reader.episode_meta(e).get("draw") or {}
+        if "task" not in draw:
+            raise StreamMismatchError(f"{reader.root}: episode {e} names no task in its draw, so its scene objects "
+                                      "are unknown: the privileged target needs a tacsim corpus")
+        objects = TASKS[resolve_task(draw["task"])].scene_objects
+        if len(objects) != 2:
+            raise StreamMismatchError(f"task {draw['task']} names no scene_objects for the privileged target")
+        out[e] = objects
+    return out
+
+
 class PolicyData:
     """All frames of a dataset (optionally one task), ready for a policy.
 
@@ -183,7 +208,8 @@ class PolicyData:
             cached = torch.load(cache_path, map_location="cpu", weights_only=True)
         load_seconds = time.perf_counter() - t0
         self.cache_hit = cached is not None
-        imgs, state, action, task, epi, frame, feats, chunks = [], [], [], [], [], [], [], []
+        priv_objects = _privileged_objects(reader, eps) if cfg.privileged_weight > 0 else None
+        imgs, state, action, task, epi, frame, feats, chunks, priv = [], [], [], [], [], [], [], [], []
         tact, bg_rows, bgs = [], [], []
         self.draws = []
         feat_seconds = 0.0
@@ -193,6 +219,10 @@ class PolicyData:
             imgs.append(torch.stack([resize_frames(ep[f"observation.images.{v}"], s, s) for v in cfg.obs.views], 1))
             st = np.asarray(ep[STATE_KEY], np.float64).reshape(n, -1)
             act = np.asarray(ep[ACTION_KEY], np.float64).reshape(n, -1)
+            if priv_objects is not None:
+                from policy.family.privileged import privileged_targets
+                track = reader.pose_track(e)
+                priv.append(privileged_targets(track.layout, track.states, st[:, :3], priv_objects[e]))
             if cfg.action_space in TARGET_SPACES:
                 ctrl = np.asarray(ep[CONTROLLER_KEY], np.float64).reshape(n, -1)
                 if cfg.action_space == "target-tcp":
@@ -227,6 +257,8 @@ class PolicyData:
         # Action space "target-tcp": (N, H, 7) chunk labels, each relative to its query frame's TCP (`action`
         # holds their first entries); None: a chunk is rows t..t+H-1 of `action`.
         self.chunk_labels = torch.as_tensor(np.concatenate(chunks)) if chunks else None
+        self.privileged = torch.as_tensor(np.concatenate(priv)) if priv else None
+        self.privileged_norm = None  # set by stats(): the per-task normalised targets batches read
         self.task = np.concatenate(task).astype(np.int64)
         self.episode = np.concatenate(epi).astype(np.int64)
         self.frame = np.concatenate(frame).astype(np.int64)
@@ -296,7 +328,8 @@ class PolicyData:
         its episodes held out) gets the pooled stats too."""
         r = torch.as_tensor(rows, dtype=torch.long)
         q = torch.tensor([0.01, 0.99])
-        out = {k: [] for k in ("action_lo", "action_hi", "state_lo", "state_hi")}
+        keys = ("action_lo", "action_hi", "state_lo", "state_hi")
+        out = {k: [] for k in keys + (("privileged_lo", "privileged_hi") if self.privileged is not None else ())}
         for i in range(len(self.stats_tasks) + 1):
             mine = r[self.stats_row[r] == i]
             mine = mine if len(mine) else r
@@ -304,7 +337,18 @@ class PolicyData:
             qa, qs = torch.quantile(a, q, dim=0), torch.quantile(self.state[mine], q, dim=0)
             for k, v in (("action_lo", qa[0]), ("action_hi", qa[1]), ("state_lo", qs[0]), ("state_hi", qs[1])):
                 out[k].append(v.numpy())
-        return {k: np.stack(v) for k, v in out.items()}
+            if self.privileged is not None:
+                qp = torch.quantile(self.privileged[mine], q, dim=0)
+                out["privileged_lo"].append(qp[0].numpy())
+                out["privileged_hi"].append(qp[1].numpy())
+        stats = {k: np.stack(v) for k, v in out.items()}
+        if self.privileged is not None:
+            from policy.family.model import PolicyModel
+
+            self.privileged_stats = tuple(torch.as_tensor(stats[k]) for k in ("privileged_lo", "privileged_hi"))
+            lo, hi = (v[self.stats_row] for v in self.privileged_stats)
+            self.privileged_norm = PolicyModel._norm(self.privileged, lo, hi)
+        return stats
 
     def chunk_rows(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Rows (B, H) of each frame's action chunk (clamped to its episode) and the padding mask."""
@@ -367,8 +411,13 @@ class PolicyData:
         if augment is not None:
             images = augment(images)
         instr = self._instruction_ids(idx, model)
-        return {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0, "stats_row": srow,
-                "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.chunk(idx, rows), srow)}
+        out = {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0, "stats_row": srow,
+               "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.chunk(idx, rows), srow)}
+        if self.privileged is not None:
+            if self.privileged_norm is None:
+                raise RuntimeError("PolicyData.stats() normalises the privileged targets: call it before batch()")
+            out["privileged"] = self.privileged_norm[idx]
+        return out
 
     def chunk(self, idx: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
         """The (B, H, A) label chunks of frames `idx` (rows: their chunk rows, chunk_rows)."""

@@ -11,6 +11,9 @@ Batches are dicts of tensors (built by policy.family.data in training, policy.fa
                   {"tactile"} | {"z"} | {"logvar", "q", "h", "code"}
     actions       (B, H, 7) normalised chunk (training only): controller targets + gripper bit ("target") or
                   env delta actions ("delta")
+    privileged    (B, 6) normalised privileged state (training only, with cfg.privileged_weight > 0): the
+                  auxiliary target policy.family.privileged defines, predicted from the current frame's image
+                  tokens (VLA) or keypoints (DP) by a small head that inference never runs
 
 The state enters the VLA as one token in the prefix (a linear embedding of the normalised 7-d state),
 not pi0.5's 256-bin discretised text tokens: one token instead of seven, no shared text vocabulary
@@ -39,6 +42,7 @@ from policy.family.frozen_prefix import freeze_prefix
 from policy.family.flow_matching import euler_sample, flow_matching_loss
 from policy.family.instruction import InstructionEmbedding
 from policy.family.obs_encoder import ObservationEncoder
+from policy.family.privileged import PRIVILEGED_DIM
 from policy.family.tactile_tokens import FrozenTactile, make_pathway
 from policy.family.vla import VLATransformer
 
@@ -69,6 +73,10 @@ class PolicyModel(nn.Module):
             cond = (cfg.dp.n_obs_steps * (self.obs.keypoint_dim + s) + cfg.dp.step_embed_dim
                     + (w if self.tactile.has_token else 0))
             self.dp = DiffusionHead(cfg.dp, a, cfg.horizon, cond)
+        self.privileged_head = None
+        if cfg.privileged_weight > 0:
+            n_in = (self.obs.n_views * cfg.obs.grid ** 2 * w) if self.is_vla else self.obs.keypoint_dim
+            self.privileged_head = nn.Sequential(nn.Linear(n_in, 256), nn.GELU(), nn.Linear(256, PRIVILEGED_DIM))
 
     # ------------------------------------------------------------ normalisation
 
@@ -106,9 +114,10 @@ class PolicyModel(nn.Module):
     def tactile_token(self, batch: dict) -> tuple[torch.Tensor | None, dict]:
         return self.tactile(batch["tactile"]) if self.tactile.has_token else (None, {})
 
-    def prefix(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor]:
-        """VLA prefix tokens (B, P, W) and their validity (B, P): images, instruction bytes, state."""
-        img = self.obs.tokens(batch["images"])
+    def prefix(self, batch: dict, img: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """VLA prefix tokens (B, P, W) and their validity (B, P): images, instruction bytes, state. `img`: the image
+        tokens, when the caller computed them already."""
+        img = self.obs.tokens(batch["images"]) if img is None else img
         txt = self.instruction(batch["instr_ids"])
         st = self.state_proj(batch["state"])[:, None]
         b = img.shape[0]
@@ -116,19 +125,21 @@ class PolicyModel(nn.Module):
                            torch.ones((b, 1), dtype=torch.bool)], dim=1)
         return torch.cat([img, txt, st], dim=1), valid
 
-    def dp_condition(self, batch: dict, token: torch.Tensor | None) -> torch.Tensor:
-        """DP's global conditioning: per observation step [views' keypoints, state], the instruction, the token.
-
-        The images come as `images` (B, T, V, 3, S, S), or, with a frozen trunk, as its cached feature `maps`
-        (B, T, V, C, g, g)."""
+    def dp_keypoints(self, batch: dict) -> torch.Tensor:
+        """(B, T, V * K * 2) keypoints per observation step, from `images` (B, T, V, 3, S, S) or, with a frozen
+        trunk, its cached feature `maps` (B, T, V, C, g, g)."""
         if "maps" in batch:
             maps = batch["maps"]
             b, t = maps.shape[:2]
-            feats = self.obs.keypoints_from_maps(maps.flatten(0, 1)).view(b, t, -1)
-        else:
-            imgs = batch["images"]  # B T V 3 S S
-            b, t = imgs.shape[:2]
-            feats = self.obs.keypoints(imgs.flatten(0, 1)).view(b, t, -1)
+            return self.obs.keypoints_from_maps(maps.flatten(0, 1)).view(b, t, -1)
+        imgs = batch["images"]  # B T V 3 S S
+        b, t = imgs.shape[:2]
+        return self.obs.keypoints(imgs.flatten(0, 1)).view(b, t, -1)
+
+    def dp_condition(self, batch: dict, token: torch.Tensor | None, feats: torch.Tensor | None = None) -> torch.Tensor:
+        """DP's global conditioning: per observation step [views' keypoints, state], the instruction, the token.
+        `feats`: the keypoints (dp_keypoints), when the caller computed them already."""
+        feats = self.dp_keypoints(batch) if feats is None else feats
         obs = torch.cat([feats, batch["state"]], dim=-1).flatten(1)
         e = self.instruction(batch["instr_ids"])
         m = batch["instr_valid"][..., None].float()
@@ -139,7 +150,8 @@ class PolicyModel(nn.Module):
     # ------------------------------------------------------------ training and sampling
 
     def loss(self, batch: dict) -> dict:
-        """{"loss": flow-matching (VLA) or epsilon-prediction (DP) MSE} on normalised actions."""
+        """{"loss": the action loss, flow-matching (VLA) or epsilon-prediction (DP) MSE on normalised actions, plus
+        privileged_weight x the auxiliary one; with an auxiliary head also "action_loss" and "privileged_loss"}."""
         token, _ = self.tactile_token(batch)
         actions = batch["actions"]
         if self.is_vla:
@@ -151,13 +163,26 @@ class PolicyModel(nn.Module):
                     return self.vla.velocity(cache, x_t, t, extra)
 
                 return {"loss": flow_matching_loss(velocity, actions)}
-            prefix, valid = self.prefix(batch)
+            img = self.obs.tokens(batch["images"])
+            prefix, valid = self.prefix(batch, img)
 
             def velocity(x_t, t):
                 return self.vla.forward_joint(prefix, valid, x_t, t, extra)[0]
 
-            return {"loss": flow_matching_loss(velocity, actions)}
-        return {"loss": self.dp.loss(actions, self.dp_condition(batch, token))}
+            return self._with_privileged(flow_matching_loss(velocity, actions), img.flatten(1), batch)
+        feats = self.dp_keypoints(batch)
+        return self._with_privileged(self.dp.loss(actions, self.dp_condition(batch, token, feats)), feats[:, -1], batch)
+
+    def _with_privileged(self, action_loss: torch.Tensor, features: torch.Tensor, batch: dict) -> dict:
+        """The loss terms, the auxiliary one predicted from the current frame's image `features` (B, F)."""
+        if self.privileged_head is None:
+            return {"loss": action_loss}
+        if "privileged" not in batch:
+            raise KeyError("this policy trains an auxiliary privileged-state head: its batches need 'privileged' "
+                           "(policy.family.data.PolicyData with the corpus's pose record)")
+        aux = torch.nn.functional.mse_loss(self.privileged_head(features), batch["privileged"])
+        return {"loss": action_loss + self.cfg.privileged_weight * aux, "action_loss": action_loss.detach(),
+                "privileged_loss": aux.detach()}
 
     @torch.no_grad()
     def sample(self, batch: dict, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:

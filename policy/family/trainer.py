@@ -183,14 +183,36 @@ def evaluate(model: PolicyModel, data: PolicyData, rows: np.ndarray, mean_action
     model.eval()
     g = torch.Generator().manual_seed(seed)  # its own generator: evaluation never moves the training RNG
     se, base, n = 0.0, 0.0, 0
+    priv_se = []
     for i in range(0, len(rows), batch):
         b = data.batch(rows[i:i + batch], model)
         pred, _ = model.sample(b, g)
         se += float((pred - b["actions"]).pow(2).mean(dim=(1, 2)).sum())
         base += float((mean_action - b["actions"]).pow(2).mean(dim=(1, 2)).sum())
         n += len(pred)
+        if model.privileged_head is not None:
+            priv_se.append(_privileged_error_m(model, data, b, rows[i:i + batch]))
     model.train(was)
-    return {"val_action_mse": se / max(n, 1), "val_action_mse_mean_baseline": base / max(n, 1), "val_frames": n}
+    out = {"val_action_mse": se / max(n, 1), "val_action_mse_mean_baseline": base / max(n, 1), "val_frames": n}
+    if priv_se:
+        # Held-out RMS error of the auxiliary head in millimetres: the fixture's position (xyz), then the part's.
+        e = torch.cat(priv_se)
+        out["val_privileged_rms_mm"] = {"fixture": float(e[:, :3].pow(2).sum(1).mean().sqrt() * 1000),
+                                        "part": float(e[:, 3:].pow(2).sum(1).mean().sqrt() * 1000)}
+    return out
+
+
+@torch.no_grad()
+def _privileged_error_m(model: PolicyModel, data: PolicyData, b: dict, rows) -> torch.Tensor:
+    """(B, 6) the head's prediction minus the truth, de-normalised to metres, for a batch `b` of frames `rows`."""
+    idx = torch.as_tensor(np.asarray(rows), dtype=torch.long)
+    if model.is_vla:
+        feats = model.obs.tokens(b["images"]).flatten(1)
+    else:
+        feats = model.dp_keypoints(b)[:, -1]
+    pred = model.privileged_head(feats)
+    lo, hi = data.privileged_stats[0][data.stats_row[idx]], data.privileged_stats[1][data.stats_row[idx]]
+    return model._unnorm(pred, lo, hi) - data.privileged[idx]
 
 
 def resolve_train_config(preset: str, steps: int | None, seed: int) -> PC.PolicyTrainConfig:
@@ -359,6 +381,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         if ws.step % t.log_every == 0 or ws.step == t.steps:
             dt = time.perf_counter() - t0
             log.write({"event": "train", "step": ws.step, "lr": lr, "loss": float(terms["loss"].detach()),
+                       **{k: float(v) for k, v in terms.items() if k != "loss"},
                        "seconds_per_step": dt / max(1, ws.step - s0)})
         if ws.step % t.eval_every == 0 and ws.step < t.steps:
             log.write({"event": "eval", "step": ws.step, **eval_ema()})
