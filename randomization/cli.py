@@ -109,6 +109,18 @@ def register(sub) -> None:
                                                    "(default: the source's)")
     rr.add_argument("--workers", type=int, default=1)
     rr.set_defaults(func=run_rerender)
+    ct = dsub.add_parser("compare-touch", help="a re-touched episode's touch beside its source's (and real presses), "
+                                               "as a PNG")
+    ct.add_argument("dir", help="the re-touched corpus (`tacsim dataset retouch --out`)")
+    ct.add_argument("--episode", type=int, required=True, help="episode index (`dataset info` lists them)")
+    ct.add_argument("--out", required=True, help="FILE.png; new, or one tacsim wrote")
+    ct.add_argument("--source", default=None,
+                    help="the corpus it was re-touched from (default: its meta/info.json retouched_from)")
+    ct.add_argument("--real", default=None,
+                    help="a press folder of the real sensor (as `sensor calibrate --frames`) to show beside them "
+                         "(default: none)")
+    ct.add_argument("--frames", type=int, default=4, help="rows: the episode's hardest-pressing frames (default: 4)")
+    ct.set_defaults(func=run_compare_touch)
     w = dsub.add_parser("view", help="one episode's streams side by side, as MP4 or a PNG contact sheet")
     w.add_argument("dir")
     w.add_argument("--episode", type=int, required=True, help="episode index (`dataset info` lists them)")
@@ -231,6 +243,15 @@ def run_upgrade(args) -> int:
     else:
         print(f"{args.dir}: already in tacsim dataset format {out['to_format']}; nothing to do")
     print(json.dumps(out))
+    return 0
+
+
+def run_compare_touch(args) -> int:
+    from randomization.dataset.view import compare_touch
+    if args.frames < 1:
+        raise ValueError(f"--frames must be >= 1, got {args.frames}")
+    path = compare_touch(args.dir, args.episode, args.out, before=args.source, real=args.real, frames=args.frames)
+    print(f"wrote {path}")
     return 0
 
 

@@ -139,3 +139,36 @@ def test_another_calibration_or_sensor_changes_the_touch_and_nothing_else(source
         np.savez(tmp_path / "bad.npz", x=np.zeros(3))
         retouch(RetouchConfig(src=str(source), out=str(tmp_path / "bad"), calibration=str(tmp_path / "bad.npz")),
                 progress=False)
+
+
+def test_compare_touch_shows_real_before_and_after_side_by_side(source, tmp_path, capsys):
+    """Issue 32 requirement 6: `tacsim dataset compare-touch` puts a re-touched episode's touch beside its source's
+    and the real sensor's presses, at its hardest-pressing frames; it finds the source itself."""
+    import cv2
+
+    from tacsim.gelsight import calibration as cal
+    presses = tmp_path / "presses"
+    bg = np.full((60, 80, 3), 100, np.uint8)
+    frames = np.repeat(bg[None], 2, 0).copy()
+    frames[:, 20:30, 30:40] = 200
+    cal.write_press_folder(presses, bg, frames, [[35, 25], [35, 25]], [5, 5])
+    dst = tmp_path / "mine"
+    retouch(RetouchConfig(src=str(source), out=str(dst), dr_tactile=True, seed=9), progress=False)
+    out = tmp_path / "cmp.png"
+    assert main(["dataset", "compare-touch", str(dst), "--episode", "0", "--real", str(presses), "--frames", "3",
+                 "--out", str(out)]) == 0
+    img = cv2.imread(str(out))[..., ::-1]
+    touch = DatasetReader(source).episode(0)["observation.tactile.image"]
+    h, w = 160, int(round(touch.shape[2] * 160 / touch.shape[1]))
+    assert img.shape == (3 * h, int(round(80 * h / 60)) + 2 * w, 3)  # three rows: real | before | after
+    x0 = int(round(80 * h / 60))
+    before, after = img[20:, x0:x0 + w].astype(int), img[20:, x0 + w:].astype(int)
+    assert np.abs(before - after).mean() > 0.5  # new tactile draws: the two columns differ
+    # A corpus that was not re-touched names the fix; a user's file is never replaced.
+    assert main(["dataset", "compare-touch", str(source), "--episode", "0", "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--source SRC" in err[0]
+    mine = tmp_path / "user.png"
+    mine.write_bytes(b"mine")
+    assert main(["dataset", "compare-touch", str(dst), "--episode", "0", "--out", str(mine)]) == 2
+    assert mine.read_bytes() == b"mine"
