@@ -403,7 +403,7 @@ def interface(args) -> None:
     from policy.family import oracle as O
     from tasks.base import MAX_STEPS, resolve_task
 
-    cfg = A.ActionSpaceConfig()
+    cfg = A.ActionSpaceConfig(frame=args.frame)
     env_cfg = tasks.EnvConfig.square(views=(), tactile_scale=args.tactile_scale)  # the episode seam's config
     seeds = [args.seed + i for i in range(args.draws)]
     print(json.dumps({"name": "interface_setup", "tasks": args.tasks, "sigmas": args.sigmas, "seeds": seeds,
@@ -418,8 +418,11 @@ def interface(args) -> None:
         env = tasks.make(env_id, env_cfg)
         try:
             recs = [O.record_expert(env, s) for s in seeds]
-            scale = {"old": _half_range(np.concatenate([r.action for r in recs])),
-                     "new": _half_range(np.concatenate([A.frame_labels(r.controller_target, r.action) for r in recs]))}
+            if args.frame == "base":
+                new_labels = np.concatenate([A.frame_labels(r.controller_target, r.action) for r in recs])
+            else:  # a target-tcp policy's unit: its chunk labels (every entry, relative to the query's TCP) pooled
+                new_labels = np.concatenate([r.chunks(args.chunk, "tcp").reshape(-1, 7) for r in recs])
+            scale = {"old": _half_range(np.concatenate([r.action for r in recs])), "new": _half_range(new_labels)}
             units[env_id] = {"old_mm_per_step": 1000 * cfg.max_delta_pos_m * scale["old"][:3],
                              "new_mm": 1000 * scale["new"][:3], "new_mrad": 1000 * scale["new"][3:6]}
             print(json.dumps({"name": "interface_units", "task": env_id,
@@ -686,6 +689,9 @@ def main() -> None:
     it.add_argument("--oracle-frames", nargs="*", default=[], choices=["tcp", "base"],
                     help="also replay each recording open loop through the new interface in these frames")
     it.add_argument("--tactile-scale", type=float, default=0.25, help="the env's tactile image size (touch is physics)")
+    it.add_argument("--frame", choices=["base", "tcp"], default="base",
+                    help="the new interface's target frame: base (action space target) or tcp (target-tcp: the unit "
+                         "is the pooled chunk labels relative to the query TCP)")
     it.add_argument("--expert-sees-target", action="store_true",
                     help="the expert plans against the real controller target (undoing each error itself)")
     it.set_defaults(func=interface)
