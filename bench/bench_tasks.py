@@ -127,7 +127,7 @@ def control_rate(task: str, steps: int, render: bool, seed: int = 0) -> float:
     import tasks
     from tasks.base import resolve_task
     # 128 px: the size BENCHMARKS.md's rendering figure was measured at (EnvConfig's default then; now
-    # tacsim.camera_size.DEFAULT_CAMERA_SIZE, 96, as every command renders).
+    # tacsim.view_cameras.DEFAULT_CAMERA_SIZE, 96, as every command renders).
     cfg = tasks.EnvConfig(camera_height=128, camera_width=128) if render else tasks.EnvConfig(cameras=False, tactile=False)
     env = gymnasium.make(resolve_task(task), config=cfg)
     obs, info = env.reset(seed=seed)

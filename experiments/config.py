@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 
 from experiments import paper
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+from tacsim.view_cameras import DEFAULT_CAMERA_SIZE
 from tacsim.plain import to_plain
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"

@@ -19,9 +19,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+from tacsim.view_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_SIZE
 
-VIEWS = ("base", "side", "wrist")
+VIEWS = CAMERA_VIEWS
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+from tacsim.view_cameras import DEFAULT_CAMERA_SIZE
 
 
 def register(sub) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+from tacsim.view_cameras import DEFAULT_CAMERA_SIZE
 
 
 def task_options(task: str, dr: tuple[str, ...] = (), placement_scale: float = 1.0) -> dict:

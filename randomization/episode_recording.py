@@ -14,6 +14,7 @@ from randomization.generate_config import GenerateConfig, config_from_dict
 from randomization.sampling import draw_episode
 from randomization.shard_plan import ShardPlan
 from randomization.shard_provenance import shard_versions
+from tacsim.view_cameras import CAMERA_VIEWS
 
 ENV_CONTACT_N = 0.05  # N: held object on the environment, above PyBullet's resting-contact jitter
 
@@ -23,7 +24,7 @@ def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
     h = w = cfg.camera_size
     th, tw = env.observation_space["observation.tactile.image"].shape[:2]
     n_markers = env.observation_space["observation.tactile.markers"].shape[0]
-    views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
+    views = CAMERA_VIEWS if cfg.mode == "full" else cfg.cmp_views
     feats = [layout.Feature("observation.state", "float32", (7,), ("x", "y", "z", "rx", "ry", "rz", "gripper")),
              # In every mode: the policy's labels and its preload state are made from it (issue 30).
              layout.Feature(CONTROLLER_TARGET, "float32", (6,), ("x", "y", "z", "rx", "ry", "rz")),
@@ -90,7 +91,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     applied += list(getattr(env.task, "applied_randomization", []))
     expert = env.expert()
     max_steps = cfg.max_steps or MAX_STEPS[env.env_id]
-    views = ("base", "side", "wrist") if cfg.mode == "full" else cfg.cmp_views
+    views = CAMERA_VIEWS if cfg.mode == "full" else cfg.cmp_views
     rec: dict[str, list] = {k: [] for k in ("observation.state", CONTROLLER_TARGET, "action",
                                             "observation.previous_action", "phase", "contact", "contact.environment",
                                             "observation.tactile.normal_force", "observation.tactile.markers", "next.success",

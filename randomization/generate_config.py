@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 
 from randomization.dataset.video import LOSSLESS_PRESETS
 from randomization.specs import RandomizationSpec
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+from tacsim.view_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_SIZE
 
 MODES = ("full", "cmp")
 
@@ -72,7 +72,7 @@ class GenerateConfig:
             raise ValueError(f"--tactile-compression must be one of {', '.join(LOSSLESS_PRESETS)}, "
                              f"got {self.tactile_compression!r}")
         for v in self.cmp_views:
-            if v not in ("base", "side", "wrist"):
+            if v not in CAMERA_VIEWS:
                 raise ValueError(f"unknown camera view {v!r}; use base, side, wrist")
         if self.max_steps is not None and (not isinstance(self.max_steps, int) or self.max_steps < 1):
             raise ValueError(f"--max-steps must be a positive integer, got {self.max_steps!r}")
@@ -86,7 +86,7 @@ class GenerateConfig:
 
     def env_choices(self) -> dict:
         """This command's cameras and touch, as randomization.episode_env.env_spec takes them."""
-        views = ("base", "side", "wrist") if self.mode == "full" else self.cmp_views
+        views = CAMERA_VIEWS if self.mode == "full" else self.cmp_views
         return {"camera_size": self.camera_size, "views": views, "cameras": True, "tactile": True,
                 "tactile_scale": self.tactile_scale, "sensor": self.sensor}
 

@@ -27,12 +27,12 @@ from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, finalize, list_manifests, shard_is_complete, write_shard
 from randomization.derived_corpus import claim_out, generated_source_info, run_shards
 from randomization.specs import RandomizationSpec
-from tacsim.camera_size import check_camera_size
+from tacsim.view_cameras import CAMERA_VIEWS, check_camera_size
 
 # Written first into a new output folder (as generate's and retouch's markers): the folder is rerender's
 # from then on, and a rerun with the same arguments resumes it.
 OWNER_MARKER = "meta/tacsim-rerender.json"
-VIEWS = ("base", "side", "wrist")
+VIEWS = CAMERA_VIEWS
 IMAGE_PREFIX = "observation.images."
 
 

@@ -13,10 +13,10 @@ from gymnasium import spaces
 
 from tasks import catalog  # noqa: F401  (registers the ids `make` resolves)
 from tasks.base import PHASES, TASKS, resolve_task, run_control_step
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
+from tacsim.view_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.outcome import HOLD_STEPS
 
-IMAGE_KEYS = ("observation.images.base", "observation.images.side", "observation.images.wrist")
+IMAGE_KEYS = tuple(f"observation.images.{v}" for v in CAMERA_VIEWS)
 TACTILE_IMAGE = "observation.tactile.image"
 TACTILE_MARKERS = "observation.tactile.markers"
 STATE = "observation.state"
@@ -25,7 +25,6 @@ STATE = "observation.state"
 # so a policy that reads it sees how hard it presses (issue 30).
 CONTROLLER_TARGET = "observation.controller_target"
 INSTRUCTION = "task"  # LeRobot's name for the language instruction
-CAMERA_VIEWS = ("base", "side", "wrist")
 
 
 @dataclass(frozen=True)
@@ -34,7 +33,7 @@ class EnvConfig:
 
     Attributes:
         camera_height, camera_width: RGB size of the base, side and wrist cameras (pixels; default
-            tacsim.camera_size.DEFAULT_CAMERA_SIZE, every command's default too; range checked there).
+            tacsim.view_cameras.DEFAULT_CAMERA_SIZE, every command's default too; range checked there).
         cameras: render the RGB cameras (off: the image keys hold zeros).
         camera_views: which of base, side, wrist are rendered when cameras is on (the others hold
             zeros): a CMP corpus that keeps only the wrist view need not pay for the other two.
@@ -69,7 +68,7 @@ class EnvConfig:
         if not 1 <= self.control_hz <= 100:
             raise ValueError(f"EnvConfig.control_hz must be in [1, 100] Hz, got {self.control_hz!r}")
         object.__setattr__(self, "camera_views", tuple(self.camera_views))
-        bad = [v for v in self.camera_views if v not in ("base", "side", "wrist")]
+        bad = [v for v in self.camera_views if v not in CAMERA_VIEWS]
         if bad:
             raise ValueError(f"EnvConfig.camera_views: unknown view(s) {bad}; use base, side, wrist")
 
@@ -341,7 +340,7 @@ class TacsimEnv(gymnasium.Env):
         self.world.sync_render()
         self.world.update_render()
         imgs = []
-        for name in ("base", "side", "wrist"):
+        for name in CAMERA_VIEWS:
             cam = self.cameras[name]
             cam.take_picture()
             imgs.append(cam.rgb())

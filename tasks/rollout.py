@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
+from tacsim.view_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.base import TWO_PHASE
 
 
@@ -151,7 +151,7 @@ class _VideoWriter:
         import cv2
 
         from tacsim.video import VideoWriter
-        cams = [obs[f"observation.images.{k}"] for k in ("base", "side", "wrist")]
+        cams = [obs[f"observation.images.{k}"] for k in CAMERA_VIEWS]
         h = max(256, cams[0].shape[0] * 2)
         cams = [cv2.resize(c, (h * c.shape[1] // c.shape[0], h), interpolation=cv2.INTER_NEAREST) for c in cams]
         tac = obs["observation.tactile.image"]

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, fields
 
 from policy.pretrain.config import ConfigError
 from tacsim.plain import to_plain
+from tacsim.view_cameras import CAMERA_VIEWS
 
 METHODS = ("vla", "vla-tresnet", "vla-tunit", "restacvla", "restacvla-novq", "restacvla-nogate", "dp", "dp-restac")
 TACTILE_KINDS = ("none", "tresnet", "tunit", "restac")
@@ -35,13 +36,13 @@ class ObsEncoderConfig:
     resnet_width: channels of the first ResNet stage (64 in ResNet-18).
     """
 
-    views: tuple[str, ...] = ("base", "side", "wrist")
+    views: tuple[str, ...] = CAMERA_VIEWS
     image_size: int = 224
     resnet_width: int = 64
 
     def __post_init__(self):
         object.__setattr__(self, "views", tuple(self.views))
-        bad = [v for v in self.views if v not in ("base", "side", "wrist")]
+        bad = [v for v in self.views if v not in CAMERA_VIEWS]
         if bad or not self.views:
             raise ConfigError(f"views must be a non-empty subset of base, side, wrist, got {self.views}")
         if self.image_size < 32:

@@ -34,6 +34,7 @@ from policy.family.data import PolicyData
 from policy.family.model import KIND, PolicyModel, build_model, count_parameters
 from policy.family.tactile_tokens import FrozenTactile
 from policy.pretrain.data import corpus_sensor_model, sensor_model_mismatch, split_episodes
+from tacsim.view_cameras import CAMERA_VIEWS
 
 
 
@@ -291,7 +292,7 @@ def train_policy(data: str | Path, out: str | Path, method: str, preset: str = "
         model.set_stats(stats)
     if cfg.tactile.kind == "restac":
         model.tactile.set_logvar_stats(pdata.tactile["logvar"][torch.as_tensor(tr)])
-    views = [v for v in ("base", "side", "wrist") if v in set(cfg.obs.views) | set(finfo["views"] if finfo else [])]
+    views = [v for v in CAMERA_VIEWS if v in set(cfg.obs.views) | set(finfo["views"] if finfo else [])]
     draws = sorted(set(pdata.draws))
     run = {"method": method, "preset": preset, "data": str(data), "task": task,
            "dataset": {"path": str(Path(data).resolve()), "episodes": len(pdata.episode_list),

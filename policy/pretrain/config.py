@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from tacsim.plain import to_plain
+from tacsim.view_cameras import CAMERA_VIEWS
 
 
 class ConfigError(ValueError):
@@ -137,7 +138,7 @@ class CMPConfig:
 
     def __post_init__(self):
         for v in self.views:
-            if v not in ("base", "side", "wrist"):
+            if v not in CAMERA_VIEWS:
                 raise ConfigError(f"unknown view {v!r}; use base, side, wrist")
         if not self.views:
             raise ConfigError("CMP needs at least one camera view")
@@ -216,7 +217,7 @@ def tactile_preset(name: str) -> TactileAEConfig:
 def cmp_preset(name: str) -> CMPConfig:
     t = tactile_preset(name)
     if name == "paper":
-        return CMPConfig(tactile=t, views=("base", "side", "wrist"), image_size=224)
+        return CMPConfig(tactile=t, views=CAMERA_VIEWS, image_size=224)
     if name == "cpu":
         return CMPConfig(tactile=t, image_size=64, resnet_width=16, action_embed=64, fusion_width=128,
                          event_channels=32, primitive_dim=32, codebook_size=32, codebook_dim=8, film_channels=32)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+from tacsim.view_cameras import DEFAULT_CAMERA_SIZE
 
 
 def register(subparsers) -> None:

@@ -3,7 +3,7 @@
 import pytest
 
 from randomization.episode_env import env_spec, task_options
-from tacsim.camera_size import DEFAULT_CAMERA_SIZE, check_camera_size
+from tacsim.view_cameras import DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.base import TASKS
 from tasks.env import CAMERA_VIEWS, EnvConfig
 

@@ -48,7 +48,7 @@ def test_rollout_and_generate_share_the_camera_size_default_and_its_floor():
 
     from policy.interface import ObsRequirements
     from randomization.factory import GenerateConfig
-    from tacsim.camera_size import DEFAULT_CAMERA_SIZE
+    from tacsim.view_cameras import DEFAULT_CAMERA_SIZE
     from tasks.env import EnvConfig
     from tasks.rollout import RolloutConfig
     assert (RolloutConfig(task="PegInHole").camera_size == GenerateConfig(tasks=("x",), episodes=1, out="o").camera_size
