@@ -54,16 +54,19 @@ def _train_inputs(kind: str, preset: str, steps: int | None, seed: int) -> dict:
 
 
 def _policy_inputs(method: str, preset: str, steps: int | None, seed: int, task: str | None,
-                   frozen_prefix: bool = False, feature_copies: int | None = None) -> dict:
+                   frozen_prefix: bool = False, feature_copies: int | None = None, action_space: str = "target",
+                   privileged_weight: float = 0.0) -> dict:
     # The resolved model and training configs, so a changed preset default is a new policy stage.
     from policy.family import config as PC
 
-    model = PC.method_config(method, preset)
+    model = PC.method_config(method, preset, action_space)
     train = PC.replace(PC.train_preset(preset), seed=seed)
-    if frozen_prefix:
+    if frozen_prefix:  # its image features come frozen from the encoder, which took the auxiliary loss
         model = PC.replace(model, prefix="frozen")
         if feature_copies is not None:
             train = PC.replace(train, feature_copies=feature_copies)
+    elif privileged_weight:
+        model = PC.replace(model, privileged_weight=privileged_weight)
     return {"method": method, "preset": preset, "steps": train.steps if steps is None else steps, "seed": seed,
             "task": task, "model": PC.to_dict(model), "train": PC.to_dict(train)}
 
@@ -118,7 +121,8 @@ class Planner:
     def encoder(self) -> Stage:
         """The shared observation side: one `vla` trained end to end on the demos (policy.family.frozen_prefix)."""
         p = self.cfg.policy
-        inputs = _policy_inputs("vla", p.preset, p.encoder_steps, 0, None)
+        inputs = _policy_inputs("vla", p.preset, p.encoder_steps, 0, None, action_space=p.action_space,
+                                privileged_weight=p.privileged_weight)
         return self._add(Stage("encoder", f"encoder-vla-{p.preset}", inputs, (("data", self.demos()),),
                                units=inputs["steps"], params={"threads": p.threads}))
 
@@ -135,7 +139,8 @@ class Planner:
         if method in NEEDS_TACTILE_AE:
             deps.append(("tactile_ae", self.tactile_ae()))
         label = f"{method}-s{seed}" + (f"-{task.split('/')[-1]}" if task else "")
-        inputs = _policy_inputs(method, p.preset, steps, seed, task, frozen, p.feature_copies)
+        inputs = _policy_inputs(method, p.preset, steps, seed, task, frozen, p.feature_copies, p.action_space,
+                                p.privileged_weight)
         return self._add(Stage("policy", label, inputs, tuple(deps), units=inputs["steps"], group=method,
                                params={"threads": p.threads}))
 

@@ -215,3 +215,29 @@ def test_an_encoder_stage_gives_every_method_its_frozen_prefix(tmp_path, monkeyp
     steps.run_policy(a, tmp_path, {"data": tmp_path, "encoder": tmp_path / "enc.pt"})
     assert seen["encoder"] == tmp_path / "enc.pt" and seen["model_cfg"].prefix == "frozen"
     assert seen["train_cfg"].feature_copies == 2
+
+
+def test_action_space_and_privileged_weight_reach_the_trainings_that_train_image_features():
+    """policy.action_space sets every method's; policy.privileged_weight goes to the encoder when there is one (the
+    frozen methods cannot take it), else to every method; a bad value is refused by name."""
+    import dataclasses
+
+    import pytest
+
+    from experiments.config import ExperimentConfigError, load_preset
+    from experiments.plan import Planner
+
+    cfg = load_preset("smoke")
+    end = dataclasses.replace(cfg, policy=dataclasses.replace(cfg.policy, action_space="target-tcp", encoder_steps=None,
+                                                              privileged_weight=0.5))
+    st = Planner(end).policy("vla", 0)
+    assert st.inputs["model"]["action_space"] == "target-tcp" and st.inputs["model"]["privileged_weight"] == 0.5
+    frozen = dataclasses.replace(end, policy=dataclasses.replace(end.policy, encoder_steps=3))
+    a = Planner(frozen).policy("dp", 0)
+    enc = dict(a.deps)["encoder"]
+    assert enc.inputs["model"]["privileged_weight"] == 0.5 and a.inputs["model"]["privileged_weight"] == 0.0
+    assert a.inputs["model"]["action_space"] == enc.inputs["model"]["action_space"] == "target-tcp"
+    assert Planner(cfg).policy("vla", 0).inputs["model"]["privileged_weight"] == 0.0
+    for bad in ({"action_space": "joint"}, {"privileged_weight": -1.0}):
+        with pytest.raises(ExperimentConfigError, match=next(iter(bad))):
+            dataclasses.replace(cfg.policy, **bad)
