@@ -20,6 +20,7 @@ import numpy as np
 from assets.files import write_json_atomic
 from experiments import paper
 from experiments import plan as P
+from experiments import thinning
 from experiments.provenance import provenance, provenance_markdown
 from experiments.stages import StageStore, episode_records
 from tacsim.plain import to_plain
@@ -114,7 +115,7 @@ def gate_traces(records: list[dict]) -> list[dict]:
     """Per episode: chunk steps, gate values and each chunk's phase index (chunks without a gate dropped)."""
     out = []
     for r in records:
-        phases = [PHASES.index(p) if isinstance(p, str) else int(p) for p in r.get("phase_per_step", [])]
+        phases = [PHASES.index(p) if isinstance(p, str) else int(p) for p in thinning.phases(r)]
         steps, gates, ph = [], [], []
         for c in r.get("chunks", []):
             g = c.get("gate")

@@ -9,6 +9,7 @@ import numpy as np
 from experiments import paper
 from experiments import plan as P
 from experiments.stages import StageStore, episode_records
+from experiments.thinning import closest_lateral_mm
 
 
 def _furthest_phase(rec: dict) -> int:
@@ -73,9 +74,9 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
                         where = reached.setdefault(f"{c.task}|{c.suite}", [])
                         for r in recs:
                             where.append(_furthest_phase(r))
-                            if r.get("lateral_error_mm_per_step"):
-                                closest.setdefault(f"{c.task}|{c.suite}", []).append(
-                                    min(r["lateral_error_mm_per_step"]))
+                            near = closest_lateral_mm(r)
+                            if near is not None:
+                                closest.setdefault(f"{c.task}|{c.suite}", []).append(near)
                             if not r.get("success"):
                                 why = r.get("failure") or "unknown"
                                 failures[why] = failures.get(why, 0) + 1

@@ -31,6 +31,7 @@ from experiments.folder import folder_state, folder_versions, requested
 from experiments.paper import TABLE1
 from experiments.results_reading import table_data
 from experiments.stages import StageStore, episode_records
+from experiments.thinning import force_facts
 
 # The PegInHole comparisons RESULTS.md names: each tactile method against vision only.
 TOUCH_METHODS = ("vla-tunit", "vla-tresnet", "restacvla")
@@ -67,11 +68,12 @@ def episode_endings(path: str | Path, methods=TABLE1.methods, only_seeds=None) -
         for r in recs:
             task = r["task"].split("/")[-1]
             ends[task][r["failure"] or "success"] += 1
+            facts = force_facts(r)
             if r["success"]:
-                held[task, method][0] += r["gel_force_per_step"][r["steps"]] > 0
+                held[task, method][0] += facts["gel_final_n"] > 0
                 held[task, method][1] += 1
             work[seed][0] += r["steps"]
-            work[seed][1] += sum(x > 0 for x in r["gel_force_per_step"])
+            work[seed][1] += facts["gel_steps"]
     for task, c in sorted(ends.items()):
         out.append(f"{task}: " + ", ".join(f"{k} {v}" for k, v in c.most_common()))
     for task in sorted({t for t, _ in held}):
@@ -87,10 +89,10 @@ def episode_endings(path: str | Path, methods=TABLE1.methods, only_seeds=None) -
         out.append(f"\nPegInHole, {method} seed {seed}: episode success aligned failure steps interaction-step "
                    "first-no-gel-force median-F/T-force-last-50-steps-N")
         for r in recs:
-            g = r["gel_force_per_step"]
+            facts = force_facts(r)
             out.append(f"  {r['episode']} {r['success']} {r['aligned']} {r['failure']} {r['steps']} "
-                       f"{r['phases_reached'].get('interaction')} {next((i for i, x in enumerate(g) if x == 0), None)} "
-                       f"{float(np.median(r['ft_force_per_step'][-50:])):.1f}")
+                       f"{r['phases_reached'].get('interaction')} {facts['gel_first_zero']} "
+                       f"{facts['ft_last50_median_n']:.1f}")
     done = {m: sum(r["success"] for r in recs) for m, recs in peg.items()}
     n = {m: len(recs) for m, recs in peg.items()}
     out.append("\nPeg-I, Fisher exact against vla (unadjusted; seeds pooled):")

@@ -24,6 +24,7 @@ from experiments.config import ExperimentConfig, load_preset
 from experiments.folder import (FORMAT, MARKER, ExperimentFolderError, folder_state, folder_versions, read_marker,
                                 requested)
 from experiments.stages import STAGE_VERSIONS, StageStore
+from experiments.thinning import thin_file
 
 
 def _check_foreign(root: Path, flag: str, what: str) -> None:
@@ -238,7 +239,8 @@ def report(out: str | Path) -> list[str]:
 
 # -- gathering runs ----------------------------------------------------------------------------------
 # What of a finished stage an exported folder keeps: its record, and the products the write-ups read
-# (an evaluation's records and summaries, the t-SNE points); never corpora, checkpoints or videos.
+# (an evaluation's records, thinned by experiments.thinning, and summaries, the t-SNE points); never corpora,
+# checkpoints or videos.
 EXPORTED_FILES = {"eval": ("eval/episodes.jsonl", "eval/summary.json", "eval/summary.md"),
                   "primitives": ("primitives.npz",)}
 
@@ -286,7 +288,10 @@ def export(src: str | Path, into: str | Path) -> dict:
             for rel in EXPORTED_FILES.get(kind, ()):
                 if (folder / rel).is_file():
                     (work / rel).parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copy2(folder / rel, work / rel)
+                    if rel.endswith("episodes.jsonl"):  # per-step series summarised (experiments.thinning)
+                        thin_file(folder / rel, work / rel)
+                    else:
+                        shutil.copy2(folder / rel, work / rel)
             work.mkdir(parents=True, exist_ok=True)
             shutil.copy2(rec_path, work / "stage.json")
             os.rename(work, target)  # the commit point, as StageStore.execute's

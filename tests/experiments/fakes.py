@@ -64,9 +64,15 @@ def fake_eval(st, work, deps):
         phases = ["approach"] * 4 + ["pre-contact"] * 3 + ["alignment"] * 3 + ["interaction"] * 4 + ["success"]
         chunks = [{"step": t, "gate": (0.05 if t < 7 else 0.8) if method.startswith("restacvla") else None}
                   for t in range(0, 14, 2)]
+        # The per-step series a real record holds beside the phases (experiments.thinning summarises them).
+        lateral = [round(float(x), 4) for x in np.linspace(8.0, 0.3 + outcomes[e, 1], 15)]
+        gel = [0.0] * 5 + [round(float(x), 4) for x in rng.uniform(1.0, 9.0, 9)] + [0.0 if e % 2 else 3.0]
+        ft = [0.0] * 7 + [round(float(x), 4) for x in rng.uniform(0.5, 12.0, 8)]
         rec = {"task": i["task"], "episode": e, "success": success, "aligned": success or bool(outcomes[e, 1] < p),
                "phase_per_step": phases, "chunks": chunks, "steps": 14, "failure": None if success else "timeout",
-               "success_test": SUCCESS_TEST_VERSION}
+               "success_test": SUCCESS_TEST_VERSION, "lateral_error_mm_per_step": lateral,
+               "gel_force_per_step": gel, "ft_force_per_step": ft,
+               "phases_reached": {"approach": 0, "pre-contact": 4, "alignment": 7, "interaction": 10}}
         with open(path, "a") as f:
             f.write(json.dumps(rec) + "\n")
         time.sleep(SLEEP_S)  # after the record: a kill test sees a partial stage with episodes in it

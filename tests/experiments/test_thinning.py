@@ -1,0 +1,62 @@
+"""experiments.thinning (issue 31, requirement 5): exported evaluation records keep what the write-ups read and drop
+the rest, so the write-ups and RESULTS.md's run details read the same from a thinned folder as from the full one."""
+
+import json
+import shutil
+
+from experiments import runner
+from experiments import thinning as T
+from experiments.report import write_reports
+from experiments.run_details import episode_endings
+from tests.experiments import fakes
+
+
+def _outputs(root):
+    """Every write-up's text, less its 'generated' time stamp."""
+    out = {}
+    for p in sorted(root.glob("*.md")) + sorted(root.glob("*.json")) + sorted(root.glob("*.csv")):
+        if p.name == "experiment.json":
+            continue
+        lines = [x for x in p.read_text().splitlines() if "generated" not in x]
+        out[p.name] = "\n".join(lines)
+    return out
+
+
+def test_a_thinned_folder_reports_exactly_what_the_full_one_does(tmp_path):
+    full = tmp_path / "full"
+    runner.run("all", "smoke", full, progress=False, functions=fakes.FUNCTIONS, log=lambda *_: None)
+    thin = tmp_path / "thin"
+    shutil.copytree(full, thin)
+    got = T.thin_folder(thin)
+    assert got["files"] > 10 and got["bytes_after"] < got["bytes_before"]  # results/cpu: 17.0 MB -> 3.1 MB
+    write_reports(full)
+    write_reports(thin)
+    a, b = _outputs(full), _outputs(thin)
+    assert a == b and "table1.md" in a
+    assert episode_endings(full) == episode_endings(thin)
+    assert T.thin_folder(thin)["bytes_after"] == got["bytes_after"], "thinning twice changes nothing"
+
+
+def test_thin_record_keeps_phases_exactly_and_summarises_the_series():
+    rec = {"phase_per_step": ["approach"] * 3 + ["alignment"] * 2 + ["approach"], "steps": 5,
+           "lateral_error_mm_per_step": [5.0, 2.0, 0.4, 0.9, 1.0, 3.0],
+           "gel_force_per_step": [0.0, 0.0, 2.0, 4.0, 6.0, 0.0], "ft_force_per_step": [0.0, 0.01, 1.0, 3.0, 5.0, 7.0],
+           "chunks": [{"step": 0, "gate": 0.123456789, "code": 3}], "success": True}
+    t = T.thin_record(rec)
+    assert "phase_per_step" not in t and T.phases(t) == rec["phase_per_step"] == T.phases(rec)
+    assert T.closest_lateral_mm(t) == T.closest_lateral_mm(rec) == 0.4 and t["lateral_error_mm_final"] == 3.0
+    assert t["ft_force_contact"] == {"steps": 4, "median_n": 4.0, "p90_n": 6.4, "max_n": 7.0}  # 0.01 N is not contact
+    assert t["gel_force_contact"]["median_n"] == 4.0
+    assert T.force_facts(t) == T.force_facts(rec) == {"gel_final_n": 0.0, "gel_steps": 3, "gel_first_zero": 0,
+                                                      "ft_last50_median_n": 2.0}
+    assert t["chunks"] == [{"step": 0, "gate": 0.1235, "code": 3}] and t["thinned"] == T.THIN_FORMAT
+    assert T.thin_record(t) == t
+    json.dumps(t)
+
+
+def test_export_writes_thinned_records(tmp_path):
+    run, res = tmp_path / "run", tmp_path / "res"
+    runner.run("fig-gate", "smoke", run, progress=False, functions=fakes.FUNCTIONS, log=lambda *_: None)
+    runner.export(run, res)
+    recs = [json.loads(x) for p in res.glob("stages/eval/*/eval/episodes.jsonl") for x in p.read_text().splitlines()]
+    assert recs and all(r["thinned"] == T.THIN_FORMAT and "phase_runs" in r for r in recs)
