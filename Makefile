@@ -13,7 +13,7 @@ demo: install
 
 # The tests also cover the optional extras (Ray), so they install them. The 25 slowest tests are printed (issue 34:
 # the suite's time is watched); `make test PYTEST_ARGS=...` replaces that.
-PYTEST_ARGS ?= --durations=25
+PYTEST_ARGS ?= -n 2 --durations=25
 test:
 	@bash scripts/install.sh --extras
 	@$(PY) -m pytest -q $(PYTEST_ARGS)
