@@ -421,7 +421,8 @@ def interface(args) -> None:
             if args.frame == "base":
                 new_labels = np.concatenate([A.frame_labels(r.controller_target, r.action) for r in recs])
             else:  # a target-tcp policy's unit: its chunk labels (every entry, relative to the query's TCP) pooled
-                new_labels = np.concatenate([r.chunks(args.chunk, "tcp").reshape(-1, 7) for r in recs])
+                chunks = [r.chunks(args.chunk, "tcp") for r in recs]
+                new_labels = np.concatenate([c.reshape(-1, c.shape[-1]) for c in chunks])
             scale = {"old": _half_range(np.concatenate([r.action for r in recs])), "new": _half_range(new_labels)}
             units[env_id] = {"old_mm_per_step": 1000 * cfg.max_delta_pos_m * scale["old"][:3],
                              "new_mm": 1000 * scale["new"][:3], "new_mrad": 1000 * scale["new"][3:6]}

@@ -11,7 +11,7 @@ the summary the write-ups take, and says so:
     ft_force_per_step,         -> ft_force_contact, gel_force_contact: {"steps", "median_n", "p90_n", "max_n"} over
     gel_force_per_step            the steps above 0.05 N (the median in-contact force RESULTS.md reports), and
                                   force_facts: what experiments.run_details reads (`force_facts(record)`)
-    chunks                     -> the same, floats to 4 significant decimals
+    chunks                     -> the same, floats to 4 significant digits
     thinned: THIN_FORMAT
 
 `export` thins what it copies; `thin_folder` thins a results folder exported before (in place, idempotent,

@@ -258,7 +258,7 @@ class PolicyData:
         # holds their first entries); None: a chunk is rows t..t+H-1 of `action`.
         self.chunk_labels = torch.as_tensor(np.concatenate(chunks)) if chunks else None
         self.privileged = torch.as_tensor(np.concatenate(priv)) if priv else None
-        self.privileged_norm = None  # set by stats(): the per-task normalised targets batches read
+        self.privileged_stats = None  # (q01, q99) per stats row, set by stats(): what batches normalise with
         self.task = np.concatenate(task).astype(np.int64)
         self.episode = np.concatenate(epi).astype(np.int64)
         self.frame = np.concatenate(frame).astype(np.int64)
@@ -343,11 +343,7 @@ class PolicyData:
                 out["privileged_hi"].append(qp[1].numpy())
         stats = {k: np.stack(v) for k, v in out.items()}
         if self.privileged is not None:
-            from policy.family.model import PolicyModel
-
             self.privileged_stats = tuple(torch.as_tensor(stats[k]) for k in ("privileged_lo", "privileged_hi"))
-            lo, hi = (v[self.stats_row] for v in self.privileged_stats)
-            self.privileged_norm = PolicyModel._norm(self.privileged, lo, hi)
         return stats
 
     def chunk_rows(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -414,9 +410,11 @@ class PolicyData:
         out = {"images": images, "state": state, "instr_ids": instr, "instr_valid": instr != 0, "stats_row": srow,
                "tactile": self.tactile_features(idx), "actions": model.normalize_actions(self.chunk(idx, rows), srow)}
         if self.privileged is not None:
-            if self.privileged_norm is None:
-                raise RuntimeError("PolicyData.stats() normalises the privileged targets: call it before batch()")
-            out["privileged"] = self.privileged_norm[idx]
+            if self.privileged_stats is None:
+                raise RuntimeError("PolicyData.stats() sets the privileged targets' normalisation: call it before "
+                                   "batch()")
+            lo, hi = (v[srow] for v in self.privileged_stats)
+            out["privileged"] = model._norm(self.privileged[idx], lo, hi)
         return out
 
     def chunk(self, idx: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:

@@ -169,18 +169,28 @@ class PolicyModel(nn.Module):
             def velocity(x_t, t):
                 return self.vla.forward_joint(prefix, valid, x_t, t, extra)[0]
 
-            return self._with_privileged(flow_matching_loss(velocity, actions), img.flatten(1), batch)
+            return self._with_privileged(flow_matching_loss(velocity, actions), batch, img=img)
         feats = self.dp_keypoints(batch)
-        return self._with_privileged(self.dp.loss(actions, self.dp_condition(batch, token, feats)), feats[:, -1], batch)
+        return self._with_privileged(self.dp.loss(actions, self.dp_condition(batch, token, feats)), batch,
+                                     keypoints=feats)
 
-    def _with_privileged(self, action_loss: torch.Tensor, features: torch.Tensor, batch: dict) -> dict:
-        """The loss terms, the auxiliary one predicted from the current frame's image `features` (B, F)."""
+    def privileged_features(self, batch: dict, img: torch.Tensor | None = None,
+                            keypoints: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, F) what the auxiliary head reads: the current frame's image tokens (VLA) or keypoints (DP); `img` /
+        `keypoints`: those the caller computed already (obs.tokens, dp_keypoints)."""
+        if self.is_vla:
+            return (self.obs.tokens(batch["images"]) if img is None else img).flatten(1)
+        return (self.dp_keypoints(batch) if keypoints is None else keypoints)[:, -1]
+
+    def _with_privileged(self, action_loss: torch.Tensor, batch: dict, **features) -> dict:
+        """The loss terms, the auxiliary one predicted from privileged_features(batch, **features)."""
         if self.privileged_head is None:
             return {"loss": action_loss}
         if "privileged" not in batch:
             raise KeyError("this policy trains an auxiliary privileged-state head: its batches need 'privileged' "
                            "(policy.family.data.PolicyData with the corpus's pose record)")
-        aux = torch.nn.functional.mse_loss(self.privileged_head(features), batch["privileged"])
+        pred = self.privileged_head(self.privileged_features(batch, **features))
+        aux = torch.nn.functional.mse_loss(pred, batch["privileged"])
         return {"loss": action_loss + self.cfg.privileged_weight * aux, "action_loss": action_loss.detach(),
                 "privileged_loss": aux.detach()}
 

@@ -207,12 +207,8 @@ def evaluate(model: PolicyModel, data: PolicyData, rows: np.ndarray, mean_action
 def _privileged_error_m(model: PolicyModel, data: PolicyData, b: dict, rows) -> torch.Tensor:
     """(B, 6) the head's prediction minus the truth, de-normalised to metres, for a batch `b` of frames `rows`."""
     idx = torch.as_tensor(np.asarray(rows), dtype=torch.long)
-    if model.is_vla:
-        feats = model.obs.tokens(b["images"]).flatten(1)
-    else:
-        feats = model.dp_keypoints(b)[:, -1]
-    pred = model.privileged_head(feats)
-    lo, hi = data.privileged_stats[0][data.stats_row[idx]], data.privileged_stats[1][data.stats_row[idx]]
+    pred = model.privileged_head(model.privileged_features(b))
+    lo, hi = (v[data.stats_row[idx]] for v in data.privileged_stats)
     return model._unnorm(pred, lo, hi) - data.privileged[idx]
 
 

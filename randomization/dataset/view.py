@@ -24,8 +24,7 @@ def _tiles(ep: dict, t: int, keys: list[str], height: int) -> np.ndarray:
         label += f"  {PHASES[int(np.ravel(ep['phase'][t])[0])]}"
     if "observation.tactile.normal_force" in ep:
         label += f"  F={float(np.ravel(ep['observation.tactile.normal_force'][t])[0]):.2f} N"
-    cv2.putText(row, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
-    return row
+    return _label(row, label)
 
 
 def view_episode(root: str | Path, episode: int, out: str | Path, height: int = 160) -> Path:
@@ -87,14 +86,11 @@ def compare_touch(after: str | Path, episode: int, out: str | Path, before: str 
             episode is not in both corpora, or their lengths differ (not one re-touched from the other).
         FileNotFoundError: `real` is not a press folder.
     """
-    import json
-
     from assets.outputs import check_out_file, write_png
     out = check_out_file(out, (".png",))
     ra = DatasetReader(after)
     if before is None:
-        info = json.loads((Path(after) / "meta" / "info.json").read_text())
-        before = info.get("retouched_from")
+        before = ra.info.get("retouched_from")
         if before is None:
             raise ValueError(f"{after} was not made by `tacsim dataset retouch` (meta/info.json has no "
                              "retouched_from): name the source with --source SRC")

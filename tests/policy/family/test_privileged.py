@@ -85,7 +85,7 @@ def test_auxiliary_head_trains_the_resnet_and_reports_its_error_in_mm(factory, t
     model.set_stats(pdata.stats(np.arange(len(pdata))))
     b = pdata.batch(np.arange(4), model)
     model.zero_grad()
-    model.privileged_head(model.obs.tokens(b["images"]).flatten(1)).pow(2).mean().backward()
+    model.privileged_head(model.privileged_features(b)).pow(2).mean().backward()
     assert float(next(model.obs.trunk.parameters()).grad.abs().sum()) > 0
 
     # The checkpoint loads for inference, head and all.
