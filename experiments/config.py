@@ -89,7 +89,7 @@ class PolicyTrainConfig:
     `encoder` stage, once per experiment) and give every method its frozen prefix, trained on cached
     features (policy.family.frozen_prefix); None: every method trains end to end. feature_copies: augmented
     copies per frame in that cache (None: the training preset's). action_space: what every method predicts
-    (policy.family.config.ACTION_SPACES). privileged_weight: the auxiliary privileged-state loss
+    (policy.family.config.ACTION_SPACES; None: the method config's default). privileged_weight: the auxiliary privileged-state loss
     (PolicyConfig.privileged_weight) of every training that trains its image features: the encoder's with
     encoder_steps, else every method's."""
 
@@ -99,12 +99,12 @@ class PolicyTrainConfig:
     threads: int = 1  # torch threads of a training (not part of a stage's key: it changes speed, not the recipe)
     encoder_steps: int | None = None
     feature_copies: int | None = None
-    action_space: str = "target"
+    action_space: str | None = None  # None: policy.family.config.method_config's
     privileged_weight: float = 0.0
 
     def __post_init__(self):
         from policy.family.config import ACTION_SPACES
-        if self.action_space not in ACTION_SPACES:
+        if self.action_space is not None and self.action_space not in ACTION_SPACES:
             raise ExperimentConfigError(f"policy.action_space must be one of {', '.join(ACTION_SPACES)}, got "
                                         f"{self.action_space!r}")
         if not self.privileged_weight >= 0:

@@ -54,12 +54,12 @@ def _train_inputs(kind: str, preset: str, steps: int | None, seed: int) -> dict:
 
 
 def _policy_inputs(method: str, preset: str, steps: int | None, seed: int, task: str | None,
-                   frozen_prefix: bool = False, feature_copies: int | None = None, action_space: str = "target",
+                   frozen_prefix: bool = False, feature_copies: int | None = None, action_space: str | None = None,
                    privileged_weight: float = 0.0) -> dict:
     # The resolved model and training configs, so a changed preset default is a new policy stage.
     from policy.family import config as PC
 
-    model = PC.method_config(method, preset, action_space)
+    model = PC.method_config(method, preset, **({} if action_space is None else {"action_space": action_space}))
     train = PC.replace(PC.train_preset(preset), seed=seed)
     if frozen_prefix:  # its image features come frozen from the encoder, which took the auxiliary loss
         model = PC.replace(model, prefix="frozen")
