@@ -89,9 +89,9 @@ class PolicyTrainConfig:
     `encoder` stage, once per experiment) and give every method its frozen prefix, trained on cached
     features (policy.family.frozen_prefix); None: every method trains end to end. feature_copies: augmented
     copies per frame in that cache (None: the training preset's). action_space: what every method predicts
-    (policy.family.config.ACTION_SPACES; None: the method config's default). privileged_weight: the auxiliary privileged-state loss
-    (PolicyConfig.privileged_weight) of every training that trains its image features: the encoder's with
-    encoder_steps, else every method's."""
+    (policy.family.config.ACTION_SPACES; None: the method config's default). privileged_weight: the auxiliary
+    privileged-state loss (PolicyConfig.privileged_weight) of every training that trains its image features: the
+    encoder's with encoder_steps, else every method's."""
 
     preset: str
     steps: dict = field(default_factory=dict)
