@@ -3,9 +3,11 @@
 For `vla` and `dp` at a preset's size on a real corpus: the seconds per optimiser step of an end-to-end run
 and of a run on the frozen prefix of an encoder (a `vla` trained end to end on the same corpus), one torch
 thread each, alternating, plus the cost of building the cache and its size. One JSON line per run, then a
-Markdown table of the ratios (BENCHMARKS.md "Frozen prefix").
+Markdown table of the ratios (BENCHMARKS.md "Frozen prefix"). The tactile methods get a 2-step tactile AE and
+CMP trained on the corpus at setup: their weights do not change a step's cost.
 
     python bench/bench_frozen_prefix.py CORPUS [--preset cpu] [--steps 40] [--repeats 2] [--copies 1]
+        [--methods vla dp ...|all] [--prefixes trained frozen]
 """
 
 from __future__ import annotations
@@ -34,14 +36,19 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=40)
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--copies", type=int, default=1, help="augmented copies of each frame in the cache")
-    p.add_argument("--methods", nargs="+", default=["vla", "dp"])
+    p.add_argument("--methods", nargs="+", default=["vla", "dp"], help="policy methods, or `all`")
+    p.add_argument("--prefixes", nargs="+", default=["trained", "frozen"], choices=("trained", "frozen"),
+                   help="end to end (trained), on the encoder's cached features (frozen), or both")
     args = p.parse_args()
 
     import torch
 
     from policy.family import config as PC
     from policy.family.trainer import train_policy
+    from policy.pretrain import config as PT
+    from policy.pretrain.trainer import train_cmp, train_tactile_ae
 
+    methods = list(PC.METHODS) if args.methods == ["all"] else args.methods
     torch.set_num_threads(1)
     work = Path(tempfile.mkdtemp(prefix="bench-frozen-"))
     t = PC.replace(PC.train_preset(args.preset), steps=args.steps, eval_every=10 ** 9, save_every=args.steps,
@@ -49,16 +56,26 @@ def main() -> None:
     enc = work / "encoder.pt"
     train_policy(args.corpus, enc, "vla", args.preset, train_cfg=PC.replace(t, steps=2, save_every=2, log_every=2),
                  progress=False)
+    tiny = PT.train_preset(args.preset)
+    tiny = PT.replace(tiny, steps=2, save_every=2, log_every=2, eval_every=10 ** 9, eval_frames=64, num_threads=1)
+    needs = {PC.method_config(m, args.preset).tactile.kind for m in methods}
+    ae = cmp = None
+    if needs & {"tunit", "restac"}:
+        ae = work / "tactile_ae.pt"
+        train_tactile_ae(args.corpus, ae, PT.tactile_preset(args.preset), tiny, progress=False)
+    if "restac" in needs:
+        cmp = work / "cmp.pt"
+        train_cmp(args.corpus, cmp, PT.cmp_preset(args.preset), tiny, tactile_ae=ae, progress=False)
     print(json.dumps({"name": "setup", "corpus": args.corpus, "preset": args.preset, "steps": args.steps,
                       "copies": args.copies, "load_1min": round(os.getloadavg()[0], 2), "threads": 1}), flush=True)
     times: dict = {}
     for r in range(args.repeats):
-        for method in args.methods:
-            for prefix in ("trained", "frozen"):
+        for method in methods:
+            for prefix in args.prefixes:
                 out = work / f"{method}-{prefix}-{r}.pt"
                 t0 = time.perf_counter()
                 m = train_policy(args.corpus, out, method, args.preset, train_cfg=t, progress=False,
-                                 encoder=enc if prefix == "frozen" else None)
+                                 encoder=enc if prefix == "frozen" else None, cmp=cmp, tactile_ae=ae)
                 sps = _seconds_per_step(out)
                 times.setdefault((method, prefix), []).append(sps)
                 rows = [json.loads(x) for x in Path(str(out) + ".metrics.jsonl").read_text().splitlines()]
@@ -68,11 +85,16 @@ def main() -> None:
                                   "cache_seconds": round(cache.get("seconds", 0.0), 1),
                                   "cache_mb": round(cache.get("bytes", 0) / 2 ** 20, 1), "params": m["params"],
                                   "load_1min": round(os.getloadavg()[0], 2)}), flush=True)
+    def median(method, prefix):
+        v = sorted(times.get((method, prefix), []))
+        return v[len(v) // 2] if v else None
+
     print("\n| method | s/step end to end | s/step frozen prefix | speed-up |\n|---|---|---|---|")
-    for method in args.methods:
-        a = sorted(times[(method, "trained")])[len(times[(method, "trained")]) // 2]
-        b = sorted(times[(method, "frozen")])[len(times[(method, "frozen")]) // 2]
-        print(f"| {method} | {a:.3f} | {b:.3f} | {a / b:.1f}x |")
+    for method in methods:
+        a, b = median(method, "trained"), median(method, "frozen")
+        cell = lambda x: "-" if x is None else f"{x:.3f}"  # noqa: E731
+        ratio = f"{a / b:.1f}x" if a and b else "-"
+        print(f"| {method} | {cell(a)} | {cell(b)} | {ratio} |")
 
 
 if __name__ == "__main__":

@@ -92,6 +92,9 @@ def register(sub) -> None:
                      help="weight of an auxiliary loss predicting the task's fixture and part positions relative to "
                           "the TCP from the image features (policy.family.privileged; needs the pose record) "
                           f"(default: {chunking['privileged_weight']}, off)")
+    pol.add_argument("--image-size", type=int, default=None,
+                     help="square size the camera frames are resized to, pixels (default: the --preset's, cpu 80); "
+                          "above the corpus's camera size adds no detail")
     pol.add_argument("--keep-every", type=int, default=None,
                      help="also keep the checkpoint of every N-th step as OUT.stepN.pt (a learning curve; default: "
                           "only the latest)")
@@ -216,6 +219,8 @@ def run_train_policy(args) -> int:
     cfg = PC.method_config(args.method, args.preset, args.action_space)
     over = {k: v for k, v in (("horizon", args.horizon), ("n_action_steps", args.n_action_steps),
                               ("privileged_weight", args.privileged_weight)) if v is not None}
+    if args.image_size is not None:
+        over["obs"] = PC.replace(cfg.obs, image_size=args.image_size)
     if over:
         cfg = PC.replace(cfg, **over)
     train_cfg = None

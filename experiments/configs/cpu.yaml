@@ -25,10 +25,13 @@
 # than a 3-hour session holds with set-up and write-up, and a session's stages do not outlive it (each
 # session is a fresh machine). What it costs the fit: restacvla's held-out action MSE in the 1500-step run
 # was 0.104 / 0.082 / 0.076 / 0.072 at steps 375 / 750 / 1125 / 1500 (always the mean action: 0.123).
+# Second edition (issue 30, 2026-12-24): the policies train on the frozen prefix of one shared end-to-end `vla`
+# (the encoder stage, 2000 steps), 8000 steps each (10x the 800 above); projected from the per-step figures in
+# the policy section: encoder 9.0 min, 8 policies 72.4 min, the rest as above, 2.78 h in all.
 # --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
 # a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
-description: this 2-core machine, one seed of `all` in about 2.5 hours (2.53 h measured), placements narrowed to a tenth
+description: this 2-core machine, one seed of `all` in about 2.7 hours (2.78 h projected from one-thread step times; the first edition measured 2.53 h), placements narrowed to a tenth
 seeds: 1
 placement_scale: 0.1         # every corpus and evaluation; see the header
 tasks: [tacsim/LightbulbScrewing-v0, tacsim/PlugInsertion-v0, tacsim/PegInHole-v0, tacsim/PegTransfer-v0,
@@ -48,7 +51,13 @@ tactile_ae: {preset: cpu, steps: 600, seed: 0}
 cmp: {preset: cpu, steps: 600, seed: 0, use_tactile_ae: true}
 policy:
   preset: cpu
-  steps: {default: 800}      # the header: 1500 (the placement pilot's) does not fit a 3-hour session
+  # Issue 30: one shared `vla` trained end to end (the encoder stage), then every method on its frozen prefix,
+  # on cached features, 10x the first edition's 800 steps. Measured on one core beside one other job
+  # (bench/bench_frozen_prefix.py, BENCHMARKS "Frozen prefix", 2026-12-24): 0.27-0.30 s a step end to end,
+  # 0.055-0.088 s on the frozen prefix (vla-tresnet the slowest: its T-ResNet still trains).
+  encoder_steps: 2000
+  steps: {default: 8000}
+  action_space: target-tcp   # RESULTS.md "Interface pilot": relative and absolute targets measure the same
   threads: 2                 # 0.26 s a step with 2 threads against 0.43 with 1 (vla, lightly loaded VM); a
                              # busy machine makes 2 threads slower (0.87 once): use 1 beside other work
 eval:
@@ -63,7 +72,8 @@ estimates:
   demos: 6.9
   tactile-ae: 0.32
   cmp: 0.32
-  policy: {default: 0.63, vla: 0.62, restacvla: 0.55, restacvla-novq: 0.58, restacvla-nogate: 0.6}
+  encoder: 0.27
+  policy: {default: 0.065, vla-tresnet: 0.088}
   eval:                      # per episode with 2 workers, cameras rendered where the policy reads them
     tacsim/LightbulbScrewing-v0: 23
     tacsim/PlugInsertion-v0: 7

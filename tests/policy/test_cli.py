@@ -40,3 +40,19 @@ def test_train_policy_takes_threads_like_the_other_trainers(monkeypatch, tmp_pat
     assert main(["train", "policy", "--method", "vla", "--data", str(tmp_path), "--out", str(tmp_path / "p.pt"),
                  "--preset", "smoke", "--steps", "3", "--threads", "2", "--quiet"]) == 0
     assert seen["train_cfg"].num_threads == 2 and seen["train_cfg"].steps == 3
+
+
+def test_train_policy_image_size_overrides_the_preset(monkeypatch, tmp_path, capsys):
+    """A corpus rendered at 128 px can train at 128 px (the localisation pilot of issue 30); below the
+    ResNet's 32 px floor is a one-line error."""
+    import policy.family.trainer as trainer
+    seen = {}
+    monkeypatch.setattr(trainer, "train_policy", lambda *a, **kw: seen.update(kw) or {"step": 0})
+    base = ["train", "policy", "--method", "vla", "--data", str(tmp_path), "--out", str(tmp_path / "p.pt"),
+            "--preset", "cpu", "--quiet"]
+    assert main(base + ["--image-size", "128"]) == 0
+    assert seen["model_cfg"].obs.image_size == 128 and seen["model_cfg"].obs.grid == 4
+    assert seen["model_cfg"].obs.resnet_width == 16  # the rest of the preset stays
+    assert main(base + ["--image-size", "16"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "image_size must be >= 32" in err[0]
