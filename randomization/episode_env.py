@@ -3,8 +3,10 @@
 `env_spec` is the one place that turns (task, randomization groups, placement scale, camera size and views,
 touch) into the task's options and the `tasks.env.EnvConfig`; the data factory (`make_env`), `tacsim eval`
 (`policy.eval.runner`), `tacsim rollout`, `dataset rerender` and the benches that build envs as they do all
-call it, so an episode of one of them is an episode of the others. The draw is applied where it always was
-(`randomization.episode_recording.apply_draw`). Heavy imports stay inside the functions (CLI parsers import this).
+call it, so an episode of one of them is an episode of the others. `start_episode` resets an env into an
+episode's draw (the factory, the evaluator; `tacsim rollout` applies `apply_draw` through its own reset), and
+`tasks.step_facts.StepFacts` is what each of them keeps from the env's info per observation. Heavy imports stay
+inside the functions (CLI parsers import this).
 """
 
 from __future__ import annotations
@@ -64,3 +66,34 @@ def env_spec(task: str, dr: tuple[str, ...] = (), placement_scale: float = 1.0, 
     config = EnvConfig.square(camera_size, views, cameras=cameras, tactile=tactile, tactile_scale=tactile_scale,
                               sensor=sensor)
     return EnvSpec(task, config, task_options(task, dr, placement_scale))
+
+
+def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
+    """Apply what the factory itself can (tactile sensor, visual and physical randomization) and
+    return the reset options that carry the rest of the draw (perturbations, clearance) to the task,
+    plus the names of what was applied here."""
+    from randomization.sensor_dr import randomized_sensor_config
+    applied = scene_randomizer.apply(draw.values)
+    sensor = env.robot.sensor
+    base = env.sensor_config
+    if sensor is not None and base is not None:
+        sensor.set_config(randomized_sensor_config(base, draw.values.get("tactile")))
+        if draw.values.get("tactile"):
+            applied.append("tactile")
+    return {"randomization": draw.values}, applied
+
+
+def start_episode(env, draw, scene_randomizer=None) -> tuple[dict, dict, list[str]]:
+    """Reset `env` into one episode's draw (randomization.sampling.EpisodeDraw): returns (obs, info, applied).
+
+    With a scene randomizer (randomization.scene_dr.SceneRandomizer) the draw's sensor, visual and physical
+    values are applied first (`apply_draw`); without one (the evaluator's suites without DR) the task applies
+    what it can from the reset options alone. `applied` names what was applied, the task's own (perturbations,
+    clearance) last.
+    """
+    if scene_randomizer is not None:
+        options, applied = apply_draw(env, draw, scene_randomizer)
+    else:  # perturbations only: the task applies them from the reset options
+        options, applied = {"randomization": draw.values}, []
+    obs, info = env.reset(seed=draw.env_seed, options=options)
+    return obs, info, list(applied) + list(getattr(env.task, "applied_randomization", []))

@@ -10,13 +10,14 @@ import numpy as np
 
 from randomization.dataset import layout
 from randomization.dataset.writer import EpisodeRecord, write_shard
+from randomization.episode_env import start_episode
 from randomization.generate_config import GenerateConfig, config_from_dict
 from randomization.sampling import draw_episode
 from randomization.shard_plan import ShardPlan
 from randomization.shard_provenance import shard_versions
 from tacsim.view_cameras import CAMERA_VIEWS
+from tasks.step_facts import StepFacts
 
-ENV_CONTACT_N = 0.05  # N: held object on the environment, above PyBullet's resting-contact jitter
 
 
 def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
@@ -59,21 +60,6 @@ def episode_sensor_config(cfg: GenerateConfig, draw_values: dict):
                                     draw_values.get("tactile"))
 
 
-def apply_draw(env, draw, scene_randomizer) -> tuple[dict, list[str]]:
-    """Apply what the factory itself can (tactile sensor, visual and physical randomization) and
-    return the reset options that carry the rest of the draw (perturbations, clearance) to the task,
-    plus the names of what was applied here."""
-    from randomization.sensor_dr import randomized_sensor_config
-    applied = scene_randomizer.apply(draw.values)
-    sensor = env.robot.sensor
-    base = env.sensor_config
-    if sensor is not None and base is not None:
-        sensor.set_config(randomized_sensor_config(base, draw.values.get("tactile")))
-        if draw.values.get("tactile"):
-            applied.append("tactile")
-    return {"randomization": draw.values}, applied
-
-
 def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_randomizer=None, scene_recorder=None):
     """One expert episode. Returns (EpisodeRecord or None, summary dict).
 
@@ -84,11 +70,8 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     from tasks.base import MAX_STEPS
     from tasks.env import CONTROLLER_TARGET
     draw = draw_episode(cfg.spec, cfg.seed, plan.task, ep)
-    scene_randomizer = scene_randomizer or SceneRandomizer(env)
-    options, applied = apply_draw(env, draw, scene_randomizer)
-    obs, info = env.reset(seed=draw.env_seed, options=options)
-    # What the task itself applied from options["randomization"] (perturbations, clearance).
-    applied += list(getattr(env.task, "applied_randomization", []))
+    obs, info, applied = start_episode(env, draw, scene_randomizer or SceneRandomizer(env))
+    facts = StepFacts(info)
     expert = env.expert()
     max_steps = cfg.max_steps or MAX_STEPS[env.env_id]
     views = CAMERA_VIEWS if cfg.mode == "full" else cfg.cmp_views
@@ -97,14 +80,13 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
                                             "observation.tactile.normal_force", "observation.tactile.markers", "next.success",
                                             "observation.tactile.image", *[f"observation.images.{v}" for v in views])}
     prev = np.zeros(7, np.float32)
-    touching = []
     touch = [] if cfg.touch_record and env.robot.sensor is not None else None
     scene = [] if cfg.pose_record and env.world.scene is not None else None
     if scene is not None and scene_recorder is None:
         from tacsim.scene_record import SceneRecorder
         scene_recorder = SceneRecorder(env.world, env.cameras)
 
-    def record(obs, info, action, prev):
+    def record(obs, action, prev):
         if touch is not None:  # what the sensor's optics were given for this observation, as stored
             touch.append(touch_record.encode(env.touch_record))
         if scene is not None:  # what this observation's cameras were shown (poses mirrored by _observe)
@@ -115,12 +97,6 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
         rec[CONTROLLER_TARGET].append(obs[CONTROLLER_TARGET])
         rec["action"].append(action)
         rec["observation.previous_action"].append(prev)
-        rec["phase"].append([info["phase_index"]])
-        rec["contact"].append([int(info["tactile_in_contact"])])
-        # The held object (or tool) touching the world, not the gel: the grasped object presses
-        # on the gel in almost every frame, so "in contact versus free space" is defined by this.
-        rec["contact.environment"].append([int(info.get("ft_force_n", 0.0) > ENV_CONTACT_N)])
-        rec["observation.tactile.normal_force"].append([info["tactile_normal_force_n"]])
         rec["observation.tactile.markers"].append(obs["observation.tactile.markers"])
         rec["observation.tactile.image"].append(obs["observation.tactile.image"])
         for v in views:
@@ -128,10 +104,10 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
 
     for _ in range(max_steps):
         action = np.asarray(expert.act(obs, info), np.float32)
-        record(obs, info, action, prev)
+        record(obs, action, prev)
         obs, _, terminated, truncated, info = env.step(action)
+        facts.add(info)
         rec["next.success"].append([int(info["success"])])
-        touching.append(bool(info["gel_contact"]))
         prev = action
         if terminated or truncated:
             break
@@ -140,13 +116,20 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     # holds still: zero pose deltas, the gripper command kept (the action's gripper is absolute).
     hold = np.zeros(7, np.float32)
     hold[6] = prev[6]
-    record(obs, info, hold, prev)
+    record(obs, hold, prev)
     rec["next.success"].append([int(info["success"])])
-    from tasks.outcome import SUCCESS_TEST_VERSION, failure_reason
+    # The per-observation columns the env's info gives, one reading for the factory and the evaluator. The
+    # contact against free space is the held object (or tool) on the world: the grasped object presses on the
+    # gel in almost every frame.
+    rec["phase"] = [[i] for i in facts.phase_index]
+    rec["contact"] = [[int(c)] for c in facts.tactile_in_contact]
+    rec["contact.environment"] = [[int(c)] for c in facts.env_contact]
+    rec["observation.tactile.normal_force"] = [[f] for f in facts.gel_force_n]
+    from tasks.outcome import SUCCESS_TEST_VERSION
     success = bool(info["success"])
-    summary = {"episode": ep, "task": plan.task, "success": success, "steps": len(touching), "applied": applied,
-               "unstable": bool(info.get("unstable", False)), "final_phase": info["phase"], "draw": draw.to_dict(),
-               "failure": failure_reason(info, touching), "success_test": SUCCESS_TEST_VERSION}
+    summary = {"episode": ep, "task": plan.task, "success": success, "steps": len(facts.touching),
+               "applied": applied, "unstable": bool(info.get("unstable", False)), "final_phase": info["phase"],
+               "draw": draw.to_dict(), "failure": facts.failure(), "success_test": SUCCESS_TEST_VERSION}
     if not success and not cfg.keep_failures:
         return None, summary
     if cfg.mode == "cmp":

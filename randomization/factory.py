@@ -21,12 +21,13 @@ from pathlib import Path
 from randomization.dataset import layout
 from randomization.dataset.writer import clean_partial, finalize, list_manifests, shard_is_complete
 # The factory's parts, by job; re-exported here, where most callers and tests import them from.
-from randomization.episode_recording import (ENV_CONTACT_N, apply_draw, episode_sensor_config, features_for, make_env,
-                                             run_episode, run_shard)
+from randomization.episode_env import apply_draw
+from randomization.episode_recording import episode_sensor_config, features_for, make_env, run_episode, run_shard
 from randomization.generate_config import MODES, GenerateConfig, config_from_dict
 from randomization.output_folder import OWNER_MARKER, check_resumable, claim_out_dir, take_back
 from randomization.shard_plan import PROVISIONAL_STRIDE, ShardPlan, next_draws, plan_round, plan_shards
 from randomization.shard_provenance import SHARD_PACKAGES, shard_versions
+from tasks.step_facts import ENV_CONTACT_N
 
 __all__ = ["ENV_CONTACT_N", "MODES", "OWNER_MARKER", "PROVISIONAL_STRIDE", "SHARD_PACKAGES", "WORKER_MAX_SHARDS",
            "GenerateConfig", "NotEnoughDemonstrations", "ShardPlan", "apply_draw", "config_from_dict",

@@ -81,6 +81,7 @@ def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: d
 
     import tasks
     from tasks.base import MAX_STEPS, resolve_task
+    from tasks.step_facts import StepFacts
     env_id = resolve_task(cfg.task)
     if env_config is None:
         env_config = tasks.EnvConfig.square(cfg.camera_size, cameras=cfg.renders_cameras, tactile_scale=cfg.tactile_scale)
@@ -99,14 +100,14 @@ def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: d
                 detail = {**detail, "applied": [*detail.get("applied", []), *env.unwrapped.task.applied_randomization]}
             expert = env.unwrapped.expert() if cfg.expert else None
             rng = np.random.default_rng(seed)
-            phases = [info["phase"]]
+            facts = StepFacts(info)  # what the factory and the evaluator read from each info too
             steps = 0
             if writer:
                 writer.add(obs, info, ep, steps)
             for steps in range(1, max_steps + 1):
                 action = expert.act(obs, info) if expert else rng.uniform(-1, 1, 7).astype(np.float32)
                 obs, _, terminated, truncated, info = env.step(action)
-                phases.append(info["phase"])
+                facts.add(info)
                 if writer:
                     writer.add(obs, info, ep, steps)
                 if terminated or truncated:
@@ -114,7 +115,7 @@ def run_rollouts(cfg: RolloutConfig, progress=None, prepare=None, task_kwargs: d
             total_steps += steps
             r = EpisodeResult(seed=seed, success=bool(info["success"]), aligned=bool(info["ever_aligned"]),
                               steps=steps, final_phase=info["phase"], unstable=bool(info["unstable"]),
-                              seconds=time.perf_counter() - t0, phases=phases, detail=detail)
+                              seconds=time.perf_counter() - t0, phases=facts.phase, detail=detail)
             results.append(r)
             if progress:
                 progress(r)

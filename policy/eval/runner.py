@@ -241,20 +241,15 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     """
     from randomization.corruptions import CorruptionSpec, EpisodeCorruptor
     from randomization.sampling import draw_episode
+    from randomization.episode_env import start_episode
     from tasks.base import TASKS
-    from tasks.outcome import SUCCESS_TEST_VERSION, failure_reason  # the factory's vocabulary too
+    from tasks.outcome import SUCCESS_TEST_VERSION  # the factory's vocabulary too
+    from tasks.step_facts import ENV_CONTACT_N, StepFacts
     t0 = time.perf_counter()
     cfg = plan["config"]
     seed, req, execute = int(cfg["seed"]), plan["requirements"], int(plan["execute"])
     draw = draw_episode(suite.spec, seed, task, episode)
-    if randomizer is not None:
-        # Imported here: the factory module pulls in the dataset writer (pyarrow, ~0.4 s a worker).
-        from randomization.episode_recording import apply_draw
-        options, applied = apply_draw(env, draw, randomizer)
-    else:  # perturbations only: the task applies them from the reset options
-        options, applied = {"randomization": draw.values}, []
-    obs, info = env.reset(seed=draw.env_seed, options=options)
-    applied = list(applied) + list(getattr(env.task, "applied_randomization", []))
+    obs, info, applied = start_episode(env, draw, randomizer)  # the factory's seam: the same episode
     policy_seed = derived_seed(seed, task, episode, POLICY_STREAM)
     policy.reset(policy_seed)
     needs_env = bool(getattr(policy, "needs_env", False))
@@ -272,10 +267,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     if video_path is not None:
         from policy.eval.video import EpisodeVideo
         film = EpisodeVideo(video_path, fps=env.config.control_hz, task=task, episode=episode)
-    phases, ft, gel, touching = [info["phase"]], [_f(info.get("ft_force_n"))], [_f(info["tactile_normal_force_n"])], []
-    # How close the held part came to the target's axis (insertion-type tasks report it): what says whether a
-    # failed episode missed by centimetres or by the last millimetre.
-    lateral = [_f(info["lateral_error_mm"])] if "lateral_error_mm" in info else None
+    # Per observation, what the factory records too; the lateral error (insertion-type tasks report it) says
+    # whether a failed episode missed by centimetres or by the last millimetre.
+    facts = StepFacts(info)
     chunks: list[dict] = []
     from policy.family.action_space import ActionSpaceConfig, env_action
     from tasks.env import CONTROLLER_TARGET
@@ -290,8 +284,6 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
 
     last_chunk: dict = {}
     execute_contact = cfg.get("execute_contact")
-    if execute_contact:  # the factory module pulls in the dataset writer: only where it is needed
-        from randomization.episode_recording import ENV_CONTACT_N
     since, contact_replans = 0, 0
     ensemble = None
     if cfg.get("ensemble") is not None:
@@ -331,14 +323,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
             entry = queue.pop(0)
             obs, _, terminated, truncated, info = env.step(entry if to_env is None else to_env(entry, obs))
             since += 1
-            if execute_contact and queue and since >= execute_contact and _f(info.get("ft_force_n")) > ENV_CONTACT_N:
+            facts.add(info)
+            if execute_contact and queue and since >= execute_contact and _f(facts.ft_force_n[-1]) > ENV_CONTACT_N:
                 queue, contact_replans = [], contact_replans + 1  # in contact: plan again from what is seen now
-            phases.append(info["phase"])
-            ft.append(_f(info.get("ft_force_n")))
-            gel.append(_f(info["tactile_normal_force_n"]))
-            touching.append(bool(info["gel_contact"]))
-            if lateral is not None:
-                lateral.append(_f(info.get("lateral_error_mm")))
             if terminated or truncated:
                 break
     except BaseException:
@@ -357,8 +344,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         # Whether the jump happened before the episode ended (a quick success never sees it).
         perturbations["target"]["jumped"] = bool(steps >= task_obj.target_jump_step)
     reached: dict[str, int] = {}
-    for i, p in enumerate(phases):
+    for i, p in enumerate(facts.phase):
         reached.setdefault(p, i)
+    lateral = facts.lateral_error_mm
     return {
         "task": task, "episode": int(episode), "seed": seed, "env_seed": int(draw.env_seed),
         "policy_seed": policy_seed, "suite": plan["suite"]["name"], "policy": plan["policy_name"],
@@ -367,9 +355,10 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         "applied": {"randomization": applied, "perturbations": perturbations,
                     "corruptions": to_plain(corruptor.applied)},
         "success": bool(info["success"]), "aligned": bool(info["ever_aligned"]), "final_phase": info["phase"],
-        "phases_reached": reached, "phase_per_step": phases, "ft_force_per_step": ft,
-        "gel_force_per_step": gel, **({"lateral_error_mm_per_step": lateral} if lateral is not None else {}),
-        "steps": int(steps), "failure": failure_reason(info, touching), "success_test": SUCCESS_TEST_VERSION,
+        "phases_reached": reached, "phase_per_step": facts.phase, "ft_force_per_step": [_f(x) for x in facts.ft_force_n],
+        "gel_force_per_step": [_f(x) for x in facts.gel_force_n],
+        **({"lateral_error_mm_per_step": [_f(x) for x in lateral]} if lateral is not None else {}),
+        "steps": int(steps), "failure": facts.failure(), "success_test": SUCCESS_TEST_VERSION,
         "policy_queries": len(chunks), "contact_replans": contact_replans, "chunks": chunks, "video": str(video_path.name) if video_path else None,
         "wall_s": round(time.perf_counter() - t0, 3),
     }

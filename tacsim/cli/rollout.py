@@ -39,7 +39,7 @@ def register(subparsers) -> None:
 def _factory_draws(args, env_id: str):
     """With --perturb/--dr/--spec, episode i is `tacsim generate --seed S`'s draw i of this task: the same
     randomization applied the same way, reset with the draw's own seed."""
-    from randomization.episode_recording import apply_draw
+    from randomization.episode_env import apply_draw
     from randomization.sampling import draw_episode
     from randomization.scene_dr import SceneRandomizer
     from randomization.specs import DR_GROUPS, PERTURBATIONS, RandomizationSpec, load_spec, parse_groups

@@ -36,3 +36,35 @@ def test_one_camera_size_message():
         check_camera_size(4, "--camera-size")
     with pytest.raises(ValueError, match=r"^EnvConfig.camera_width must be an integer in \[8, 2048\] pixels, got True$"):
         EnvConfig(camera_width=True)
+
+
+def test_start_episode_applies_the_draw_then_lists_what_the_task_applied():
+    """The factory's and the evaluator's reset into a draw: with a scene randomizer its values are applied
+    first; without one (the evaluator's suites without DR) only the reset options carry the draw."""
+    from types import SimpleNamespace
+
+    from randomization.episode_env import start_episode
+
+    class Env:
+        robot = SimpleNamespace(sensor=None)
+        sensor_config = None
+
+        def __init__(self):
+            self.task = SimpleNamespace(applied_randomization=[])
+            self.resets = []
+
+        def reset(self, seed, options):
+            self.resets.append((seed, options))
+            self.task.applied_randomization = ["target"]
+            return {"obs": 1}, {"phase": "approach"}
+
+    class Randomizer:
+        def apply(self, values):
+            return ["visual"]
+
+    draw = SimpleNamespace(env_seed=7, values={"visual": {"x": 1}, "target": {"dx": 0.01}})
+    env = Env()
+    obs, info, applied = start_episode(env, draw, Randomizer())
+    assert env.resets == [(7, {"randomization": draw.values})] and applied == ["visual", "target"]
+    env = Env()
+    assert start_episode(env, draw)[2] == ["target"] and env.resets == [(7, {"randomization": draw.values})]
