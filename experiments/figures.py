@@ -81,7 +81,9 @@ def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Pla
         for ax in axes:
             ax.set_xticks([]), ax.set_yticks([])
             ax.legend(fontsize=6, markerscale=1.5, loc="best")
-        fig.suptitle(f"t-SNE of the CMP's event features h ({len(emb)} frames of the CMP corpus)")
+        held = rec["result"].get("episodes") == "held-out"
+        fig.suptitle(f"t-SNE of the CMP's event features h ({len(emb)} frames of the CMP corpus"
+                     + (", held-out episodes)" if held else ")"))
         fig.tight_layout()
         fig.savefig(root / "fig-primitives.png", dpi=110)
         plt.close(fig)
@@ -93,9 +95,12 @@ def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Pla
         out.update({"points": int(len(emb)), "knn_task_purity": purity, "knn_chance": chance,
                     "frames_contact": int((contact == 1).sum()), "frames_free": int((contact == 0).sum()),
                     "cmp_metrics": r})
+        held_out = r.get("episodes") == "held-out"
+        which = (f"a seeded subset of the frames of the {r.get('n_episodes', '?')} episodes the CMP held out, never "
+                 "trained on" if held_out else "a seeded subset of the frames the CMP was trained on, not held-out ones")
         md += ["![t-SNE of primitives](fig-primitives.png)", "",
-               f"{len(emb)} frames of the CMP corpus (a seeded subset of the frames the CMP was trained on, not "
-               f"held-out ones); contact = `contact.environment` of the corpus (source: {r.get('contact_source', '?')}).", "",
+               f"{len(emb)} frames of the CMP corpus ({which}); contact = `contact.environment` of the corpus "
+               f"(source: {r.get('contact_source', '?')}).", "",
                "| | contact | free space |", "|---|---|---|",
                f"| frames | {out['frames_contact']} | {out['frames_free']} |",
                f"| share of {KNN} nearest neighbours (in h) from the same task (chance {chance:.2f}) | "

@@ -43,8 +43,10 @@ from assets.files import fsync_dir, write_json_atomic
 # from the numpy reference's by 1 DN on under 0.1 % of their values). 9: corpora store the touch record
 # (record/, what the optics were given per frame: issue 32, requirement 1). 10: corpora store the pose record
 # (record/poses: issue 32, requirement 1) and the insertion experts push home with a bounded force (issue 30).
-STAGE_VERSIONS = {"demos": 10, "cmp-corpus": 10, "tactile-ae": 1, "cmp": 1, "encoder": 1, "policy": 2, "eval": 3,
-                  "primitives": 1}
+# cmp 2, primitives 2: the CMP records its held-out episodes, and the primitives figure and sigma's contact/free
+# ratio are measured on them (issue 31, requirement 1).
+STAGE_VERSIONS = {"demos": 10, "cmp-corpus": 10, "tactile-ae": 1, "cmp": 2, "encoder": 1, "policy": 2, "eval": 3,
+                  "primitives": 2}
 # The file or folder each kind leaves in its stage folder.
 OUTPUTS = {"demos": "data", "cmp-corpus": "data", "tactile-ae": "tactile_ae.pt", "cmp": "cmp.pt", "encoder": "policy.pt",
            "policy": "policy.pt", "eval": "eval", "primitives": "primitives.npz"}

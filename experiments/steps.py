@@ -124,8 +124,9 @@ def run_eval(st: Stage, work: Path, deps: dict) -> dict:
 
 
 def run_primitives(st: Stage, work: Path, deps: dict) -> dict:
-    """The CMP over every frame of its corpus (policy.pretrain.metrics.run_cmp, as `tacsim cmp inspect`), and a
-    seeded t-SNE (policy.pretrain.tsne) of the event features h of a subset, stored for the figure."""
+    """The CMP over every frame of its corpus's held-out episodes (policy.pretrain.metrics.run_cmp, as `tacsim cmp
+    inspect`; every episode for a CMP that recorded none), and a seeded t-SNE (policy.pretrain.tsne) of the event
+    features h of a subset, stored for the figure."""
     import numpy as np
 
     from policy.pretrain.data import CMPFrames
@@ -137,7 +138,8 @@ def run_primitives(st: Stage, work: Path, deps: dict) -> dict:
     i = st.inputs
     ck = load_checkpoint(deps["cmp"], "cmp")
     model = load_cmp(deps["cmp"])
-    frames = CMPFrames(deps["data"], model.cfg, source_hw=ck["config"]["run"].get("tactile_source_hw"))
+    held_out = ck["config"]["run"].get("val_episodes") or None  # frames the CMP never trained on
+    frames = CMPFrames(deps["data"], model.cfg, episodes=held_out, source_hw=ck["config"]["run"].get("tactile_source_hw"))
     pf = cmp_frames(model, frames, np.arange(len(frames)), var_weight=ck["config"]["train"]["var_weight"])
     summary = summarize(pf, model)
     rng = np.random.default_rng(i["seed"])
@@ -150,7 +152,8 @@ def run_primitives(st: Stage, work: Path, deps: dict) -> dict:
                             contact=pf["contact"][sub], code=pf["code"][sub], sigma=pf["sigma"][sub],
                             episode=pf["episode"][sub], frame=pf["frame"][sub])
     tmp.replace(out)
-    return to_plain(summary) | {"points": int(len(sub)), "frames": int(len(frames))}
+    return to_plain(summary) | {"points": int(len(sub)), "frames": int(len(frames)),
+                                "episodes": "held-out" if held_out else "all", "n_episodes": int(len(np.unique(frames.episode)))}
 
 
 STAGE_FUNCTIONS = {"demos": run_corpus, "cmp-corpus": run_corpus, "tactile-ae": run_tactile_ae, "cmp": run_cmp,

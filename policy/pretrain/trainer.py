@@ -202,13 +202,16 @@ def train_cmp(data: str | Path, out: str | Path, model_cfg: C.CMPConfig, train_c
         freeze_ae = True
     frames = CMPFrames(data, model_cfg, episodes=episodes, source_hw=source_hw)
     tr, va = split_episodes(frames.episode, val_fraction, train_cfg.seed)
+    # The held-out episodes, by index, so the primitives figure and sigma's contact/free ratio can be measured
+    # on frames the CMP never trained on (experiments' primitives stage); none when there is one episode.
+    held_out = sorted(int(e) for e in np.unique(frames.episode[va])) if len(va) else []
     va = va if len(va) else tr
     model = CrossModalPredictor(model_cfg, ae=ae, freeze_ae=freeze_ae)
     if init_state is not None:
         load_weights(model, init_state, init)
     run = {"data": str(data), "tactile_ae": None if tactile_ae is None else str(tactile_ae),
            "init": None if init is None else str(init), "freeze_ae": freeze_ae,
-           "train_frames": int(len(tr)), "val_frames": int(len(va)), "episodes": episodes,
+           "train_frames": int(len(tr)), "val_frames": int(len(va)), "episodes": episodes, "val_episodes": held_out,
            "tactile_source_hw": list(frames.source_hw), "contact_source": frames.contact_source,
            "sensor_model": corpus_sensor_model(data)}
     ws = _start("cmp", out, model_cfg, train_cfg, run, model, fresh)

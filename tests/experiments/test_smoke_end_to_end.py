@@ -77,6 +77,8 @@ def test_smoke_all_killed_then_resumed(tmp_path):
     demos = next(r for r in after.values() if r["kind"] == "demos")["result"]
     assert f"{demos['episodes']} episodes stored" in md
     assert (out / "fig-primitives.png").stat().st_size > 1000
+    prim = next(r for r in after.values() if r["kind"] == "primitives")["result"]
+    assert prim["episodes"] == "held-out" and "episodes the CMP held out" in (out / "fig-primitives.md").read_text()
     gate = json.loads((out / "fig-gate.json").read_text())
     assert gate["episodes"] == load_preset("smoke").eval.episodes_for(paper.LIGHTBULB)
     # restacvla logs a gate per chunk, so the figure is drawn from real values.

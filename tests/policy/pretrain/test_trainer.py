@@ -41,6 +41,13 @@ def test_train_cmp_writes_metrics_and_round_trips(corpus, smoke_cmp_cfg, smoke_t
     assert torch.equal(o1["recon"], o2["recon"]) and torch.equal(o1["code"], o2["code"])
     with pytest.raises(CheckpointError, match="cmp checkpoint, expected tactile-ae"):
         load_tactile_ae(out)
+    # The held-out episodes are recorded (the primitives figure is measured on them) and never trained on.
+    from policy.pretrain.data import split_episodes
+    held = ck["config"]["run"]["val_episodes"]
+    _, va = split_episodes(frames.episode, 0.2, smoke_train.seed)
+    assert held and held == sorted(set(frames.episode[va].tolist()))
+    assert ck["config"]["run"]["train_frames"] == int((~torch.isin(torch.as_tensor(frames.episode),
+                                                                   torch.as_tensor(held))).sum())
 
 
 def test_same_seed_same_weights_and_resume_equals_uninterrupted(corpus, smoke_cmp_cfg, smoke_train, tmp_path):
