@@ -31,13 +31,13 @@
 # --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
 # a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
-description: this 2-core machine, one seed of `all` in about 2.7 hours (2.78 h projected from one-thread step times; the first edition measured 2.53 h), placements narrowed to a tenth
+description: this 2-core machine, one seed of `all` in about 2.7 hours (projected; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
 seeds: 1
 placement_scale: 0.1         # every corpus and evaluation; see the header
 tasks: [tacsim/LightbulbScrewing-v0, tacsim/PlugInsertion-v0, tacsim/PegInHole-v0, tacsim/PegTransfer-v0,
         tacsim/PlateWiping-v0]
 demos:
-  episodes_per_task: 20
+  episodes_per_task: 30      # issue 31: 20 in the first edition
   seed: 0
   perturb: []                # the perturbations are Table III's tests, not training data
   dr: []
@@ -46,7 +46,23 @@ demos:
   shard_size: 2
   workers: 2
 cmp_corpus:
-  source: demos              # no separate pre-training corpus at this size
+  # Issue 31: the tactile AE and the CMP pre-train on a randomized corpus of their own, as the paper's
+  # multi-task interaction data (perturbed grasps; visual, physical and tactile randomization; failed
+  # expert episodes kept, flagged: they are contact data too); the demonstrations stay nominal. The wrist
+  # view only (the cpu CMP's), at the demos' touch size, so the AE's input matches what the policies see.
+  source: generate
+  corpus:
+    episodes_per_task: 30
+    seed: 1
+    mode: cmp
+    views: [wrist]
+    perturb: [grasp]
+    dr: [visual, physics, tactile]
+    camera_size: 80
+    tactile_scale: 0.5
+    keep_failures: true
+    shard_size: 3
+    workers: 2
 tactile_ae: {preset: cpu, steps: 600, seed: 0}
 cmp: {preset: cpu, steps: 600, seed: 0, use_tactile_ae: true}
 policy:
@@ -69,7 +85,8 @@ figures: {tsne_points: 1000, tsne_iters: 500, tsne_seed: 0}
 # primitives: per t-SNE point), projected from the measurements above; `tacsim experiment status`
 # replaces them by the folder's own timings as stages finish.
 estimates:
-  demos: 6.9
+  demos: 2.6                 # 264 s for 102 draws (2026-12-24, all-v2 seed 0)
+  cmp-corpus: 2.5            # projected: generate --mode cmp ~35 frames/s a worker (BENCHMARKS "Retouch against generate")
   tactile-ae: 0.32
   cmp: 0.32
   encoder: 0.27
