@@ -241,3 +241,22 @@ def test_action_space_and_privileged_weight_reach_the_trainings_that_train_image
     for bad in ({"action_space": "joint"}, {"privileged_weight": -1.0}):
         with pytest.raises(ExperimentConfigError, match=next(iter(bad))):
             dataclasses.replace(cfg.policy, **bad)
+
+
+def test_the_cpu_preset_pretrains_on_a_randomized_corpus_and_keeps_the_demos_nominal():
+    """Issue 31 requirement 1: the tactile AE, the CMP and the primitives figure read a randomized cmp-mode corpus
+    of the factory's; the demonstrations the policies learn from carry no randomization."""
+    from experiments.config import load_preset
+    from experiments.plan import Planner
+
+    planner = Planner(load_preset("cpu"))
+    corpus = planner.cmp_corpus()
+    assert corpus.kind == "cmp-corpus" and corpus.inputs["mode"] == "cmp"
+    spec = corpus.inputs["spec"]
+    assert set(spec["dr"]) == {"visual", "physics", "tactile"} and spec["perturb"] == ["grasp"]
+    demos = planner.demos()
+    assert demos.inputs["spec"]["dr"] == [] and demos.inputs["spec"]["perturb"] == []
+    assert corpus.inputs["tactile_scale"] == demos.inputs["tactile_scale"], "the AE reads the policies' touch size"
+    for st in (planner.tactile_ae(), planner.cmp(), planner.primitives()):
+        assert dict(st.deps)["data"].key == corpus.key, st.label
+    assert all(dict(planner.policy(m, 0).deps)["data"].key == demos.key for m in ("vla", "restacvla", "dp"))
