@@ -317,12 +317,51 @@ def find_contacts(background: np.ndarray, presses: np.ndarray, threshold_dn: flo
 
 @lru_cache(maxsize=4)
 def _preset(name: str) -> Calibration:
+    """The preset's fit: from tacsim's cache when a fit of the same frames by the same code is there (the fit
+    takes ~1.2 s, paid by every process that renders touch: each factory worker, each `retouch`), else fitted
+    now and cached (``$TACSIM_CACHE_DIR/calibrations``). A cache file that does not load is fitted again."""
+    path = _preset_cache_path(name)
+    if path.is_file():
+        try:
+            return load_calibration(path)
+        except (CalibrationError, OSError):
+            pass
+    cal = _fit_preset(name)
+    try:
+        import os
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # A name of this process's own, then renamed: concurrent workers never write one file, and a killed
+        # writer leaves no half file under the cache's name.
+        tmp = cal.save(path.with_name(f".{os.getpid()}-{path.name}"))
+        tmp.replace(path)
+    except OSError:
+        pass  # a read-only cache: fit in every process, as before
+    return cal
+
+
+def _fit_preset(name: str) -> Calibration:
     from tacsim.gelsight.real_frames import load_real_presses
     sensor, ball_mm, fitted = PRESETS[name]
     d = load_real_presses(sensor)
     idx = list(fitted)
     return fit_calibration(d.background, d.presses[idx], d.centres_px[idx], d.radii_px[idx], ball_mm, d.mm_per_px,
                            source=f"{name} presses {idx[0]}-{idx[-1]} ({d.source})")
+
+
+def _preset_cache_path(name: str) -> Path:
+    """Keyed by content: the preset's entry, the real frames' bytes and the sources of the fit, so new frames or
+    a changed fit never serve an old table."""
+    import hashlib
+
+    from assets.files import cache_home
+    from tacsim.gelsight.real_frames import taxim_calib_dir
+    h = hashlib.sha256(json.dumps([name, PRESETS[name], CALIBRATION_VERSION]).encode())
+    here = Path(__file__).resolve().parent
+    for src in ("calibration.py", "real_frames.py"):
+        h.update((here / src).read_bytes())
+    for f in sorted(p for p in taxim_calib_dir(PRESETS[name][0]).rglob("*") if p.is_file()):
+        h.update(f.name.encode() + f.read_bytes())
+    return cache_home() / "calibrations" / f"{name.replace(':', '-')}-{h.hexdigest()[:16]}.npz"
 
 
 @lru_cache(maxsize=8)

@@ -200,3 +200,28 @@ def test_the_preset_without_the_package_names_the_install(monkeypatch):
     with pytest.raises(rf.RealFramesMissing, match=r"pip install --no-deps taxim==1\.4\.1"):
         build_constants(cfg)
     cal._preset.cache_clear()
+
+
+def test_the_preset_fit_is_cached_on_disk_and_equals_a_fresh_fit(monkeypatch, tmp_path):
+    """Every process that renders touch used to refit the preset (~1.2 s: each factory worker, each retouch);
+    the fit is now kept in tacsim's cache, keyed by the frames and the fitting code, and a bad file is refit."""
+    monkeypatch.setenv("TACSIM_CACHE_DIR", str(tmp_path))
+    cal._preset.cache_clear()
+    try:
+        first = cal.resolve_calibration("taxim:gelsight_mini")
+        path = cal._preset_cache_path("taxim:gelsight_mini")
+        assert path.parent == tmp_path / "calibrations" and path.is_file()
+        fresh = cal._fit_preset("taxim:gelsight_mini")
+        cal._preset.cache_clear()
+        loaded = cal.resolve_calibration("taxim:gelsight_mini")
+        for c in (first, loaded):
+            assert np.array_equal(c.background, fresh.background) and np.array_equal(c.table.table, fresh.table.table)
+            assert (c.mm_per_px, c.blur_mm, c.table.max_slope, c.source) == \
+                (fresh.mm_per_px, fresh.blur_mm, fresh.table.max_slope, fresh.source)
+        path.write_bytes(b"not a calibration")
+        cal._preset.cache_clear()
+        again = cal.resolve_calibration("taxim:gelsight_mini")
+        assert np.array_equal(again.table.table, fresh.table.table)
+        assert np.array_equal(cal.load_calibration(path).table.table, fresh.table.table), "the bad file was replaced"
+    finally:
+        cal._preset.cache_clear()
