@@ -217,8 +217,6 @@ def _source_episodes(src: Path, m: dict):
 
 def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) -> dict:
     """Re-touch variant `variant` of one source shard into destination shard `dst_shard` (any process)."""
-    from randomization.dataset import touch_record
-    from randomization.dataset.pose_record import PoseTrack, read_states
     from randomization.shard_provenance import shard_versions
     from randomization.sensor_dr import randomized_sensor_config
     from tacsim.gelsight.config import sensor_model_id
@@ -232,11 +230,11 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
     m = next(x for x in list_manifests(src) if x["shard"] == src_shard)
     features = _features(m)
     listed = {e["episode_index"]: e for e in m["episodes"]}
-    # The pose record travels with the cameras it can re-render (randomization.rerender).
-    poses = read_states(src / m["pose_record"]["path"]) if m.get("pose_record") else None
+    # The touch record is the new touch's input, unchanged, and the pose record travels with the cameras it can
+    # re-render (randomization.rerender): both are copied file by file, as the cameras are.
+    copied = {k: (src / m[k]["path"], m[k]) for k in ("touch_record", "pose_record") if m.get(k)}
     records = []
     for row, frames, touch in _source_episodes(src, m):
-        lo, hi = row["dataset_from_index"] - m["index_offset"], row["dataset_to_index"] - m["index_offset"]
         meta = json.loads(row["meta/json"])
         draw = tactile_draw(cfg, info, m["task"], row["draw_index"], variant, meta.get("draw", {}))
         const = build_constants(randomized_sensor_config(base, draw))
@@ -249,8 +247,7 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
         # Provisional numbers, unique and in the source's order; finalize makes them 0..N-1.
         records.append(EpisodeRecord(row["episode_index"] * cfg.variants + variant,
                                      listed[row["episode_index"]]["task_index"], row["tasks"][0], frames, meta,
-                                     draw_index=row.get("draw_index"), touch=[touch_record.encode(r) for r in touch],
-                                     poses=None if poses is None else PoseTrack(poses[0], poses[1][lo:hi])))
+                                     draw_index=row.get("draw_index")))
     gen = info["tacsim_generate"]
     extra = {k: m[k] for k in ("task", "task_index", "seeds") if k in m}
     # The shard's episodes in the source's order: its camera files hold exactly their frames.
@@ -260,7 +257,7 @@ def retouch_shard(cfg_dict: dict, src_shard: int, variant: int, dst_shard: int) 
         **extra, "planned_episodes": [r.draw_index for r in records], "failed": [],
         "config": cfg.to_dict(), "retouch": {"source_shard": src_shard, "variant": variant},
         "versions": shard_versions(base), "seconds": time.perf_counter() - t0,
-    }, tactile_compression=gen.get("tactile_compression", "fast"), copied_videos=cameras)
+    }, tactile_compression=gen.get("tactile_compression", "fast"), copied_videos=cameras, copied_records=copied)
     return {"shard": dst_shard, "episodes": len(records), "frames": sum(r.length for r in records),
             "seconds": time.perf_counter() - t0}
 

@@ -103,7 +103,8 @@ def shard_stats(episodes: list[EpisodeRecord], features: list[layout.Feature]) -
 
 def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features: list[layout.Feature],
                 fps: float, manifest_extra: dict, tactile_compression: str = "fast",
-                lossless_cameras: bool = True, copied_videos: dict | None = None) -> dict:
+                lossless_cameras: bool = True, copied_videos: dict | None = None,
+                copied_records: dict | None = None) -> dict:
     """Write one shard of finished episodes (possibly none, if all failed) and its manifest.
 
     ``tactile_compression``: the lossless streams' x264 preset, "fast" or "small" (``video.LOSSLESS_PRESETS``).
@@ -113,9 +114,14 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
 
     ``copied_videos`` {key: (mp4 path, its stats entry)}: video streams whose file already holds these
     episodes' frames back to back (a retouch's unchanged cameras): copied, not encoded, and absent from
-    the episodes' frames."""
+    the episodes' frames.
+
+    ``copied_records`` {"touch_record" | "pose_record": (file path, its manifest entry)}: per-frame record files
+    that already hold these episodes' frames in this order (a retouch's record: what the optics were given does
+    not change with the sensor): copied, not encoded again; the episodes then carry none of their own."""
     root = Path(root)
     copied_videos = copied_videos or {}
+    copied_records = copied_records or {}
     rels: list[str] = []
     feats = {f.key: f for f in features}
     chunk, file_index = layout.shard_location(shard)
@@ -193,10 +199,12 @@ def write_shard(root: Path, shard: int, episodes: list[EpisodeRecord], features:
         rel = layout.episodes_path(shard)
         _write_parquet(pa.table(ep_cols), root / rel)
         rels.append(rel)
-        touch = _write_touch_record(root, shard, episodes)
+        touch = (_copy_side_record(root, layout.record_path(shard), *copied_records["touch_record"])
+                 if "touch_record" in copied_records else _write_touch_record(root, shard, episodes))
         if touch:
             rels.append(touch["path"])
-        poses = _write_pose_record(root, shard, episodes)
+        poses = (_copy_side_record(root, layout.pose_record_path(shard), *copied_records["pose_record"])
+                 if "pose_record" in copied_records else _write_pose_record(root, shard, episodes))
         if poses:
             rels.append(poses["path"])
     manifest = {
@@ -232,6 +240,15 @@ def _write_pose_record(root: Path, shard: int, episodes: list[EpisodeRecord]) ->
     from randomization.dataset import pose_record
     return _write_side_record(root, layout.pose_record_path(shard), [e.poses for e in episodes], episodes, pose_record,
                               "one scene state per frame")
+
+
+def _copy_side_record(root: Path, rel: str, src: Path, entry: dict) -> dict:
+    """A source shard's record file copied under this shard's name, crash-safely; its manifest entry."""
+    path = root / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, _tmp(path))
+    atomic_replace(_tmp(path), path)
+    return {"format": entry["format"], "path": rel}
 
 
 def _write_side_record(root: Path, rel: str, tracks: list, episodes: list[EpisodeRecord], module,
