@@ -40,14 +40,14 @@ def expert_rates(task: str, episodes: int, seed: int) -> dict:
 def perturbed_rates(task: str, episodes: int, seed: int, perturb: str, touch: bool = True) -> dict:
     from randomization.sampling import draw_episode
     from randomization.specs import PRESETS
-    from randomization.episode_env import env_spec
+    from randomization.episode_env import env_spec, start_episode
     from tasks.base import MAX_STEPS
     env = env_spec(task, views=(), tactile=touch).make()
     t, ok, steps, applied, failed = time.perf_counter(), 0, [], 0, []
     for ep in range(episodes):
         draw = draw_episode(PRESETS[f"paper-{perturb}"], seed, env.env_id, ep)
-        obs, info = env.reset(seed=draw.env_seed, options={"randomization": draw.values})
-        applied += f"perturb.{perturb}" in env.task.applied_randomization
+        obs, info, done = start_episode(env, draw)  # the evaluator's reset into a draw (perturbations only)
+        applied += f"perturb.{perturb}" in done
         expert = env.expert()
         for n in range(MAX_STEPS[env.env_id]):
             obs, _, term, trunc, info = env.step(expert.act(obs, info))
