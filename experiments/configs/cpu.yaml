@@ -1,4 +1,4 @@
-# cpu: `all` with one seed on the 2-core machine without GPU in about 2.5 hours, at a narrowed placement.
+# cpu: `all` with one seed on the 2-core machine without GPU in about 2.7 hours, at a narrowed placement.
 #
 # Why the placement is narrowed (placement_scale 0.1, docs/tasks.md; RESULTS.md "Placement pilot"): at the
 # tasks' own spread (targets over +-3-4 cm and +-20 deg, the hand starting +-4 cm off them) a policy trained
@@ -10,24 +10,19 @@
 # (bench/pilot_placement.sh): vla 3/20 success, 12/20 aligned, restacvla 4/20 and 10/20, median closest
 # approach 0.4-0.5 mm. The paper's numbers beside the cells come from its own (real) placements.
 #
-# Measured wall time of `all`, one seed, end to end (2026-12-21, seed 0, the 2-core AMD EPYC VM, nothing
-# beside it, foundation gel, placement 0.1; RESULTS.md): 2.53 h for 58 stages.
-#   demos      20 kept per task x 5 tasks, 2 workers  11.8 min (102 draws: the plug expert failed 2)
-#   tactile AE 600 steps 3.2 min; CMP 600 steps 3.2 min
-#   8 policies x 800 steps, 2 threads                 64.4 min (0.55-0.65 s a step: restacvla 7.3 min,
-#              vla 8.3, dp 8.7)
-#   46 evaluations, 10 episodes per cell, 2 workers   67.1 min (LightbulbScrewing 3.1-4.8 min a cell,
-#              the others 0.5-1.7 min; the cameras are rendered only where the policy reads them)
-#   primitives (CMP over the corpus, t-SNE of 1000)   1.8 min
-# The first projection (2.6 h) came from a partial run at 1500 policy steps (2026-12-20): LightbulbScrewing
-# episodes took 118-138 s each with every step's cameras rendered, 11.1 min for 10.
-# Policy steps went from 1500 to 800 for this: at 1500 `all` comes to ~3.3 h and at 1000 to ~2.85 h, more
-# than a 3-hour session holds with set-up and write-up, and a session's stages do not outlive it (each
-# session is a fresh machine). What it costs the fit: restacvla's held-out action MSE in the 1500-step run
-# was 0.104 / 0.082 / 0.076 / 0.072 at steps 375 / 750 / 1125 / 1500 (always the mean action: 0.123).
-# Second edition (issue 30, 2026-12-24): the policies train on the frozen prefix of one shared end-to-end `vla`
-# (the encoder stage, 2000 steps), 8000 steps each (10x the 800 above); projected from the per-step figures in
-# the policy section: encoder 9.0 min, 8 policies 72.4 min, the rest as above, 2.78 h in all.
+# Second edition (issues 30 and 31, 2026-12-24): 30 nominal demonstrations a task; the tactile AE and the CMP
+# pre-train on a randomized cmp-mode corpus of their own (cmp_corpus below); one shared end-to-end `vla` (the
+# encoder stage, 2000 steps) whose frozen prefix every method trains on, from cached features, 8000 steps each
+# (10x the first edition's 800). Measured in its first seed (all-v2: 20 demos a task, the CMP on the demos;
+# 2026-12-24 from 07:44 UTC, tests and benchmarks beside it for about 20 minutes): demos 4.4 min for 102 draws,
+# encoder 8.7 min (0.26 s a step, 2 threads), `vla` 6.7 min (0.040 s a step and a 54 s, 3.0 GB feature cache),
+# its five evaluations 7.5 min. The estimates below are per unit from those stages where measured.
+#
+# First edition (2026-12-21, results/cpu/; RESULTS.md): 20 demos a task, the CMP on them, 800 policy steps end to
+# end; 2.53 h for 58 stages, nothing beside it:
+#   demos 11.8 min; tactile AE and CMP 3.2 min each; 8 policies 64.4 min (0.55-0.65 s a step, 2 threads);
+#   46 evaluations, 10 episodes per cell, 2 workers, 67.1 min (LightbulbScrewing 3.1-4.8 min a cell, the others
+#   0.5-1.7 min; cameras rendered only where the policy reads them); primitives 1.8 min.
 # --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
 # a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
@@ -90,7 +85,7 @@ estimates:
   tactile-ae: 0.32
   cmp: 0.32
   encoder: 0.27
-  policy: {default: 0.065, vla-tresnet: 0.088}
+  policy: {default: 0.05, vla-tresnet: 0.088}   # s a step with 2 threads (vla 0.040 measured, cache build included)
   eval:                      # per episode with 2 workers, cameras rendered where the policy reads them
     tacsim/LightbulbScrewing-v0: 23
     tacsim/PlugInsertion-v0: 7
