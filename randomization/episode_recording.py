@@ -21,7 +21,7 @@ from tasks.step_facts import StepFacts
 
 
 def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     h = w = cfg.camera_size
     th, tw = env.observation_space["observation.tactile.image"].shape[:2]
     n_markers = env.observation_space["observation.tactile.markers"].shape[0]
@@ -55,7 +55,7 @@ def episode_sensor_config(cfg: GenerateConfig, draw_values: dict):
     """The sensor config an episode of this command ran with: the command's sensor at its tactile
     scale (the env's), with the episode's tactile draw applied (EpisodeDraw.values; apply_draw)."""
     from randomization.sensor_dr import randomized_sensor_config
-    from tasks.env import scaled_sensor_config
+    from tacsim.gelsight.config import scaled_sensor_config
     return randomized_sensor_config(scaled_sensor_config(cfg.sensor_config(), cfg.tactile_scale),
                                     draw_values.get("tactile"))
 
@@ -68,7 +68,7 @@ def run_episode(env, cfg: GenerateConfig, plan: ShardPlan, ep: int, scene_random
     from randomization.dataset import pose_record, touch_record
     from randomization.scene_dr import SceneRandomizer
     from tasks.base import MAX_STEPS
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     draw = draw_episode(cfg.spec, cfg.seed, plan.task, ep)
     obs, info, applied = start_episode(env, draw, scene_randomizer or SceneRandomizer(env))
     facts = StepFacts(info)

@@ -23,7 +23,7 @@ def check_resumable(cfg: GenerateConfig) -> None:
     they record the streams this factory records."""
     import json
 
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     want = command_identity(json.loads(json.dumps(cfg.to_dict())))  # as stored: tuples become lists
     versions = json.loads(json.dumps(shard_versions(cfg.sensor_config())))
     marker = Path(cfg.out) / OWNER_MARKER

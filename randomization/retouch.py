@@ -110,8 +110,7 @@ def source_info(src: str | Path) -> dict:
 
 def source_sensor(info: dict):
     """The nominal sensor the source was made with, at its tactile scale (the env's)."""
-    from tacsim.gelsight.config import SensorConfig
-    from tasks.env import scaled_sensor_config
+    from tacsim.gelsight.config import SensorConfig, scaled_sensor_config
     return scaled_sensor_config(SensorConfig.from_dict(info["tacsim_sensor"]["config"]),
                                 info["tacsim_generate"].get("tactile_scale", 1.0))
 
@@ -119,8 +118,7 @@ def source_sensor(info: dict):
 def target_sensor(cfg: RetouchConfig, info: dict):
     """The nominal sensor of the new touch, at the source's tactile scale; refused if the record
     cannot serve it (another image size, scale or depth render)."""
-    from tacsim.gelsight.config import SensorConfig, load_sensor_config
-    from tasks.env import scaled_sensor_config
+    from tacsim.gelsight.config import SensorConfig, load_sensor_config, scaled_sensor_config
     if cfg.sensor is not None:
         base = load_sensor_config(cfg.sensor)
         what = f"--sensor {cfg.sensor}"

@@ -15,16 +15,9 @@ from tasks import catalog  # noqa: F401  (registers the ids `make` resolves)
 from tasks.base import PHASES, TASKS, resolve_task, run_control_step
 from tacsim.view_cameras import CAMERA_VIEWS, DEFAULT_CAMERA_SIZE, check_camera_size
 from tasks.outcome import HOLD_STEPS
-
-IMAGE_KEYS = tuple(f"observation.images.{v}" for v in CAMERA_VIEWS)
-TACTILE_IMAGE = "observation.tactile.image"
-TACTILE_MARKERS = "observation.tactile.markers"
-STATE = "observation.state"
-# The impedance controller's target pose (xyz m, rotation vector rad; base frame) before this step's action:
-# what the action moves (PandaGelSight.apply_action). In contact it sits force / stiffness away from the TCP,
-# so a policy that reads it sees how hard it presses (issue 30).
-CONTROLLER_TARGET = "observation.controller_target"
-INSTRUCTION = "task"  # LeRobot's name for the language instruction
+from tacsim.gelsight.config import scaled_sensor_config
+# The observation keys' home is tacsim.obs_keys (readers of corpora need them without the tasks); named here too.
+from tacsim.obs_keys import CONTROLLER_TARGET, IMAGE_KEYS, INSTRUCTION, STATE, TACTILE_IMAGE, TACTILE_MARKERS  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -113,16 +106,6 @@ def env_sensor_config(config: EnvConfig, sensor_config=None):
     (tacsim.gelsight.config.resolve_sensor_config: the shipped YAML when None)."""
     from tacsim.gelsight.config import resolve_sensor_config
     return resolve_sensor_config(config.sensor if sensor_config is None else sensor_config)
-
-
-def scaled_sensor_config(cfg, scale: float):
-    """A sensor config with its image scaled by `scale` (EnvConfig.tactile_scale), the field of view
-    kept and the depth render kept at least as fine as the image's own pixels."""
-    if scale == 1.0:
-        return cfg
-    w, h = max(8, round(cfg.width_px * scale)), max(6, round(cfg.height_px * scale))
-    return cfg.replace(width_px=w, height_px=h, mm_per_px=cfg.mm_per_px * cfg.width_px / w,
-                       depth_render_scale=min(1.0, cfg.depth_render_scale / scale))
 
 
 class TacsimEnv(gymnasium.Env):

@@ -272,7 +272,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     facts = StepFacts(info)
     chunks: list[dict] = []
     from policy.family.action_space import ActionSpaceConfig, env_action
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
 
     queue: list[np.ndarray] = []
     to_env = None

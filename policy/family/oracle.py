@@ -21,7 +21,7 @@ from policy.family.action_space import (EXACT_M, NORM_CLIP, ActionSpaceConfig, G
                                         env_action, normalize, policy_targets, pose_vector, preload, relative_pose,
                                         target_pose, unnormalize)
 from policy.interface import ObsRequirements, PolicyOutput
-from tasks.env import CONTROLLER_TARGET
+from tacsim.obs_keys import CONTROLLER_TARGET
 
 
 # -- oracle replay (needs an env) --------------------------------------------------------------------

@@ -122,7 +122,7 @@ def merge(out: str | Path, dirs: list[str | Path]) -> dict:
 def _check_controller_target(dirs) -> None:
     """Refuse a generated corpus from before issue 30 beside one that records the controller target: the
     merge would declare a feature some of its frames lack, which LeRobot cannot load."""
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     split = {str(d): controller_target_shards(list_manifests(Path(d))) for d in dirs}
     old = [d for d, (have, lack) in split.items() if lack]
     new = [d for d, (have, lack) in split.items() if have]

@@ -181,7 +181,7 @@ def controller_target_shards(manifests: list[dict]) -> tuple[list[int], list[int
     """The factory's shards with frames (a manifest naming its task: generated, or merged from generated)
     that record the controller target, and those that do not. Imported and synthetic shards name no task:
     a real recording has no impedance target to record, so they are neither."""
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     factory = [m for m in manifests if "task" in m and m.get("frames")]
     return ([m["shard"] for m in factory if CONTROLLER_TARGET in m.get("features", {})],
             [m["shard"] for m in factory if CONTROLLER_TARGET not in m.get("features", {})])
@@ -191,7 +191,7 @@ def _mixed_controller_target(manifests: list[dict]) -> list[str]:
     """A problem when some factory shards record the controller target and others do not (a merge of a
     corpus from before issue 30 with one from after): meta/info.json then declares a feature that some
     frames lack, which LeRobot cannot load."""
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     have, lack = controller_target_shards(manifests)
     if not (have and lack):
         return []
@@ -220,7 +220,7 @@ def notes(root: str | Path) -> list[str]:
     to `dataset merge` and make `dataset info` exit 1; policy training is what needs it. Imported real
     recordings lack it legitimately and are not named. Camera streams stored lossy (before issue 30) are
     named too: a policy or CMP trained on them learns from codec error the renders it is evaluated on lack."""
-    from tasks.env import CONTROLLER_TARGET
+    from tacsim.obs_keys import CONTROLLER_TARGET
     root = Path(root)
     manifests = list_manifests(root, [])
     out = []

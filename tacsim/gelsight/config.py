@@ -368,3 +368,14 @@ def _from_plain(cls: type, data: dict[str, Any], prefix: str) -> Any:
         return cls(**kwargs)
     except TypeError as exc:
         raise SensorConfigError(f"{prefix.rstrip('.') or 'config'}: {exc}") from None
+
+
+def scaled_sensor_config(cfg: SensorConfig, scale: float) -> SensorConfig:
+    """A sensor config with its image scaled by `scale` (tasks.env.EnvConfig.tactile_scale), the field of view
+    kept and the depth render kept at least as fine as the image's own pixels. Here, not in tasks.env, so that
+    what reads a corpus's sensor (retouch, the factory's episode records) need not import the tasks."""
+    if scale == 1.0:
+        return cfg
+    w, h = max(8, round(cfg.width_px * scale)), max(6, round(cfg.height_px * scale))
+    return cfg.replace(width_px=w, height_px=h, mm_per_px=cfg.mm_per_px * cfg.width_px / w,
+                       depth_render_scale=min(1.0, cfg.depth_render_scale / scale))

@@ -89,7 +89,8 @@ def test_press_cli_uses_the_default(monkeypatch, tmp_path):
 
 
 def test_an_env_uses_the_default():
-    from tasks.env import EnvConfig, TacsimEnv, scaled_sensor_config
+    from tacsim.gelsight.config import scaled_sensor_config
+    from tasks.env import EnvConfig, TacsimEnv
     env = TacsimEnv("PegInHole", EnvConfig(cameras=False, tactile=True, tactile_scale=0.25))
     try:
         assert sensor_model_id(env.nominal_sensor_config) == DEFAULT_ID
