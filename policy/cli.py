@@ -92,6 +92,9 @@ def register(sub) -> None:
                      help="weight of an auxiliary loss predicting the task's fixture and part positions relative to "
                           "the TCP from the image features (policy.family.privileged; needs the pose record) "
                           f"(default: {chunking['privileged_weight']}, off)")
+    pol.add_argument("--n-obs-steps", type=int, default=None, choices=(1, 2),
+                     help="Diffusion Policy only: observations it conditions on, 2 (t-1 and t, the reference's) or 1 "
+                          "(t alone) (default 2)")
     pol.add_argument("--image-size", type=int, default=None,
                      help="square size the camera frames are resized to, pixels (default: the --preset's, cpu 80); "
                           "above the corpus's camera size adds no detail")
@@ -221,6 +224,10 @@ def run_train_policy(args) -> int:
                               ("privileged_weight", args.privileged_weight)) if v is not None}
     if args.image_size is not None:
         over["obs"] = PC.replace(cfg.obs, image_size=args.image_size)
+    if args.n_obs_steps is not None:
+        if cfg.trunk != "dp":
+            raise PC.ConfigError(f"--n-obs-steps applies to the Diffusion Policy methods (dp, dp-restac), not {args.method}")
+        over["dp"] = PC.replace(cfg.dp, n_obs_steps=args.n_obs_steps)
     if over:
         cfg = PC.replace(cfg, **over)
     train_cfg = None

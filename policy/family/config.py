@@ -128,7 +128,7 @@ class DPConfig:
     down_dims: channels per UNet level (len - 1 downsamplings of the horizon).
     kernel_size, n_groups: conv kernel and GroupNorm groups (5 and 8).
     step_embed_dim: width of the diffusion-step embedding.
-    n_obs_steps: observation steps in the conditioning (t-1 and t).
+    n_obs_steps: observation steps in the conditioning: 2 (t-1 and t, the reference's) or 1 (t alone).
     num_train_timesteps, beta_schedule, prediction_type, clip_sample, clip_sample_range, beta_start,
       beta_end: DDPMScheduler's arguments (all passed: the library's defaults differ).
     num_inference_steps: DDIM steps at inference.
@@ -157,6 +157,8 @@ class DPConfig:
             raise ConfigError(f"down_dims {self.down_dims} must be multiples of n_groups {self.n_groups}")
         if not 1 <= self.num_inference_steps <= self.num_train_timesteps:
             raise ConfigError("num_inference_steps must be in [1, num_train_timesteps]")
+        if self.n_obs_steps not in (1, 2):
+            raise ConfigError(f"n_obs_steps must be 1 (this observation) or 2 (the one before too), got {self.n_obs_steps}")
 
 
 @dataclass(frozen=True)

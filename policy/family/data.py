@@ -398,7 +398,7 @@ class PolicyData:
         if cache is not None:
             return self._cached_batch(idx, rows, srow, model, cache, copies)
         if cfg.trunk == "dp":
-            obs_rows = torch.stack([self.prev_row[idx], idx], 1)  # n_obs_steps = 2: t-1, t
+            obs_rows = self._obs_rows(idx)
             images = self.images[obs_rows].float() / 255.0
             state = model.normalize_state(self.state[obs_rows], srow)
         else:
@@ -421,6 +421,10 @@ class PolicyData:
         """The (B, H, A) label chunks of frames `idx` (rows: their chunk rows, chunk_rows)."""
         return self.action[rows] if self.chunk_labels is None else self.chunk_labels[idx]
 
+    def _obs_rows(self, idx: torch.Tensor) -> torch.Tensor:
+        """(B, n_obs_steps) rows of the observations a Diffusion Policy sample conditions on: t-1 and t, or t."""
+        return torch.stack([self.prev_row[idx], idx], 1) if self.cfg.dp.n_obs_steps == 2 else idx[:, None]
+
     def _cached_batch(self, idx, rows, srow, model, cache: dict, copies) -> dict:
         from policy.family.vla import PrefixCache
 
@@ -429,7 +433,7 @@ class PolicyData:
         out = {"stats_row": srow, "tactile": self.tactile_features(idx),
                "actions": model.normalize_actions(self.chunk(idx, rows), srow)}
         if cfg.trunk == "dp":
-            obs_rows = torch.stack([self.prev_row[idx], idx], 1)
+            obs_rows = self._obs_rows(idx)
             out["maps"] = cache["maps"][c[:, None], obs_rows].float()
             out["state"] = model.normalize_state(self.state[obs_rows], srow)
             instr = self._instruction_ids(idx, model)

@@ -60,9 +60,9 @@ class LoadedPolicy:
                                             tactile=tact, tactile_scale=(hw[0] / 240.0) if hw else 1.0)
         self.n_action_steps = cfg.n_action_steps
         self.horizon = cfg.horizon  # actions a chunk holds: the most --execute can run of one
-        # act() reads the current observation's images, and Diffusion Policy the one before (_batch);
+        # act() reads the current observation's images, and Diffusion Policy (n_obs_steps 2) the one before (_batch);
         # observe() only keeps them as that "previous" (policy.interface.Policy.image_history).
-        self.image_history = 2 if cfg.trunk == "dp" else 1
+        self.image_history = cfg.dp.n_obs_steps if cfg.trunk == "dp" else 1
         self.training_draws = frozenset(tuple(d) for d in run["dataset"]["draws"])
         # The sensor model its corpus was made with (tacsim.gelsight.config.sensor_model_id; None for
         # checkpoints from before it was recorded): touch from another model is another input.
@@ -169,8 +169,9 @@ class LoadedPolicy:
         m, cfg = self.model, self.cfg
         row = torch.tensor([self._stats_row(str(cur["obs"].get("task", "")))])
         if cfg.trunk == "dp":
-            images = torch.stack([cur["prev"]["images"], cur["images"]])[None].float() / 255.0
-            state = m.normalize_state(torch.as_tensor(np.stack([cur["prev"]["state"], cur["state"]]))[None], row)
+            seen = [cur["prev"], cur] if cfg.dp.n_obs_steps == 2 else [cur]
+            images = torch.stack([o["images"] for o in seen])[None].float() / 255.0
+            state = m.normalize_state(torch.as_tensor(np.stack([o["state"] for o in seen]))[None], row)
         else:
             images = cur["images"][None].float() / 255.0
             state = m.normalize_state(torch.as_tensor(cur["state"])[None], row)

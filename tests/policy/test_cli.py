@@ -56,3 +56,14 @@ def test_train_policy_image_size_overrides_the_preset(monkeypatch, tmp_path, cap
     assert main(base + ["--image-size", "16"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "image_size must be >= 32" in err[0]
+
+
+def test_train_policy_n_obs_steps_is_diffusion_policys(monkeypatch, tmp_path, capsys):
+    import policy.family.trainer as trainer
+    seen = {}
+    monkeypatch.setattr(trainer, "train_policy", lambda *a, **kw: seen.update(kw) or {"step": 0})
+    base = ["train", "policy", "--data", str(tmp_path), "--out", str(tmp_path / "p.pt"), "--quiet", "--n-obs-steps", "1"]
+    assert main(base + ["--method", "dp"]) == 0 and seen["model_cfg"].dp.n_obs_steps == 1
+    assert main(base + ["--method", "vla"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "applies to the Diffusion Policy methods" in err[0]

@@ -269,3 +269,27 @@ def test_frozen_touch_models_refuse_a_corpus_of_another_sensor_model(factory, tm
         train_cmp(other, tmp_path / "c.pt", C.cmp_preset("smoke"), C.replace(C.train_preset("smoke"), steps=2),
                   tactile_ae=ae, progress=False)
     assert not any(tmp_path.glob("*.pt")), "nothing is written before the refusal"
+
+
+def test_dp_with_one_observation_step_reads_only_the_current_frame(trained, factory, tmp_path):
+    """n_obs_steps 1 (the memory test of issue 30: does DP's lead come from seeing t-1?): it trains, loads and
+    acts, renders only the frame it acts on, and what it saw before does not change its chunk."""
+    from policy.family import config as PC
+    root = factory[0]
+    cfg = PC.method_config("dp", "smoke")
+    cfg = PC.replace(cfg, dp=PC.replace(cfg.dp, n_obs_steps=1))
+    path = tmp_path / "dp1.pt"
+    policy.train_policy(root, path, "dp", "smoke", train_cfg=smoke_train(4), progress=False, model_cfg=cfg)
+    p = policy.load(path)
+    assert p.cfg.dp.n_obs_steps == 1 and p.image_history == 1
+    _, frames, _ = _frames(root, n=4)
+    a, _ = _run(p, frames, seed=3)
+    b, _ = _run(p, [frames[0], frames[0], frames[0], frames[-1]], seed=3)  # another history, the same last frame
+    assert np.array_equal(a[1], b[1]) and np.isfinite(a).all()
+    two = policy.load(trained["dp"][0])  # the reference's two steps: the frame before is read
+    assert two.image_history == 2
+    a2, _ = _run(two, frames, seed=3)
+    b2, _ = _run(two, [frames[0], frames[0], frames[0], frames[-1]], seed=3)
+    assert not np.array_equal(a2[1], b2[1])
+    with pytest.raises(PC.ConfigError, match="n_obs_steps must be 1"):
+        PC.replace(cfg.dp, n_obs_steps=3)
