@@ -81,7 +81,7 @@ figures: {tsne_points: 1000, tsne_iters: 500, tsne_seed: 0}
 # replaces them by the folder's own timings as stages finish.
 estimates:
   demos: 2.6                 # 264 s for 102 draws (2026-12-24, all-v2 seed 0)
-  cmp-corpus: 2.5            # projected: generate --mode cmp ~35 frames/s a worker (BENCHMARKS "Retouch against generate")
+  cmp-corpus: 4.0            # projected: cmp mode ~50 frames/s on 2 workers; a grasp-perturbed bulb that fails runs 600 frames
   tactile-ae: 0.32
   cmp: 0.32
   encoder: 0.27
