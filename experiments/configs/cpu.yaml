@@ -11,7 +11,7 @@
 # approach 0.4-0.5 mm. The paper's numbers beside the cells come from its own (real) placements.
 #
 # Second edition (issues 30 and 31, 2026-12-24): 30 nominal demonstrations a task; the tactile AE and the CMP
-# pre-train on a randomized cmp-mode corpus of their own (cmp_corpus below); one shared end-to-end `vla` (the
+# pre-train on a randomized cmp-mode corpus of their own (cmp_corpus below, 20 a task); one shared end-to-end `vla` (the
 # encoder stage, 2000 steps) whose frozen prefix every method trains on, from cached features, 8000 steps each
 # (10x the first edition's 800). Measured in its first seed (all-v2: 20 demos a task, the CMP on the demos;
 # 2026-12-24 from 07:44 UTC, tests and benchmarks beside it for about 20 minutes): demos 4.4 min for 102 draws,
@@ -47,7 +47,7 @@ cmp_corpus:
   # view only (the cpu CMP's), at the demos' touch size, so the AE's input matches what the policies see.
   source: generate
   corpus:
-    episodes_per_task: 30
+    episodes_per_task: 20    # ~10 min with 2 workers (projected); 30 would push a seed past 2.7 h
     seed: 1
     mode: cmp
     views: [wrist]
