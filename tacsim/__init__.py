@@ -10,5 +10,8 @@ from tacsim.native_io import quiet_native_output as _quiet
 
 # PyBullet prints its build banner to fd 2 when first imported; import it once here, quietly, so
 # every later `import pybullet` (tasks, the world, the factory's workers) is a silent cache hit.
-with _quiet():
-    import pybullet as _pybullet  # noqa: F401
+try:
+    with _quiet():
+        import pybullet as _pybullet  # noqa: F401
+except ModuleNotFoundError:  # the sensor's optics need no physics: a GPU image without PyBullet runs them
+    pass
