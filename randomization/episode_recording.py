@@ -19,7 +19,6 @@ from tacsim.view_cameras import CAMERA_VIEWS
 from tasks.step_facts import StepFacts
 
 
-
 def features_for(cfg: GenerateConfig, env) -> list[layout.Feature]:
     from tacsim.obs_keys import CONTROLLER_TARGET
     h = w = cfg.camera_size
