@@ -30,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench._common import timeit  # noqa: E402
 from policy.pretrain import config as C  # noqa: E402
 from policy.pretrain.cmp import CrossModalPredictor  # noqa: E402
+from tasks.step_facts import ENV_CONTACT_N  # noqa: E402
 
 
 def speed(args) -> None:
@@ -622,7 +623,7 @@ def curve(args) -> None:
                             workers=args.workers, placement_scale=args.placement_scale), progress=False)
         recs = read_records(d / "episodes.jsonl")
         k = sum(r["success"] for r in recs)
-        force = [f for r in recs for f in r["ft_force_per_step"] if f > 0.05]
+        force = [f for r in recs for f in r["ft_force_per_step"] if f > ENV_CONTACT_N]
         _, lo, hi = wilson(k, len(recs))
         row = {"name": "curve", "step": step, "successes": k, "episodes": len(recs), "ci95": [round(lo, 3), round(hi, 3)],
                "aligned": sum(r["aligned"] for r in recs),

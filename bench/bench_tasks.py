@@ -46,8 +46,8 @@ def perturbed_rates(task: str, episodes: int, seed: int, perturb: str, touch: bo
     t, ok, steps, applied, failed = time.perf_counter(), 0, [], 0, []
     for ep in range(episodes):
         draw = draw_episode(PRESETS[f"paper-{perturb}"], seed, env.env_id, ep)
-        obs, info, done = start_episode(env, draw)  # the evaluator's reset into a draw (perturbations only)
-        applied += f"perturb.{perturb}" in done
+        obs, info, names = start_episode(env, draw)  # the evaluator's reset into a draw (perturbations only)
+        applied += f"perturb.{perturb}" in names
         expert = env.expert()
         for n in range(MAX_STEPS[env.env_id]):
             obs, _, term, trunc, info = env.step(expert.act(obs, info))

@@ -81,9 +81,9 @@ def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Pla
         for ax in axes:
             ax.set_xticks([]), ax.set_yticks([])
             ax.legend(fontsize=6, markerscale=1.5, loc="best")
-        held = rec["result"].get("episodes") == "held-out"
+        held_out = rec["result"].get("episodes") == "held-out"
         fig.suptitle(f"t-SNE of the CMP's event features h ({len(emb)} frames of the CMP corpus"
-                     + (", held-out episodes)" if held else ")"))
+                     + (", held-out episodes)" if held_out else ")"))
         fig.tight_layout()
         fig.savefig(root / "fig-primitives.png", dpi=110)
         plt.close(fig)
@@ -95,7 +95,6 @@ def write_primitives(root: Path, store: StageStore, marker: dict, planner: P.Pla
         out.update({"points": int(len(emb)), "knn_task_purity": purity, "knn_chance": chance,
                     "frames_contact": int((contact == 1).sum()), "frames_free": int((contact == 0).sum()),
                     "cmp_metrics": r})
-        held_out = r.get("episodes") == "held-out"
         which = (f"a seeded subset of the frames of the {r.get('n_episodes', '?')} episodes the CMP held out, never "
                  "trained on" if held_out else "a seeded subset of the frames the CMP was trained on, not held-out ones")
         md += ["![t-SNE of primitives](fig-primitives.png)", "",

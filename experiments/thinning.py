@@ -26,8 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tasks.step_facts import ENV_CONTACT_N
+
 THIN_FORMAT = 1
-CONTACT_N = 0.05  # a step "in contact": the part (or gel) force above this (as RESULTS.md's force figures)
+# A step "in contact": the part (or gel) force above the episode runners' threshold (as RESULTS.md's force figures).
+CONTACT_N = ENV_CONTACT_N
 _FORCES = (("ft_force_per_step", "ft_force_contact"), ("gel_force_per_step", "gel_force_contact"))
 
 

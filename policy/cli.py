@@ -37,11 +37,12 @@ def _train_args(p) -> None:
 def register(sub) -> None:
     from dataclasses import fields
 
-    from policy.family.config import PolicyConfig
+    from policy.family.config import DPConfig, PolicyConfig, obs_preset
     from policy.family.config import train_preset as policy_train_preset
     from policy.pretrain.config import train_preset as pretrain_preset
     chunking = {f.name: f.default for f in fields(PolicyConfig)
                 if f.name in ("horizon", "n_action_steps", "privileged_weight")}
+    dp_obs_steps = next(f.default for f in fields(DPConfig) if f.name == "n_obs_steps")
     train = sub.add_parser("train", help="train the tactile autoencoder or the Cross-Modal Predictor")
     tsub = train.add_subparsers(dest="model", metavar="MODEL", required=True)
     ae = tsub.add_parser("tactile-ae", help="UniT-style tactile autoencoder (128x160 -> 3x16x20)")
@@ -94,10 +95,11 @@ def register(sub) -> None:
                           f"(default: {chunking['privileged_weight']}, off)")
     pol.add_argument("--n-obs-steps", type=int, default=None, choices=(1, 2),
                      help="Diffusion Policy only: observations it conditions on, 2 (t-1 and t, the reference's) or 1 "
-                          "(t alone) (default 2)")
+                          f"(t alone) (default {dp_obs_steps})")
     pol.add_argument("--image-size", type=int, default=None,
-                     help="square size the camera frames are resized to, pixels (default: the --preset's, cpu 80); "
-                          "above the corpus's camera size adds no detail")
+                     help="square size the camera frames are resized to, pixels (default: the --preset's: "
+                          + ", ".join(f"{p} {obs_preset(p).image_size}" for p in PRESETS)
+                          + "); above the corpus's camera size adds no detail")
     pol.add_argument("--keep-every", type=int, default=None,
                      help="also keep the checkpoint of every N-th step as OUT.stepN.pt (a learning curve; default: "
                           "only the latest)")

@@ -14,6 +14,7 @@ and the optics shade through it instead of the analytic LEDs.
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -328,7 +329,6 @@ def _preset(name: str) -> Calibration:
             pass
     cal = _fit_preset(name)
     try:
-        import os
         path.parent.mkdir(parents=True, exist_ok=True)
         # A name of this process's own, then renamed: concurrent workers never write one file, and a killed
         # writer leaves no half file under the cache's name.
