@@ -123,7 +123,9 @@ def read_records(path: str | Path) -> list[TouchRecord]:
     fmt = json.loads(meta).get("format") if meta else None
     if fmt != RECORD_FORMAT:
         raise TouchRecordError(f"{path}: touch record format {fmt!r}, this tacsim reads {RECORD_FORMAT}")
-    d = t.to_pydict()
+    # Python lists of the small columns only: the indentation's values stay one numpy array (its to_pydict
+    # took a third of a retouch's reading).
+    d = t.drop_columns(["indentation_bits"]).to_pydict()
     values = t.column("indentation_bits").combine_chunks()
     flat = values.values.to_numpy(zero_copy_only=False)
     offsets = values.offsets.to_numpy()

@@ -69,16 +69,22 @@ def video_stats(videos) -> dict:
     """Per-channel sums over every pixel of uint8 (T, H, W, 3) frame arrays, in [0, 1] units (LeRobot's image
     stats); `count` is the number of frames, `pixels` the number of pixels summed per channel.
 
-    Exact, from a 256-bin histogram per channel (~1-3 ms per 240 x 320 frame; summing the pixels as int64 took
-    ~18 ms, a third of a factory frame)."""
+    Exact, from a 256-bin histogram per channel. OpenCV's calcHist takes ~0.05 ms a 240 x 320 frame, numpy's
+    bincount ~0.3-0.5 (it copies each channel first), summing the pixels as int64 ~18 ms."""
+    import cv2
     hist = np.zeros((3, 256), np.int64)
     frames = 0
     for v in videos:
         frames += len(v)
-        for start in range(0, len(v), 16):  # a few frames at a time: bincount copies its input
-            block = np.asarray(v[start:start + 16])
+        if not len(v):
+            continue
+        h, w = v.shape[1], v.shape[2]
+        # calcHist counts in float32, exact below 2**24 a bin: a block never holds more pixels than that.
+        step = max(1, min(16, (1 << 24) // (h * w)))
+        for start in range(0, len(v), step):
+            block = np.ascontiguousarray(v[start:start + step], np.uint8).reshape(-1, w, 3)
             for c in range(3):
-                hist[c] += np.bincount(block[..., c].reshape(-1), minlength=256)
+                hist[c] += cv2.calcHist([block], [c], None, [256], [0, 256]).reshape(-1).astype(np.int64)
     values = np.arange(256, dtype=np.int64)
     seen = hist > 0
     return {"count": int(frames), "pixels": int(hist[0].sum()), "sum": (hist @ values / 255).tolist(),
