@@ -30,6 +30,12 @@ METHOD_LABELS = {
     "restacvla-nogate": "w/o gating (g = 1)",
 }
 
+# Every table's reference row: the task's scripted expert on the same draws (privileged state, no cameras, no
+# touch). Not a method and never compared: it says what each cell's draws allow (a cell the expert cannot do
+# bounds every method) and what force the task needs (each table's "How hard the policies press").
+REFERENCE = "expert"
+REFERENCE_LABEL = "scripted expert (privileged state; the ceiling)"
+
 
 @dataclass(frozen=True)
 class Cell:

@@ -145,11 +145,19 @@ class Planner:
                                params={"threads": p.threads}))
 
     def evaluation(self, method: str, seed: int, task: str, suite: str) -> Stage:
+        """The evaluation of `method` (trained with `seed`) on the draws of seed eval.seed + seed; for
+        paper.REFERENCE, the scripted expert on those draws (no policy stage: it reads the task's state)."""
         e = self.cfg.eval
         n = e.episodes_for(task)
         inputs = {"task": task, "suite": suite, "episodes": n, "seed": e.seed + seed, "max_steps": e.max_steps,
                   "execute": e.execute, **_placement(self.cfg.placement_scale)}
         label = f"{method}-s{seed}-{task.split('/')[-1]}-{suite}"
+        if method == paper.REFERENCE:
+            # Its own estimate group: it renders nothing, so it must not set the per-episode time of the
+            # task's learned-policy evaluations.
+            # One action a query: the preset's --execute is a learned policy's chunking, not the expert's.
+            return self._add(Stage("eval", label, {**inputs, "execute": None, "policy": paper.REFERENCE}, (), units=n,
+                                   group=paper.REFERENCE, params={"workers": e.workers}))
         return self._add(Stage("eval", label, inputs, (("policy", self.policy(method, seed, task)),),
                                units=n, group=task, params={"workers": e.workers}))
 
@@ -163,7 +171,7 @@ class Planner:
     def table(self, name: str, seeds) -> None:
         t = paper.TABLES[name]
         for s in seed_list(seeds):
-            for m in t.methods:
+            for m in t.methods + (paper.REFERENCE,):
                 for task, suite in dict.fromkeys((c.task, c.suite) for c in t.cells):
                     if task in self.cfg.tasks:
                         self.evaluation(m, s, task, suite)

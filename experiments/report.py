@@ -26,13 +26,14 @@ from experiments.provenance import provenance, provenance_markdown
 from experiments.results_reading import fit_rows, success_test, table_data, table_success_test
 from experiments.stages import StageStore, episode_records
 from experiments.table_statistics import (ALPHA, MIN_BOOTSTRAP_EPISODES, N_BOOT, alignment_drops, comparisons,
-                                          progress_rows, table_numbers)
+                                          force_rows, progress_rows, table_numbers)
 from experiments.tables_markdown import (comparison_markdown, drops_markdown, failures_markdown, fit_markdown,
-                                         progress_markdown, success_test_markdown, table_markdown)
+                                         force_markdown, progress_markdown, success_test_markdown, table_markdown)
 from tacsim.plain import to_plain
 
 __all__ = ["ALPHA", "MIN_BOOTSTRAP_EPISODES", "N_BOOT", "alignment_drops", "comparison_markdown", "comparisons",
-           "drops_markdown", "episode_records", "failures_markdown", "fit_markdown", "fit_rows", "progress_markdown",
+           "drops_markdown", "episode_records", "failures_markdown", "fit_markdown", "fit_rows", "force_markdown",
+           "force_rows", "progress_markdown",
            "progress_rows", "success_test", "success_test_markdown", "table_data", "table_markdown", "table_numbers",
            "table_success_test", "write_reports", "write_table"]
 
@@ -46,7 +47,9 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     md = [f"# {table.title}", "",
           "Each cell: our success rate in sim (%), its 95 % Wilson interval over the pooled evaluation episodes of "
           "all seeds, and the paper's number in parentheses. \"-\": not run yet (or no paper value). The average's "
-          f"interval is a bootstrap over seeds, then episodes (given from {MIN_BOOTSTRAP_EPISODES} episodes a cell).", ""]
+          f"interval is a bootstrap over seeds, then episodes (given from {MIN_BOOTSTRAP_EPISODES} episodes a cell). "
+          f"The last row, in italics, is the task's {paper.REFERENCE_LABEL} on the same draws: what the draws "
+          "allow, not a method, in no comparison.", ""]
     first = next(iter(data.values()), {})
     md += success_test_markdown(first.get("success_test"), sum(d["other_test_episodes"] for d in data.values()))
     nums["success_test"] = first.get("success_test")
@@ -59,6 +62,8 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     md += [""] + failures_markdown(nums["failures"], {m for m in table.methods if data[m]["reached"]})
     nums["progress"] = progress_rows(table, data)
     md += [""] + progress_markdown(nums["progress"])
+    nums["force"] = force_rows(table, data)
+    md += [""] + force_markdown(nums["force"])
     nums["fit"] = fit_rows(store, table, data)
     md += [""] + fit_markdown(nums["fit"])
     md += [""] + provenance_markdown(prov)
@@ -66,13 +71,15 @@ def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner,
     with open(root / f"{name}.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["table", "method", "column", "k", "n", "seeds", "rate", "lo", "hi", "paper"])
-        for m in table.methods:
+        rows = dict(nums["rows"], **({paper.REFERENCE: nums["reference"]} if nums["reference"] else {}))
+        for m, row in rows.items():
             for col in table.columns:
-                c = nums["rows"][m][col]
+                c = row[col]
                 w.writerow([name, m, col, c["k"], c["n"], c.get("seeds", ""), _num(c["rate"]), _num(c["lo"]),
                             _num(c["hi"]), "" if c["paper"] is None else c["paper"]])
     write_json_atomic(root / f"{name}.json", to_plain({"table": name, "columns": list(table.columns),
-                                                 "methods": list(table.methods), **nums, "provenance": prov}))
+                                                 "methods": list(table.methods),
+                                                 "reference_method": paper.REFERENCE, **nums, "provenance": prov}))
     return [f"{name}.md", f"{name}.csv", f"{name}.json"]
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from experiments import paper
 from experiments import plan as P
 from experiments.stages import StageStore, episode_records
-from experiments.thinning import closest_lateral_mm
+from experiments.thinning import closest_lateral_mm, contact_force_median
 
 
 def _furthest_phase(rec: dict) -> int:
@@ -39,7 +39,7 @@ def table_success_test(store: StageStore, planner: P.Planner, table: paper.Table
     """The success test a table reports: the newest among its stored evaluations (None: none done). Episodes
     judged by another test are left out of it, never pooled (issue 29: drops counted as successes before)."""
     found = set()
-    for m in table.methods:
+    for m in table.methods + (paper.REFERENCE,):
         for s in P.seed_list(seeds):
             for c in table.cells:
                 if c.task in planner.cfg.tasks:
@@ -49,13 +49,16 @@ def table_success_test(store: StageStore, planner: P.Planner, table: paper.Table
 
 
 def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds: int) -> dict:
-    """{method: {"cells": {column: [0/1 array per done seed]}, "stages": [Stage...], "other_test_episodes": n}}
-    for one table; only episodes judged by the table's success test (``table_success_test``) are counted."""
+    """{method: {"cells": {column: [0/1 array per done seed]}, "stages": [Stage...], "other_test_episodes": n,
+    ...}} for one table's methods and its reference row (paper.REFERENCE, the scripted expert on the same draws);
+    only episodes judged by the table's success test (``table_success_test``) are counted. Per evaluated
+    "task|suite": the furthest phase (`reached`), the closest approach (`closest`) and the median part force in
+    contact (`force`, N, episodes with contact) of each episode."""
     test = table_success_test(store, planner, table, seeds)
     out = {}
-    for m in table.methods:
+    for m in table.methods + (paper.REFERENCE,):
         cells = {c.name: [] for c in table.cells}
-        used, failures, reached, closest = [], {}, {}, {}
+        used, failures, reached, closest, force = [], {}, {}, {}, {}
         other = 0
         for s in P.seed_list(seeds):
             for c in table.cells:
@@ -77,11 +80,14 @@ def table_data(store: StageStore, planner: P.Planner, table: paper.Table, seeds:
                             near = closest_lateral_mm(r)
                             if near is not None:
                                 closest.setdefault(f"{c.task}|{c.suite}", []).append(near)
+                            pressed = contact_force_median(r)
+                            if pressed is not None:
+                                force.setdefault(f"{c.task}|{c.suite}", []).append(pressed)
                             if not r.get("success"):
                                 why = r.get("failure") or "unknown"
                                 failures[why] = failures.get(why, 0) + 1
         out[m] = {"cells": cells, "stages": used, "failures": failures, "reached": reached, "closest": closest,
-                  "success_test": test, "other_test_episodes": other}
+                  "force": force, "success_test": test, "other_test_episodes": other}
     return out
 
 

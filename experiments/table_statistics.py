@@ -40,30 +40,40 @@ def _replicates(table: paper.Table, cells: dict, rng: np.random.Generator) -> di
     return reps
 
 
+def _row(table: paper.Table, m: str, cells: dict, reps: dict) -> dict:
+    """One row: each column's pooled rate and Wilson interval, the average with its bootstrap interval."""
+    row = {}
+    for c in table.cells:
+        arr = np.concatenate(cells[c.name]) if cells[c.name] else np.zeros(0, int)
+        k, n = int(arr.sum()), int(len(arr))
+        rate, lo, hi = stats.wilson(k, n)
+        row[c.name] = {"k": k, "n": n, "seeds": len(cells[c.name]), "rate": rate, "lo": lo, "hi": hi,
+                       "paper": table.paper.get(m, {}).get(c.name)}
+    if table.average:
+        parts = [row[c] for c in table.average_of]
+        if all(p["n"] for p in parts):
+            rate = float(np.mean([p["rate"] for p in parts]))
+            lo, hi = (np.percentile(reps[table.average], [2.5, 97.5]) if table.average in reps else (math.nan,) * 2)
+        else:
+            rate, lo, hi = math.nan, math.nan, math.nan
+        row[table.average] = {"k": None, "n": sum(p["n"] for p in parts), "rate": rate, "lo": float(lo),
+                              "hi": float(hi), "paper": table.paper.get(m, {}).get(table.average)}
+    return row
+
+
 def table_numbers(table: paper.Table, data: dict) -> dict:
-    """Rates, intervals, the paper's numbers and the significant differences of a table."""
+    """Rates, intervals, the paper's numbers and the significant differences of a table; `reference`: the
+    scripted expert's row on the same draws (paper.REFERENCE; in no comparison), None where not read."""
     rows, reps = {}, {}
     for mi, m in enumerate(table.methods):
-        cells = data[m]["cells"]
-        reps[m] = _replicates(table, cells, np.random.default_rng(1000 + mi))
-        row = {}
-        for c in table.cells:
-            arr = np.concatenate(cells[c.name]) if cells[c.name] else np.zeros(0, int)
-            k, n = int(arr.sum()), int(len(arr))
-            rate, lo, hi = stats.wilson(k, n)
-            row[c.name] = {"k": k, "n": n, "seeds": len(cells[c.name]), "rate": rate, "lo": lo, "hi": hi,
-                           "paper": table.paper.get(m, {}).get(c.name)}
-        if table.average:
-            parts = [row[c] for c in table.average_of]
-            if all(p["n"] for p in parts):
-                rate = float(np.mean([p["rate"] for p in parts]))
-                lo, hi = (np.percentile(reps[m][table.average], [2.5, 97.5]) if table.average in reps[m] else (math.nan,) * 2)
-            else:
-                rate, lo, hi = math.nan, math.nan, math.nan
-            row[table.average] = {"k": None, "n": sum(p["n"] for p in parts), "rate": rate, "lo": float(lo),
-                                  "hi": float(hi), "paper": table.paper.get(m, {}).get(table.average)}
-        rows[m] = row
-    return {"rows": rows, "comparisons": comparisons(table, rows, reps, data)}
+        reps[m] = _replicates(table, data[m]["cells"], np.random.default_rng(1000 + mi))
+        rows[m] = _row(table, m, data[m]["cells"], reps[m])
+    ref = data.get(paper.REFERENCE)
+    reference = None
+    if ref is not None:
+        reference = _row(table, paper.REFERENCE, ref["cells"],
+                         _replicates(table, ref["cells"], np.random.default_rng(999)))
+    return {"rows": rows, "reference": reference, "comparisons": comparisons(table, rows, reps, data)}
 
 
 def comparisons(table: paper.Table, rows: dict, reps: dict, data: dict) -> list[dict]:
@@ -141,7 +151,7 @@ def progress_rows(table: paper.Table, data: dict) -> list[dict]:
     from tasks.base import PHASES
 
     out = []
-    for m in table.methods:
+    for m in [m for m in table.methods + (paper.REFERENCE,) if m in data]:
         for where, furthest in data[m]["reached"].items():
             task, suite = where.split("|")
             f = np.asarray(furthest)
@@ -151,4 +161,22 @@ def progress_rows(table: paper.Table, data: dict) -> list[dict]:
                         # The median over episodes of the part's closest approach to the target's axis (mm);
                         # None where the task reports no lateral error or the records predate it.
                         "closest_mm": None if not near else float(np.median(near))})
+    return out
+
+
+def force_rows(table: paper.Table, data: dict) -> list[dict]:
+    """Per evaluated (task, suite) and method: how hard its episodes pressed the held part on the world, the
+    median over episodes of each episode's median in-contact force (N), its p90 over episodes, and its ratio to
+    the scripted expert's on the same draws (paper.REFERENCE; None until the expert's evaluation is done). Issue
+    30's yardstick: a policy that nudges a target it cannot see piles its errors up as force."""
+    ref = data.get(paper.REFERENCE, {}).get("force", {})
+    out = []
+    for m in [m for m in table.methods + (paper.REFERENCE,) if m in data]:
+        for where, f in data[m].get("force", {}).items():
+            task, suite = where.split("|")
+            med = float(np.median(f))
+            expert = float(np.median(ref[where])) if ref.get(where) else None
+            out.append({"method": m, "task": task, "suite": suite, "episodes": int(len(f)), "median_n": med,
+                        "p90_n": float(np.percentile(f, 90)), "expert_median_n": expert,
+                        "x_expert": None if not expert else med / expert})
     return out

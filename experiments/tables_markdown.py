@@ -1,6 +1,6 @@
-"""A table's numbers as markdown: the cells (rate, interval, the paper's number), the significant
-differences, the alignment drops, the failures, the phases reached, the policies' fit and a note when an
-older success test made them."""
+"""A table's numbers as markdown: the cells (rate, interval, the paper's number) with the scripted expert's
+reference row, the significant differences, the alignment drops, the failures, the phases reached, the force
+in contact against the expert's, the policies' fit and a note when an older success test made them."""
 
 from __future__ import annotations
 
@@ -52,7 +52,8 @@ def progress_markdown(rows: list[dict]) -> list[str]:
              "|---|---|---|---|" + "---|" * len(shown) + "---|"]
     for r in rows:
         near = r.get("closest_mm")
-        lines.append(f"| `{r['method']}` | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | "
+        who = f"*{paper.REFERENCE}*" if r["method"] == paper.REFERENCE else f"`{r['method']}`"
+        lines.append(f"| {who} | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | "
                      + " | ".join(_pct(r["reached"][p]) for p in shown) + f" | {'-' if near is None else f'{near:.1f}'} |")
     return lines
 
@@ -111,6 +112,27 @@ def table_markdown(table: paper.Table, nums: dict) -> list[str]:
     lines = ["| Method | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for m in table.methods:
         lines.append(f"| {paper.METHOD_LABELS[m]} (`{m}`) | " + " | ".join(_cell_text(nums["rows"][m][c]) for c in cols) + " |")
+    ref = nums.get("reference")
+    if ref is not None:
+        lines.append(f"| *{paper.REFERENCE_LABEL}* | " + " | ".join(_cell_text(ref[c]) for c in cols) + " |")
+    return lines
+
+
+def force_markdown(rows: list[dict]) -> list[str]:
+    """How hard each method pressed the held part on the world, against the scripted expert on the same draws."""
+    if not rows:
+        return []
+    lines = ["## How hard the policies press", "",
+             "The held part's force on the world while in contact (above 0.05 N; episodes.jsonl "
+             "`ft_force_per_step`): per episode its median, then the median and p90 of those over the episodes "
+             "with contact (seeds pooled); x expert: over the scripted expert's median on the same draws.", "",
+             "| Method | task | suite | episodes in contact | median (N) | p90 (N) | x expert |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        who = f"*{paper.REFERENCE}*" if r["method"] == paper.REFERENCE else f"`{r['method']}`"
+        x = "-" if r["x_expert"] is None else f"{r['x_expert']:.2f}"
+        lines.append(f"| {who} | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | {r['median_n']:.1f} | "
+                     f"{r['p90_n']:.1f} | {x} |")
     return lines
 
 

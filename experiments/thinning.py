@@ -62,6 +62,15 @@ def force_facts(record: dict) -> dict:
             "ft_last50_median_n": float(np.median(f[-50:])) if f else None}
 
 
+def contact_force_median(record: dict, which: str = "ft") -> float | None:
+    """The episode's median force over its steps in contact (above CONTACT_N), N, from the series or a thinned
+    record: `which` "ft" is the held part's force on the world, "gel" the gel's normal force. None: no contact."""
+    summary = f"{which}_force_contact"
+    if summary in record:
+        return record[summary]["median_n"]
+    return _contact(record.get(f"{which}_force_per_step", []))["median_n"]
+
+
 def _runs(series: list) -> list:
     out = []
     for p in series:

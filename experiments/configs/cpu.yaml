@@ -92,4 +92,6 @@ estimates:
     tacsim/PegInHole-v0: 5
     tacsim/PegTransfer-v0: 6
     tacsim/PlateWiping-v0: 7
+    expert: 3                # the reference rows (no cameras, no touch; 2026-12-24, one worker beside a run: 3.0
+                             # s an episode PegInHole, 8.0 LightbulbScrewing)
   primitives: 0.11

@@ -24,7 +24,7 @@ calls: dict[str, int] = {}
 SLEEP_S = float(os.environ.get("TACSIM_TEST_FAKE_SLEEP", "0"))  # per eval episode, so a kill lands mid-stage
 
 # Success probability of each method in the doubles, so tables have a clear ordering to test against.
-RATES = {"restacvla": 0.9, "vla": 0.1}
+RATES = {"restacvla": 0.9, "vla": 0.1, "expert": 1.0}
 
 
 def _count(kind: str) -> None:
@@ -49,8 +49,12 @@ def fake_checkpoint(st, work, deps):
 
 def fake_eval(st, work, deps):
     _count(st.kind)
-    assert Path(deps["policy"]).is_file()
-    method = json.loads(Path(deps["policy"]).read_text())["inputs"]["method"]
+    if st.inputs.get("policy") == "expert":  # the reference row: no policy stage
+        assert "policy" not in deps
+        method = "expert"
+    else:
+        assert Path(deps["policy"]).is_file()
+        method = json.loads(Path(deps["policy"]).read_text())["inputs"]["method"]
     out = work / OUTPUTS[st.kind]
     out.mkdir(exist_ok=True)
     path = out / "episodes.jsonl"

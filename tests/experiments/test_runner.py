@@ -65,13 +65,22 @@ def test_table_layout_matches_the_paper(tmp_path):
     rows = md[head + 2: head + 2 + len(paper.TABLE1.methods)]
     assert [r.split("`")[1] for r in rows] == ["vla", "dp", "vla-tresnet", "vla-tunit", "dp-restac", "restacvla"]
     assert rows[-1].rstrip(" |").endswith("(62.8)") and "(56.0)" in rows[-1]
+    # The reference row: the scripted expert on the same draws (the doubles' expert always succeeds), last.
+    ref = md[head + 2 + len(paper.TABLE1.methods)]
+    assert ref.startswith(f"| *{paper.REFERENCE_LABEL}* |") and [c.split(" ")[1] for c in ref.split("|")[2:-1]] == ["100.0"] * len(paper.TABLE1.columns)
+    # Force in contact per method against the expert's on the same draws.
+    force = md[md.index("## How hard the policies press"):]
+    assert any(l.startswith("| *expert* | PegInHole-v0 | nominal |") and l.rstrip(" |").endswith("1.00")
+               for l in force)
+    assert any(l.startswith("| `vla` | PegInHole-v0 | nominal |") for l in force)
     t3 = (out / "table3.md").read_text()
     assert "| Method | Dynamic | Height (+) | Height (-) | Grasp |" in t3
     t2 = (out / "table2.md").read_text()
     assert "| Method | Plug-I | Wiping | Avg |" in t2 and "(33.3)" in t2
     with open(out / "table1.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == len(paper.TABLE1.methods) * len(paper.TABLE1.columns)
+    assert len(rows) == (len(paper.TABLE1.methods) + 1) * len(paper.TABLE1.columns)  # with the expert's row
+    assert {r["method"] for r in rows} == set(paper.TABLE1.methods) | {paper.REFERENCE}
     # Each cell is one episode of the doubles: the CSV's counts are what the records say.
     st = P.Planner(load_preset("smoke")).evaluation("vla", 0, paper.PLUG, "nominal")
     rec = report.episode_records(StageStore(out), st)[0]
