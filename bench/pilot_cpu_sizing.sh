@@ -1,5 +1,5 @@
 #!/bin/bash
-# Sizing pilot for issue 15 (RESULTS.md, "Sizing pilot"): can a learned policy succeed at all at a CPU size
+# Sizing pilot for issue 15 (results/PILOTS.md, "Sizing pilot"): can a learned policy succeed at all at a CPU size
 # deeper than the `cpu` preset's? One task (PegInHole), 100 expert demonstrations, `vla` at 3000 steps (the
 # cpu preset trains 800 over five tasks), 20 evaluation episodes on unseen draws (seed 1000); `vla` on its
 # own training draws (seed 0, which `tacsim eval` refuses) to tell fit from generalization; `vla` without the

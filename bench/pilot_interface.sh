@@ -1,5 +1,5 @@
 #!/bin/bash
-# Interface pilot for issue 30 (RESULTS.md, "Interface pilot"): the same `vla`, the same 30 PegInHole
+# Interface pilot for issue 30 (results/PILOTS.md, "Interface pilot"): the same `vla`, the same 30 PegInHole
 # demonstrations (placement 0.1, as the placement pilot), trained with the new action space (controller
 # targets + gripper bit + preload state, per-task stats) and with the old one (delta actions), evaluated on the
 # same 20 unseen draws (seed 1000). Resumable: re-running skips what is done (generate, train and eval resume).

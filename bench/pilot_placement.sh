@@ -1,5 +1,5 @@
 #!/bin/bash
-# Placement pilot for issue 15 (RESULTS.md, "Placement pilot"): with the tasks' initial placements narrowed
+# Placement pilot for issue 15 (results/PILOTS.md, "Placement pilot"): with the tasks' initial placements narrowed
 # (--placement-scale, docs/tasks.md), does a learned policy at a CPU size get to the contact phase, and does
 # touch then help? Two parts, each resumable (re-running skips what is done):
 #   one task:   PegInHole, 40 demonstrations, `vla` and `restacvla` (tactile AE and CMP 600 steps each) at

@@ -7,7 +7,7 @@ EPISODES is a comma list of episode indices of `tacsim eval --seed SEED` (the sa
 one control step: the phase, the part's depth below the mouth and offset from the axis (mm), its tilt (deg), the
 part's position in the hand (mm, tcp frame: its z falls when the part slides up through the grasp), the
 robot's own contact force on the counterpart (N: the fingertips on the board), the preload (controller target
-minus tcp, mm) and the part's contact force (N). RESULTS.md "Interface pilot, second part" read its failures
+minus tcp, mm) and the part's contact force (N). results/PILOTS.md "Interface pilot, second part" read its failures
 with it: every traced interaction failure had slid 6.6-20.2 mm up through the grasp.
 """
 

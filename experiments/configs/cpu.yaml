@@ -1,6 +1,6 @@
 # cpu: `all` with one seed on the 2-core machine without GPU in about 2.7 hours, at a narrowed placement.
 #
-# Why the placement is narrowed (placement_scale 0.1, docs/tasks.md; RESULTS.md "Placement pilot"): at the
+# Why the placement is narrowed (placement_scale 0.1, docs/tasks.md; results/PILOTS.md "Placement pilot"): at the
 # tasks' own spread (targets over +-3-4 cm and +-20 deg, the hand starting +-4 cm off them) a policy trained
 # here never got near the target: a one-seed pilot of the old preset (2026-12-15) was 0/10 in every cell,
 # and one task at 5x the demonstrations and 3.75x the steps (bench/pilot_cpu_sizing.sh) got vla to 1/20
@@ -68,7 +68,7 @@ policy:
   # 0.055-0.088 s on the frozen prefix (vla-tresnet the slowest: its T-ResNet still trains).
   encoder_steps: 2000
   steps: {default: 8000}
-  action_space: target-tcp   # RESULTS.md "Interface pilot": relative and absolute targets measure the same
+  action_space: target-tcp   # results/PILOTS.md "Interface pilot": relative and absolute targets measure the same
   threads: 2                 # 0.26 s a step with 2 threads against 0.43 with 1 (vla, lightly loaded VM); a
                              # busy machine makes 2 threads slower (0.87 once): use 1 beside other work
 eval:

@@ -227,7 +227,7 @@ class PolicyConfig:
     horizon: actions per chunk (H); n_action_steps: executed before re-planning. 2 (was 8, issue 30): at 20 Hz
         an 8-step chunk runs 0.4 s open loop through the first touch; on PegInHole's 20 evaluation draws, the four
         policies trained on the old expert's demonstrations succeeded 24 times with 2 and not 8 against 5 the
-        other way (RESULTS.md "Interface pilot, second part"; DP 15/20 against 6/20, restacvla 10/20 against 2/20);
+        other way (results/PILOTS.md "Interface pilot, second part"; DP 15/20 against 6/20, restacvla 10/20 against 2/20);
         the three on the force-bounded expert's showed no difference (11 against 15).
     action_space: "target" (issue 30): the policy predicts the controller target after each action
         (policy.family.action_space, frame "base") and a gripper bit snapped with hysteresis, and reads a
