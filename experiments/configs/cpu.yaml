@@ -12,11 +12,16 @@
 #
 # Second edition (issues 30 and 31, 2026-12-24): 30 nominal demonstrations a task; the tactile AE and the CMP
 # pre-train on a randomized cmp-mode corpus of their own (cmp_corpus below, 20 a task); one shared end-to-end `vla` (the
-# encoder stage, 2000 steps) whose frozen prefix every method trains on, from cached features, 8000 steps each
-# (10x the first edition's 800). Measured in its first seed (all-v2: 20 demos a task, the CMP on the demos;
-# 2026-12-24 from 07:44 UTC, tests and benchmarks beside it for about 20 minutes): demos 4.4 min for 102 draws,
-# encoder 8.7 min (0.26 s a step, 2 threads), `vla` 6.7 min (0.040 s a step and a 54 s, 3.0 GB feature cache),
-# its five evaluations 7.5 min. The estimates below are per unit from those stages where measured.
+# encoder stage, 2000 steps) whose frozen prefix every method trains on, from cached features, 6000 steps each
+# (7.5x the first edition's 800; every table also gets the scripted expert's reference row). Sized from the
+# first 16 stages of a seed at 8000 steps (all-v4, 2026-12-24 09:51-11:01 UTC, nothing beside it but a few
+# minutes of tests and profiles during the demos and encoder): demos 7.1 min (150 kept), encoder 10.9 min
+# (0.32 s a step), policies 0.045 (`vla`), 0.070 (`dp`) and 0.089 s a step (`vla-tresnet`) plus a prefix cache
+# of 27-101 s, i.e. 7.6, 10.1 and 14.0 min at 8000 steps; evaluations 6.4 min for `vla`'s five cells and 10.5
+# for `dp`'s (policies that act run longer episodes than the first edition's). At 8000 steps a seed projects to
+# ~2.8 h; at 6000, ~2.55 h. The learning curve says little is lost: a frozen-prefix `vla` on PegInHole fitted
+# and inserted the same from 2500 to 10 000 steps (BENCHMARKS "Learning curve"). Earlier, at 20 demos (all-v2):
+# demos 4.4 min for 102 draws, encoder 8.7 min, `vla` 6.7 min, its five evaluations 7.5 min.
 #
 # First edition (2026-12-21, results/cpu/; RESULTS.md): 20 demos a task, the CMP on them, 800 policy steps end to
 # end; 2.53 h for 58 stages, nothing beside it:
@@ -26,7 +31,7 @@
 # --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
 # a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
-description: this 2-core machine, one seed of `all` in about 2.7 hours (projected; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
+description: this 2-core machine, one seed of `all` in about 2.6 hours (projected from a measured partial seed; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
 seeds: 1
 placement_scale: 0.1         # every corpus and evaluation; see the header
 tasks: [tacsim/LightbulbScrewing-v0, tacsim/PlugInsertion-v0, tacsim/PegInHole-v0, tacsim/PegTransfer-v0,
@@ -63,11 +68,12 @@ cmp: {preset: cpu, steps: 600, seed: 0, use_tactile_ae: true}
 policy:
   preset: cpu
   # Issue 30: one shared `vla` trained end to end (the encoder stage), then every method on its frozen prefix,
-  # on cached features, 10x the first edition's 800 steps. Measured on one core beside one other job
-  # (bench/bench_frozen_prefix.py, BENCHMARKS "Frozen prefix", 2026-12-24): 0.27-0.30 s a step end to end,
-  # 0.055-0.088 s on the frozen prefix (vla-tresnet the slowest: its T-ResNet still trains).
+  # on cached features. Measured on one core beside one other job (bench/bench_frozen_prefix.py, BENCHMARKS
+  # "Frozen prefix", 2026-12-24): 0.27-0.30 s a step end to end, 0.055-0.088 s on the frozen prefix
+  # (vla-tresnet the slowest: its T-ResNet still trains). That 3.3-4.9x is what bounds the steps: 10x the first
+  # edition's 800 (8000) projects a seed to ~2.8 h (header), so 6000 (7.5x).
   encoder_steps: 2000
-  steps: {default: 8000}
+  steps: {default: 6000}
   action_space: target-tcp   # results/PILOTS.md "Interface pilot": relative and absolute targets measure the same
   threads: 2                 # 0.26 s a step with 2 threads against 0.43 with 1 (vla, lightly loaded VM); a
                              # busy machine makes 2 threads slower (0.87 once): use 1 beside other work
@@ -80,18 +86,18 @@ figures: {tsne_points: 1000, tsne_iters: 500, tsne_seed: 0}
 # primitives: per t-SNE point), projected from the measurements above; `tacsim experiment status`
 # replaces them by the folder's own timings as stages finish.
 estimates:
-  demos: 2.6                 # 264 s for 102 draws (2026-12-24, all-v2 seed 0)
+  demos: 2.84                # 426 s for 150 kept (2026-12-24, all-v4 seed 0; the numbers below too)
   cmp-corpus: 4.0            # projected: cmp mode ~50 frames/s on 2 workers; a grasp-perturbed bulb that fails runs 600 frames
   tactile-ae: 0.32
   cmp: 0.32
-  encoder: 0.27
-  policy: {default: 0.05, vla-tresnet: 0.088}   # s a step with 2 threads (vla 0.040 measured, cache build included)
+  encoder: 0.33              # 654 s for 2000 steps
+  policy: {default: 0.053, dp: 0.079, dp-restac: 0.079, vla-tresnet: 0.105}  # s a step, prefix cache included
   eval:                      # per episode with 2 workers, cameras rendered where the policy reads them
-    tacsim/LightbulbScrewing-v0: 23
-    tacsim/PlugInsertion-v0: 7
-    tacsim/PegInHole-v0: 5
-    tacsim/PegTransfer-v0: 6
-    tacsim/PlateWiping-v0: 7
+    tacsim/LightbulbScrewing-v0: 24    # vla 22.6, dp 32.8, vla-tresnet 17.6 s
+    tacsim/PlugInsertion-v0: 11        # vla 7.5, dp 14.6
+    tacsim/PegInHole-v0: 5             # vla 4.0, dp 6.0
+    tacsim/PegTransfer-v0: 4.3         # vla 3.0, dp 5.6
+    tacsim/PlateWiping-v0: 2.8         # vla 1.4, dp 4.1
     expert: 3                # the reference rows (no cameras, no touch; 2026-12-24, one worker beside a run: 3.0
                              # s an episode PegInHole, 8.0 LightbulbScrewing)
   primitives: 0.11
