@@ -5,8 +5,8 @@ A fingerprint is the sha256 of canonicalised content, one per stream: every parq
 (not the file's bytes), every video's decoded frames, the eval records without their wall-clock and
 path fields, press's decoded images and arrays. Left out, as not behaviour: the manifests and
 info.json (file lists, hashes, seconds, the out path), the pose record (record/poses, new in #32),
-the eval summary's Wilson bounds (the exact z since #34) and wall seconds, press's contact sheet (a
-drawing of the other outputs).
+the eval summary's Wilson bounds (the exact z since #34) and wall seconds, the eval records' fields added since
+(EVAL_ADDED), press's contact sheet (a drawing of the other outputs).
 
 The stored fingerprints (tests/data/outputs_unchanged.json) were computed on commit 3bd8726, the tree
 before the house refactors. To compute them again, on a new platform or after a deliberate change
@@ -52,6 +52,9 @@ COMMANDS: dict[str, list[str]] = {
 }
 # Eval record fields that are wall-clock time or paths, not behaviour.
 EVAL_VOLATILE = frozenset({"wall_s", "seconds", "video", "out", "path", "timestamp", "started", "finished"})
+# Eval record fields added after the stored fingerprints: diagnostics of behaviour the other fields already fix
+# (gripper_runs: the gripper command each step sent, 2026-12-24). Left out, as the pose record is.
+EVAL_ADDED = frozenset({"gripper_runs"})
 # Versions whose floats or pixels the fingerprints depend on (pinned in requirements.lock).
 PACKAGES = ("numpy", "pybullet", "sapien", "numba", "torch", "av", "opencv-python-headless", "pyarrow")
 
@@ -134,11 +137,11 @@ def generate_fingerprints(out: Path) -> dict[str, str]:
 
 
 def eval_fingerprints(out: Path) -> dict[str, str]:
-    """Per episode: its record without EVAL_VOLATILE; the summary's counts and rates (no Wilson bounds)."""
+    """Per episode: its record without EVAL_VOLATILE and EVAL_ADDED; the summary's counts and rates (no Wilson bounds)."""
     fp = {}
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
     for r in sorted(records, key=lambda r: (r["task"], r["episode"])):
-        fp[f"episode/{r['task']}/{r['episode']}"] = _json_sha({k: v for k, v in r.items() if k not in EVAL_VOLATILE})
+        fp[f"episode/{r['task']}/{r['episode']}"] = _json_sha({k: v for k, v in r.items() if k not in EVAL_VOLATILE | EVAL_ADDED})
 
     def rates(obj):
         if isinstance(obj, dict):

@@ -230,6 +230,17 @@ def run_job(plan: dict, task: str, episode: int) -> dict:
     return run_episode(env, randomizer, policy, plan, suite, task, episode, video_path)
 
 
+def _runs(series: list) -> list:
+    """[[value, count], ...]: run-length, in order (an episode's gripper command changes a few times)."""
+    out: list = []
+    for v in series:
+        if out and out[-1][0] == v:
+            out[-1][1] += 1
+        else:
+            out.append([v, 1])
+    return out
+
+
 def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: int,
                 video_path: Path | None = None) -> dict:
     """One closed-loop episode. The policy is queried once per executed chunk (``act``) and shown the
@@ -283,6 +294,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         return env_action(entry[:6], raw_obs[CONTROLLER_TARGET], entry[6], action_space).astype(np.float32)
 
     last_chunk: dict = {}
+    # The gripper command each step sent (+1 open / -1 closed for a learned policy's snapped bit; the experts'
+    # own values): with the gel force it says whether a dropped part was let go or slipped.
+    gripper: list[float] = []
     execute_contact = cfg.get("execute_contact")
     since, contact_replans = 0, 0
     ensemble = None
@@ -321,7 +335,9 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 # `history` before the next act; the others render no cameras (the physics is the same).
                 env.unwrapped.render_cameras_next(len(queue) - 1 < history)
             entry = queue.pop(0)
-            obs, _, terminated, truncated, info = env.step(entry if to_env is None else to_env(entry, obs))
+            action = entry if to_env is None else to_env(entry, obs)
+            gripper.append(round(float(action[6]), 2))
+            obs, _, terminated, truncated, info = env.step(action)
             since += 1
             facts.add(info)
             if execute_contact and queue and since >= execute_contact and _f(facts.ft_force_n[-1]) > ENV_CONTACT_N:
@@ -356,7 +372,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                     "corruptions": to_plain(corruptor.applied)},
         "success": bool(info["success"]), "aligned": bool(info["ever_aligned"]), "final_phase": info["phase"],
         "phases_reached": reached, "phase_per_step": facts.phase, "ft_force_per_step": [_f(x) for x in facts.ft_force_n],
-        "gel_force_per_step": [_f(x) for x in facts.gel_force_n],
+        "gel_force_per_step": [_f(x) for x in facts.gel_force_n], "gripper_runs": _runs(gripper),
         **({"lateral_error_mm_per_step": [_f(x) for x in lateral]} if lateral is not None else {}),
         "steps": int(steps), "failure": facts.failure(), "success_test": SUCCESS_TEST_VERSION,
         "policy_queries": len(chunks), "contact_replans": contact_replans, "chunks": chunks, "video": str(video_path.name) if video_path else None,

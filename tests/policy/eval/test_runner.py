@@ -142,6 +142,8 @@ def test_expert_matches_rollout(tmp_path):
         # inside the 2 mm alignment tolerance.
         lat = r["lateral_error_mm_per_step"]
         assert len(lat) == r["steps"] + 1 and lat[0] > 2.0
+        # The gripper command each step sent, run-length, in the env's action range.
+        assert sum(n for _, n in r["gripper_runs"]) == r["steps"] and all(-1 <= v <= 1 for v, _ in r["gripper_runs"])
         if r["success"]:
             assert lat[-1] < 2.0
 
@@ -163,6 +165,8 @@ def test_chunks_executed_and_diagnostics_recorded(monkeypatch, tmp_path):
     assert calls[0][0] == "reset" and calls[0][1] == rec["policy_seed"]
     assert [c for c in calls[1:]] == [("act" if i % 3 == 0 else "observe", i) for i in range(10)]
     assert [c["step"] for c in rec["chunks"]] == [0, 3, 6, 9]
+    # The gripper command of every step sent, run-length: one entry per step.
+    assert sum(n for _, n in rec["gripper_runs"]) == rec["steps"] == 10
     assert all(set(c) == {"step", "gate", "sigma", "code"} for c in rec["chunks"])
     # --execute overrides the policy's n_action_steps, up to the chunk's length (issue 33 item 7: 9 of a
     # 4-action chunk was clamped to 4 silently and recorded as 9).
