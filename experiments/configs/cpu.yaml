@@ -12,14 +12,16 @@
 #
 # Second edition (issues 30 and 31, 2026-12-24): 30 nominal demonstrations a task; the tactile AE and the CMP
 # pre-train on a randomized cmp-mode corpus of their own (cmp_corpus below, 20 a task); one shared end-to-end `vla` (the
-# encoder stage, 2000 steps) whose frozen prefix every method trains on, from cached features, 6000 steps each
-# (7.5x the first edition's 800; every table also gets the scripted expert's reference row). Sized from the
+# encoder stage, 2000 steps) whose frozen prefix every method trains on, from cached features, 5000 steps each
+# (6.25x the first edition's 800; every table also gets the scripted expert's reference row). Sized from the
 # first 16 stages of a seed at 8000 steps (all-v4, 2026-12-24 09:51-11:01 UTC, nothing beside it but a few
 # minutes of tests and profiles during the demos and encoder): demos 7.1 min (150 kept), encoder 10.9 min
 # (0.32 s a step), policies 0.045 (`vla`), 0.070 (`dp`) and 0.089 s a step (`vla-tresnet`) plus a prefix cache
 # of 27-101 s, i.e. 7.6, 10.1 and 14.0 min at 8000 steps; evaluations 6.4 min for `vla`'s five cells and 10.5
 # for `dp`'s (policies that act run longer episodes than the first edition's). At 8000 steps a seed projects to
-# ~2.8 h; at 6000, ~2.55 h. The learning curve says little is lost: a frozen-prefix `vla` on PegInHole fitted
+# ~2.95 h; every 1000 steps fewer saves ~8 min (the eight methods' seconds a step sum to 0.47), so 6000 gives
+# ~2.75 h (a restart at 6000 measured its first `vla` and evaluations: all-v5) and 5000 ~2.6 h. The learning
+# curve says little is lost: a frozen-prefix `vla` on PegInHole fitted
 # and inserted the same from 2500 to 10 000 steps (BENCHMARKS "Learning curve"). Earlier, at 20 demos (all-v2):
 # demos 4.4 min for 102 draws, encoder 8.7 min, `vla` 6.7 min, its five evaluations 7.5 min.
 #
@@ -31,7 +33,7 @@
 # --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
 # a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
-description: this 2-core machine, one seed of `all` in about 2.6 hours (projected from a measured partial seed; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
+description: this 2-core machine, one seed of `all` in about 2.6 hours (projected from measured partial seeds; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
 seeds: 1
 placement_scale: 0.1         # every corpus and evaluation; see the header
 tasks: [tacsim/LightbulbScrewing-v0, tacsim/PlugInsertion-v0, tacsim/PegInHole-v0, tacsim/PegTransfer-v0,
@@ -71,9 +73,9 @@ policy:
   # on cached features. Measured on one core beside one other job (bench/bench_frozen_prefix.py, BENCHMARKS
   # "Frozen prefix", 2026-12-24): 0.27-0.30 s a step end to end, 0.055-0.088 s on the frozen prefix
   # (vla-tresnet the slowest: its T-ResNet still trains). That 3.3-4.9x is what bounds the steps: 10x the first
-  # edition's 800 (8000) projects a seed to ~2.8 h (header), so 6000 (7.5x).
+  # edition's 800 (8000) projects a seed to ~2.95 h (header), so 5000 (6.25x).
   encoder_steps: 2000
-  steps: {default: 6000}
+  steps: {default: 5000}
   action_space: target-tcp   # results/PILOTS.md "Interface pilot": relative and absolute targets measure the same
   threads: 2                 # 0.26 s a step with 2 threads against 0.43 with 1 (vla, lightly loaded VM); a
                              # busy machine makes 2 threads slower (0.87 once): use 1 beside other work
