@@ -115,6 +115,18 @@ class Stage:
         raise KeyError(role)
 
 
+def speed_probe() -> dict:
+    """How fast this machine runs a fixed single-threaded workload now, and how busy it is: {"probe_s": seconds
+    for ~1.5 M pure-Python multiply-adds (about 0.1 s on an idle core of the 2-core VM), "load_1min": the
+    1-minute load average}. A stage records it as it starts, so stage times from different hours (a VM's own
+    speed drifts: 1.4x within one session, 2026-12-24) or with other work beside them can be told apart."""
+    t0 = time.perf_counter()
+    acc = 0
+    for i in range(1_500_000):
+        acc += i * i
+    return {"probe_s": round(time.perf_counter() - t0, 4), "load_1min": round(os.getloadavg()[0], 2)}
+
+
 def machine() -> dict:
     """Where a stage ran: host, CPU model and count, GPU (if torch sees one)."""
     cpu = platform.processor() or ""
@@ -204,6 +216,7 @@ class StageStore:
         resumed = work.exists()
         work.mkdir(parents=True, exist_ok=True)
         prior = self._earlier_seconds(work)
+        speed = speed_probe()  # before the stage's own work: the machine as the stage found it
         started = time.time()
         write_json_atomic(work / RUNNING, {"pid": os.getpid(), "host": socket.gethostname(), "started": started})
         attempts = work / "attempts.json"
@@ -229,7 +242,8 @@ class StageStore:
                "inputs": st.inputs, "params": st.params, "deps": {role: f"{d.kind}/{d.name}" for role, d in st.deps},
                "units": st.units, "group": st.group, "result": result or {},
                "seconds": seconds, "seconds_earlier_attempts": prior, "resumed": resumed,
-               "started": started, "finished": time.time(), "machine": self._machine}
+               "started": started, "finished": time.time(), "machine": self._machine, "speed_at_start": speed,
+               "load_1min_at_end": round(os.getloadavg()[0], 2)}
         (work / RUNNING).unlink(missing_ok=True)
         attempts.unlink(missing_ok=True)
         (work / "error.log").unlink(missing_ok=True)

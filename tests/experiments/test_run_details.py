@@ -13,6 +13,8 @@ def test_table1_per_seed_and_stage_times_read_the_finished_stages(tmp_path):
     assert [r.split("`")[1] for r in rows[3:]] == list(paper.TABLE1.methods)
     assert all("-" not in r.split("|")[2] for r in rows[3:])  # every cell done: counts, not dashes
     times = run_details.stage_times(out, seed=0)
-    assert times[-1].startswith("all: ") and any(t.startswith("eval: ") for t in times)
+    assert times[-2].startswith("all: ") and any(t.startswith("eval: ") for t in times)
+    # Every stage recorded the machine's speed as it started (experiments.stages.speed_probe).
+    assert times[-1].startswith("speed probe at stage start: median ") and times[-1].endswith(" stages")
     evals = list(run_details.nominal_evaluations(out, ["vla"]))
     assert evals and all(m == "vla" and s == 0 for m, s, _ in evals)

@@ -102,7 +102,11 @@ def test_needs_deps_done(tmp_path):
     seen = {}
     store.execute(p, lambda s, w, d: seen.update(d) or {})
     assert seen == {"data": store.output(_demos())}
-    assert json.loads((store.final(p) / RECORD).read_text())["deps"] == {"data": f"demos/{_demos().name}"}
+    rec = json.loads((store.final(p) / RECORD).read_text())
+    assert rec["deps"] == {"data": f"demos/{_demos().name}"}
+    # How fast and how busy the machine was as the stage started, and how busy as it ended.
+    assert rec["speed_at_start"]["probe_s"] > 0 and rec["speed_at_start"]["load_1min"] >= 0
+    assert rec["load_1min_at_end"] >= 0
 
 
 def test_worker_counts_are_not_part_of_a_key():
