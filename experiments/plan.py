@@ -153,9 +153,8 @@ class Planner:
                   "execute": e.execute, **_placement(self.cfg.placement_scale)}
         label = f"{method}-s{seed}-{task.split('/')[-1]}-{suite}"
         if method == paper.REFERENCE:
-            # Its own estimate group: it renders nothing, so it must not set the per-episode time of the
-            # task's learned-policy evaluations.
-            # One action a query: the preset's --execute is a learned policy's chunking, not the expert's.
+            # One action a query (the preset's --execute is a learned policy's chunking, not the expert's), and its
+            # own estimate group: it renders nothing, so it must not set the task's learned-policy episode time.
             return self._add(Stage("eval", label, {**inputs, "execute": None, "policy": paper.REFERENCE}, (), units=n,
                                    group=paper.REFERENCE, params={"workers": e.workers}))
         return self._add(Stage("eval", label, inputs, (("policy", self.policy(method, seed, task)),),

@@ -33,9 +33,8 @@ from tacsim.plain import to_plain
 
 __all__ = ["ALPHA", "MIN_BOOTSTRAP_EPISODES", "N_BOOT", "alignment_drops", "comparison_markdown", "comparisons",
            "drops_markdown", "episode_records", "failures_markdown", "fit_markdown", "fit_rows", "force_markdown",
-           "force_rows", "progress_markdown",
-           "progress_rows", "success_test", "success_test_markdown", "table_data", "table_markdown", "table_numbers",
-           "table_success_test", "write_reports", "write_table"]
+           "force_rows", "progress_markdown", "progress_rows", "success_test", "success_test_markdown", "table_data",
+           "table_markdown", "table_numbers", "table_success_test", "write_reports", "write_table"]
 
 
 def write_table(root: Path, store: StageStore, marker: dict, planner: P.Planner, name: str, seeds: int) -> list[str]:
