@@ -119,7 +119,8 @@ def speed_probe() -> dict:
     """How fast this machine runs a fixed single-threaded workload now, and how busy it is: {"probe_s": seconds
     for ~1.5 M pure-Python multiply-adds (about 0.1 s on an idle core of the 2-core VM), "load_1min": the
     1-minute load average}. A stage records it as it starts, so stage times from different hours (a VM's own
-    speed drifts: 1.4x within one session, 2026-12-24) or with other work beside them can be told apart."""
+    speed drifts: the same policy training ran 1.1-1.4x slower within one session on 2026-12-24, and the test
+    suite 1.6x slower than two sessions before) or with other work beside them can be told apart."""
     t0 = time.perf_counter()
     acc = 0
     for i in range(1_500_000):
