@@ -20,7 +20,9 @@
 # of 27-101 s, i.e. 7.6, 10.1 and 14.0 min at 8000 steps; evaluations 6.4 min for `vla`'s five cells and 10.5
 # for `dp`'s (policies that act run longer episodes than the first edition's). At 8000 steps a seed projects to
 # ~2.95 h; every 1000 steps fewer saves ~8 min (the eight methods' seconds a step sum to 0.47), so 6000 gives
-# ~2.75 h (a restart at 6000 measured its first `vla` and evaluations: all-v5) and 5000 ~2.6 h. The learning
+# ~2.75 h (a restart at 6000 measured its first `vla` and evaluations: all-v5) and 5000 ~2.6 h. At 5000 the
+# seed's first 14 stages (all-v6, 11:36-12:17 UTC) ran 10-40 % slower than those rates (the machine's speed that
+# hour: the test suite took 1.6x its usual time too), and the folder's own rates then projected ~3.0 h. The learning
 # curve says little is lost: a frozen-prefix `vla` on PegInHole fitted
 # and inserted the same from 2500 to 10 000 steps (BENCHMARKS "Learning curve"). Earlier, at 20 demos (all-v2):
 # demos 4.4 min for 102 draws, encoder 8.7 min, `vla` 6.7 min, its five evaluations 7.5 min.
@@ -33,7 +35,7 @@
 # --seeds N adds N - 1 more policy trainings and evaluations per method (about 2.2 h a seed), nothing else;
 # a seed in a fresh folder (`--first-seed 1 --seeds 1`) rebuilds the corpora too (about 2.5 h).
 preset: cpu
-description: this 2-core machine, one seed of `all` in about 2.6 hours (projected from measured partial seeds; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
+description: this 2-core machine, one seed of `all` in about 2.6-3.0 hours (projected from measured partial seeds at two machine speeds; the first edition measured 2.53 h), placements narrowed to a tenth, the CMP pre-trained on a randomized corpus
 seeds: 1
 placement_scale: 0.1         # every corpus and evaluation; see the header
 tasks: [tacsim/LightbulbScrewing-v0, tacsim/PlugInsertion-v0, tacsim/PegInHole-v0, tacsim/PegTransfer-v0,
