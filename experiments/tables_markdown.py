@@ -52,8 +52,7 @@ def progress_markdown(rows: list[dict]) -> list[str]:
              "|---|---|---|---|" + "---|" * len(shown) + "---|"]
     for r in rows:
         near = r.get("closest_mm")
-        who = f"*{paper.REFERENCE}*" if r["method"] == paper.REFERENCE else f"`{r['method']}`"
-        lines.append(f"| {who} | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | "
+        lines.append(f"| {_who(r['method'])} | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | "
                      + " | ".join(_pct(r["reached"][p]) for p in shown) + f" | {'-' if near is None else f'{near:.1f}'} |")
     return lines
 
@@ -72,6 +71,11 @@ def fit_markdown(rows: list[dict]) -> list[str]:
                      f"{_f4(r['mean_action_mse'])} | {ratio} | {r['val_frames'] or '-'} | "
                      f"{r['train_seconds'] / 60:.1f} min |")
     return lines
+
+
+def _who(method: str) -> str:
+    """A row's method as the tables print it: code for a method, italics for the expert's reference row."""
+    return f"*{method}*" if method == paper.REFERENCE else f"`{method}`"
 
 
 def _f4(x) -> str:
@@ -129,9 +133,8 @@ def force_markdown(rows: list[dict]) -> list[str]:
              "| Method | task | suite | episodes in contact | median (N) | p90 (N) | x expert |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
-        who = f"*{paper.REFERENCE}*" if r["method"] == paper.REFERENCE else f"`{r['method']}`"
         x = "-" if r["x_expert"] is None else f"{r['x_expert']:.2f}"
-        lines.append(f"| {who} | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | {r['median_n']:.1f} | "
+        lines.append(f"| {_who(r['method'])} | {r['task'].split('/')[-1]} | {r['suite']} | {r['episodes']} | {r['median_n']:.1f} | "
                      f"{r['p90_n']:.1f} | {x} |")
     return lines
 

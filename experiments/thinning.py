@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from policy.eval.records import run_lengths
 from tasks.step_facts import ENV_CONTACT_N
 
 THIN_FORMAT = 1
@@ -71,16 +72,6 @@ def contact_force_median(record: dict, which: str = "ft") -> float | None:
     return _contact(record.get(f"{which}_force_per_step", []))["median_n"]
 
 
-def _runs(series: list) -> list:
-    out = []
-    for p in series:
-        if out and out[-1][0] == p:
-            out[-1][1] += 1
-        else:
-            out.append([p, 1])
-    return out
-
-
 def _contact(series: list) -> dict:
     f = np.asarray([x for x in series if x is not None and x > CONTACT_N], float)
     if not len(f):
@@ -105,7 +96,7 @@ def thin_record(record: dict) -> dict:
         return dict(record)
     r = dict(record)
     if "phase_per_step" in r:
-        r["phase_runs"] = _runs(r.pop("phase_per_step"))
+        r["phase_runs"] = run_lengths(r.pop("phase_per_step"))
     if "lateral_error_mm_per_step" in r:
         s = r.pop("lateral_error_mm_per_step")
         r["lateral_error_mm_min"] = min(s) if s else None

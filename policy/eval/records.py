@@ -24,6 +24,18 @@ class EvalFolderError(ValueError):
     """--out holds something else than this evaluation."""
 
 
+def run_lengths(series) -> list:
+    """[[value, count], ...]: the series run-length encoded, in order (a record's phases or gripper commands
+    change a few times an episode)."""
+    out: list = []
+    for v in series:
+        if out and out[-1][0] == v:
+            out[-1][1] += 1
+        else:
+            out.append([v, 1])
+    return out
+
+
 def append_record(path: Path, record: dict) -> None:
     """Append one record as a single line: one write, flush, fsync."""
     line = (json.dumps(record, sort_keys=True, allow_nan=False) + "\n").encode()

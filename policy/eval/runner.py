@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from policy.eval.config import NOT_IDENTITY, EvalConfig
-from policy.eval.records import RECORDS, append_record, check_folder, read_records
+from policy.eval.records import RECORDS, append_record, check_folder, read_records, run_lengths
 from policy.interface import VIEWS, ObsRequirements
 from tacsim.plain import to_plain
 
@@ -230,17 +230,6 @@ def run_job(plan: dict, task: str, episode: int) -> dict:
     return run_episode(env, randomizer, policy, plan, suite, task, episode, video_path)
 
 
-def _runs(series: list) -> list:
-    """[[value, count], ...]: run-length, in order (an episode's gripper command changes a few times)."""
-    out: list = []
-    for v in series:
-        if out and out[-1][0] == v:
-            out[-1][1] += 1
-        else:
-            out.append([v, 1])
-    return out
-
-
 def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: int,
                 video_path: Path | None = None) -> dict:
     """One closed-loop episode. The policy is queried once per executed chunk (``act``) and shown the
@@ -372,7 +361,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                     "corruptions": to_plain(corruptor.applied)},
         "success": bool(info["success"]), "aligned": bool(info["ever_aligned"]), "final_phase": info["phase"],
         "phases_reached": reached, "phase_per_step": facts.phase, "ft_force_per_step": [_f(x) for x in facts.ft_force_n],
-        "gel_force_per_step": [_f(x) for x in facts.gel_force_n], "gripper_runs": _runs(gripper),
+        "gel_force_per_step": [_f(x) for x in facts.gel_force_n], "gripper_runs": run_lengths(gripper),
         **({"lateral_error_mm_per_step": [_f(x) for x in lateral]} if lateral is not None else {}),
         "steps": int(steps), "failure": facts.failure(), "success_test": SUCCESS_TEST_VERSION,
         "policy_queries": len(chunks), "contact_replans": contact_replans, "chunks": chunks, "video": str(video_path.name) if video_path else None,
