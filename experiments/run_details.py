@@ -134,22 +134,41 @@ def stage_times(path: str | Path, seed: int | None = None) -> list[str]:
     store = StageStore(root)
     seeds = (seed,) if seed is not None else P.seed_list(requested(marker).get("table1", ()))
     stages = {st.key: st for st in P.plan("all", cfg, seeds, folder_versions(marker))}.values()
-    count, seconds, probes = collections.Counter(), collections.Counter(), []
+    count, seconds, probes, spans, earlier = collections.Counter(), collections.Counter(), [], [], 0.0
     for st in stages:
         rec = store.record(st)
         if rec is not None:
             count[st.kind] += 1
             # A stage killed and resumed counts its earlier attempts too (as the write-ups' provenance does).
             seconds[st.kind] += rec["seconds"] + rec.get("seconds_earlier_attempts", 0.0)
+            spans.append((rec["finished"] - rec["seconds"], rec["finished"]))
+            earlier += rec.get("seconds_earlier_attempts", 0.0)
             if rec.get("speed_at_start"):
                 probes.append(rec["speed_at_start"]["probe_s"])
     out = [f"{kind}: {count[kind]} stages, {seconds[kind] / 60:.1f} min" for kind in count]
     total = sum(seconds.values())
     out.append(f"all: {sum(count.values())} stages, {total:.0f} s = {total / 3600:.2f} h")
+    wall = merged_seconds(spans) + earlier
+    if wall < total - 1.0:  # stages ran side by side (experiments.lanes): the seed took less than their sum
+        out.append(f"wall: {wall:.0f} s = {wall / 3600:.2f} h (the stages' time spans merged where they ran side by "
+                   f"side, plus {earlier:.0f} s of earlier attempts)")
     if probes:  # experiments.stages.speed_probe: the same work takes longer on a slower or busier machine
         out.append(f"speed probe at stage start: median {np.median(probes):.3f} s, range {min(probes):.3f}-"
                    f"{max(probes):.3f} s over {len(probes)} stages")
     return out
+
+
+def merged_seconds(spans) -> float:
+    """Length of the union of (start, end) intervals: a seed's wall time when its stages overlapped."""
+    total, end = 0.0, None
+    for a, b in sorted(spans):
+        if end is None or a > end:
+            total += b - a
+            end = b
+        elif b > end:
+            total += b - end
+            end = b
+    return total
 
 
 def gate_curve(ckpt: str | Path) -> dict:

@@ -21,6 +21,7 @@ from pathlib import Path
 from assets.files import write_json_atomic
 from experiments import plan as P
 from experiments.config import ExperimentConfig, load_preset
+from experiments.lanes import run_stages
 from experiments.folder import (FORMAT, MARKER, ExperimentFolderError, folder_state, folder_versions, read_marker,
                                 requested)
 from experiments.stages import STAGE_VERSIONS, StageStore
@@ -94,13 +95,16 @@ def _lock(root: Path):
 
 
 def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progress: bool = True,
-        functions: dict | None = None, log=print, command: str | None = None, first_seed: int = 0) -> dict:
+        functions: dict | None = None, log=print, command: str | None = None, first_seed: int = 0,
+        cores: int = 1) -> dict:
     """Run (or resume) experiment `name` for training seeds first_seed .. first_seed + seeds - 1; then
     rebuild the write-ups. Returns {"stages", "ran", "seconds", "written"}.
 
     A later seed can run in another folder (another session, another machine) with `first_seed`, and
     `export` then gathers the folders' results into one for the write-up.
     functions: stage functions by kind (default experiments.steps.STAGE_FUNCTIONS; tests pass doubles).
+    cores: how many cores' worth of stages run at once (experiments.lanes; 1: one stage at a time, in this
+    process; the CLI's default is every core).
     """
     from experiments import steps
 
@@ -112,6 +116,8 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
         raise ValueError(f"--seeds must be >= 1, got {seeds}")
     if first_seed < 0:
         raise ValueError(f"--first-seed must be >= 0, got {first_seed}")
+    if cores < 1:
+        raise ValueError(f"--cores must be >= 1, got {cores}")
     seed_set = tuple(range(first_seed, first_seed + seeds))
     fns = functions or steps.STAGE_FUNCTIONS
     steps.PROGRESS["on"] = progress
@@ -133,12 +139,12 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
         t0 = time.perf_counter()
         from experiments.report import write_reports
 
+        def announce(k, st):
+            est = estimate(store, cfg, st)
+            log(f"[{k}/{len(todo)}] {st.kind} {st.label} ({st.key})" + (f", ~{_fmt_s(est)}" if est else ""))
+
         try:
-            for k, st in enumerate(todo, 1):
-                est = estimate(store, cfg, st)
-                log(f"[{k}/{len(todo)}] {st.kind} {st.label} ({st.key})" + (f", ~{_fmt_s(est)}" if est else ""))
-                rec = store.execute(st, fns[st.kind])
-                log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt_s(rec['seconds'])}")
+            run_stages(todo, store, fns, cores, log, announce, progress)
         except Exception:
             # A failed stage stops the run; the write-ups still show everything finished before it.
             try:

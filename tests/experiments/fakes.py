@@ -97,13 +97,30 @@ def fake_primitives(st, work, deps):
     return {"contact_source": "contact.environment", "codes_used_contact": 4, "codes_used_free": 1}
 
 
+def slow_checkpoint(st, work, deps):
+    """fake_checkpoint after half a second (TACSIM_TEST_TRAIN_SLEEP: as long as it says): long enough for two
+    stages run side by side to overlap."""
+    time.sleep(float(os.environ.get("TACSIM_TEST_TRAIN_SLEEP", "0.5")))
+    return fake_checkpoint(st, work, deps)
+
+
+def broken_checkpoint(st, work, deps):
+    """A training that fails after a moment (module level: a stage process can pickle it)."""
+    time.sleep(0.2)
+    raise RuntimeError(f"{st.kind} went wrong on purpose")
+
+
 FUNCTIONS = {"demos": fake_corpus, "cmp-corpus": fake_corpus, "tactile-ae": fake_checkpoint, "cmp": fake_checkpoint,
              "encoder": fake_checkpoint,
              "policy": fake_checkpoint, "eval": fake_eval, "primitives": fake_primitives}
 
 
-if __name__ == "__main__":  # python -m tests.experiments.fakes NAME PRESET OUT [SEEDS]
+if __name__ == "__main__":  # python -m tests.experiments.fakes NAME PRESET OUT [SEEDS [CORES]]
     from experiments.runner import run
 
     name, preset, out = sys.argv[1:4]
-    run(name, preset, out, seeds=int(sys.argv[4]) if len(sys.argv) > 4 else None, progress=False, functions=FUNCTIONS)
+    cores = int(sys.argv[5]) if len(sys.argv) > 5 else 1
+    # With two cores the trainings are the slow doubles, so a kill lands while stage processes run.
+    fns = FUNCTIONS if cores == 1 else {**FUNCTIONS, "encoder": slow_checkpoint, "tactile-ae": slow_checkpoint}
+    run(name, preset, out, seeds=int(sys.argv[4]) if len(sys.argv) > 4 else None, progress=False, functions=fns,
+        cores=cores)

@@ -18,3 +18,10 @@ def test_table1_per_seed_and_stage_times_read_the_finished_stages(tmp_path):
     assert times[-1].startswith("speed probe at stage start: median ") and times[-1].endswith(" stages")
     evals = list(run_details.nominal_evaluations(out, ["vla"]))
     assert evals and all(m == "vla" and s == 0 for m, s, _ in evals)
+
+
+def test_merged_seconds_is_the_union_of_stage_spans():
+    # Two stages side by side (0-10 and 5-12), then one alone (20-25), one inside the first (2-3).
+    assert run_details.merged_seconds([(0, 10), (5, 12), (20, 25), (2, 3)]) == 17
+    assert run_details.merged_seconds([]) == 0
+    assert run_details.merged_seconds([(3, 4)]) == 1

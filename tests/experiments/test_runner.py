@@ -236,7 +236,9 @@ def test_cli_verbs(tmp_path, monkeypatch, capsys):
         raise RuntimeError("the evaluator is broken\nsecond line")
 
     monkeypatch.setattr(steps, "STAGE_FUNCTIONS", {**fakes.FUNCTIONS, "eval": broken})
-    assert main(["experiment", "run", "table3", "--preset", "smoke", "--out", str(out), "--quiet"]) == 1
+    # One stage at a time, in this process (a local function does not go to a stage process; test_lanes.py
+    # has the error from one).
+    assert main(["experiment", "run", "table3", "--preset", "smoke", "--out", str(out), "--quiet", "--cores", "1"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the evaluator is broken" in err[0] and "rerun the same command" in err[0]
 

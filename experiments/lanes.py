@@ -1,0 +1,175 @@
+"""Run an experiment's stages side by side on the machine's cores.
+
+A policy training runs one torch thread (the presets' `threads: 1`; multi-threaded BLAS beside other work ran
+20x slower here, BENCHMARKS.md), so a run that trains its eight methods one after the other leaves one core idle
+for about an hour a seed of the `cpu` preset. The two cores scale 2.0x on single-threaded work (BENCHMARKS.md), so two such
+stages run at once here, each in its own process. A stage asks for as many cores as it starts threads or worker
+processes (`params`: "threads" for trainings, "workers" for the factory and the evaluator, else 1). Trainings run
+in stage processes; everything else, and a stage that asks for every core, runs in the runner's own process.
+
+What a stage computes does not depend on what runs beside it or in which order: its inputs and seeds are its
+key. The order changes only where a stage waits: the first stage in plan order whose dependencies are done and
+whose cores are free starts next, so two trainings may run before the evaluations of the first.
+
+A stage process stops when the runner does, however the runner ends (it watches its pipe to the runner), so a
+stopped run leaves partial stages that the next run resumes, never a stage running twice.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import threading
+from pathlib import Path
+
+from experiments.stages import StageError, StageStore, machine
+
+
+# The kinds that run in a stage process of their own: one-thread trainings. The factory and the evaluator run in
+# the runner's process (beside a training when they leave it a core), where the evaluator's worker pool stays warm
+# across its stages (experiments.steps: a fresh one paid ~35 CPU-s of renderer set-up a stage).
+TRAININGS = ("encoder", "policy", "tactile-ae", "cmp")
+
+
+def machine_cores() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def demand(st, cores: int) -> int:
+    """Cores the stage keeps busy (its threads or worker processes), at most `cores`."""
+    n = st.params.get("workers") or st.params.get("threads") or 1
+    return max(1, min(int(n), cores))
+
+
+def _child(root: str, where: dict, st, fn, progress: bool, conn) -> None:
+    # A stage process is a child of the fork server, not of the runner, and keeps the server alive: it must
+    # notice the runner's end itself. The runner never writes to `conn`, so a read returns only when the
+    # runner's end closes, i.e. when it exits or is killed (even by SIGKILL, which leaves it no `finally`).
+    finished = threading.Event()
+    signal.signal(signal.SIGTERM, _raise_exit)  # as the runner's terminate(): the stage records its attempt
+
+    def watch():
+        try:
+            conn.recv()
+        except (EOFError, OSError):
+            pass
+        if not finished.is_set():
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, daemon=True).start()
+    from experiments import steps
+
+    steps.PROGRESS["on"] = progress
+    try:
+        rec = StageStore(Path(root), _machine=where).execute(st, fn)
+        finished.set()
+        conn.send(("done", rec["seconds"]))
+    except BaseException as exc:  # noqa: BLE001 -- reported to the runner, which raises it
+        finished.set()
+        try:
+            conn.send(("error", str(exc) if isinstance(exc, StageError) else f"{type(exc).__name__}: {exc}"))
+        except OSError:
+            pass  # the runner is gone
+    finally:
+        steps.close_pools()
+
+
+def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announce, progress: bool) -> None:
+    """Execute the stages `todo` (in plan order), up to `cores` cores' worth at once.
+
+    announce(k, st) logs a stage's start (k its 1-based place in `todo`); log(text) the rest.
+    Raises StageError for the first stage that failed, after the stages running beside it have finished.
+    """
+    if cores <= 1:
+        for k, st in enumerate(todo, 1):
+            announce(k, st)
+            rec = store.execute(st, fns[st.kind])
+            log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt(rec['seconds'])}")
+        return
+    # Stage processes fork from a clean server process (no torch threads or eval pools to inherit, as a plain
+    # fork of this one would), which has imported the stage functions' modules once, so each starts in
+    # milliseconds (a fresh interpreter each took 2-3 s).
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(sorted({"experiments.steps", *(f.__module__ for f in fns.values())}))
+    if not store._machine:  # once, here: finding the GPU imports torch, a second a stage process
+        store._machine = machine()
+    pending = list(enumerate(todo, 1))
+    running: dict = {}  # connection -> (k, stage, process, cores)
+    error = None
+    old_term = signal.signal(signal.SIGTERM, _raise_exit) if _main_thread() else None
+    try:
+        while pending or running:
+            free = cores - sum(c for *_, c in running.values())
+            started = False
+            for item in list(pending) if error is None else []:
+                k, st = item
+                need = demand(st, cores)
+                if need > free or not all(store.is_done(d) for _, d in st.deps):
+                    continue
+                pending.remove(item)
+                announce(k, st)
+                started = True
+                if need >= cores or st.kind not in TRAININGS:  # here (while any stage process runs on)
+                    try:
+                        rec = store.execute(st, fns[st.kind])
+                        log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt(rec['seconds'])}")
+                    except StageError as exc:
+                        error = str(exc)
+                        log(f"[{k}/{len(todo)}] {st.kind} {st.label} failed" + ("; waiting for the stages beside it"
+                                                                              if running else ""))
+                    break
+                a, b = ctx.Pipe(duplex=True)
+                p = ctx.Process(target=_child, args=(str(store.root), store._machine, st, fns[st.kind], progress, b), daemon=True)
+                p.start()
+                b.close()
+                running[a] = (k, st, p, need)
+                break
+            if started:
+                continue
+            if not running:
+                if error is None and pending:  # nothing can start and nothing runs: a dependency is missing
+                    k, st = pending[0]
+                    store.execute(st, fns[st.kind])  # raises StageError naming it
+                break
+            for conn in mp.connection.wait(list(running)):
+                k, st, p, _ = running.pop(conn)
+                try:
+                    what, value = conn.recv()
+                except EOFError:
+                    p.join()
+                    what, value = "error", f"its process died (exit code {p.exitcode})"
+                p.join()
+                conn.close()
+                if what == "done":
+                    log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt(value)}")
+                elif error is None:
+                    error = value if value.startswith("stage ") else f"stage {st.kind}/{st.name} failed: {value}"
+                    log(f"[{k}/{len(todo)}] {st.kind} {st.label} failed; waiting for the stages beside it")
+    finally:
+        for _, _, p, _ in running.values():
+            p.terminate()
+        for _, _, p, _ in running.values():
+            p.join(timeout=30)
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+    if error is not None:
+        raise StageError(error)
+
+
+def _raise_exit(signum, frame):
+    raise SystemExit(128 + signum)
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def _fmt(s: float) -> str:
+    from experiments.runner import _fmt_s
+
+    return _fmt_s(s)
