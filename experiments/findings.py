@@ -163,11 +163,38 @@ def _separation(t: dict | None, name: str, col: str) -> list[dict]:
              "verdict": verdict}]
 
 
+def _flat_columns(t: dict | None, name: str) -> list[dict]:
+    """Issue 31, requirement 4: a column where every method scores 0 % (or 100 %) separates nothing. One row
+    per such column, with the scripted expert's rate on the same draws (the task is doable where it succeeds)."""
+    if t is None:
+        return []
+    out = []
+    ref = (t.get("reference") or {})
+    for col in [c for c in t["columns"] if c != "Avg"]:
+        cells = [r.get(col, {}) for r in t["rows"].values()]
+        if not cells or any(c.get("rate") is None for c in cells):
+            continue
+        if all(c["k"] == 0 for c in cells):
+            flat = "0 %"
+        elif all(c["k"] == c["n"] for c in cells):
+            flat = "100 %"
+        else:
+            continue
+        e = ref.get(col, {})
+        expert = f"; the scripted expert {_pct(e['rate'])}" if e.get("rate") is not None else ""
+        counts = ", ".join(f"{c['k']}/{c['n']}" for c in cells)
+        out.append({"claim": f"{name}: columns that separate nothing", "what": f"{name} {col}",
+                    "measured": f"every method {flat} ({counts}){expert}",
+                    "verdict": f"separates nothing: every method at {flat}"})
+    return out
+
+
 def findings(root: str | Path) -> list[dict]:
     """Every claim's rows from the write-ups present in `root` (missing ones read "not run yet")."""
     root = Path(root)
     t1, t2, t3, g, f = (_load(root, n) for n in ("table1", "table2", "table3", "fig-gate", "fig-primitives"))
     rows = _separation(t1, "Table I", "Avg") + _separation(t2, "Table II", "Avg")
+    rows += _flat_columns(t1, "Table I") + _flat_columns(t2, "Table II") + _flat_columns(t3, "Table III")
     rows += _alignment(t1)
     rows += _method_vs(t1, "Table I", "restacvla", ("vla-tunit", "vla-tresnet", "vla"), "Avg",
                        "ResTacVLA beats T-UniT, T-ResNet (and vision only)")

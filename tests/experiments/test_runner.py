@@ -388,6 +388,23 @@ def test_findings_verdicts_follow_direction_and_significance():
     assert _separation(t, "Table I", "Avg")[0]["verdict"].startswith("can separate")
 
 
+def test_findings_name_each_column_where_every_method_scores_zero_or_all():
+    from experiments.findings import _flat_columns
+
+    def cell(k, n=10):
+        return {"k": k, "n": n, "rate": k / n}
+
+    t = {"columns": ["Peg-A", "Transfer", "Wiping", "Avg"],
+         "rows": {"vla": {"Peg-A": cell(3), "Transfer": cell(0), "Wiping": cell(10), "Avg": cell(4)},
+                  "dp": {"Peg-A": cell(0), "Transfer": cell(0), "Wiping": cell(10), "Avg": cell(3)}},
+         "reference": {"Transfer": cell(9)}}
+    rows = {r["what"]: r for r in _flat_columns(t, "Table I")}
+    assert set(rows) == {"Table I Transfer", "Table I Wiping"}  # Peg-A separates; Avg is not a column of its own
+    assert rows["Table I Transfer"]["measured"] == "every method 0 % (0/10, 0/10); the scripted expert 90.0 %"
+    assert rows["Table I Wiping"]["verdict"] == "separates nothing: every method at 100 %"
+    assert _flat_columns(None, "Table I") == []
+
+
 def test_progress_counts_the_furthest_phase_of_each_episode_once():
     recs = [{"phases_reached": {"approach": 0}, "success": False, "aligned": False},
             {"phases_reached": {"approach": 0, "pre-contact": 5}, "success": False, "aligned": True},
