@@ -163,13 +163,17 @@ def _separation(t: dict | None, name: str, col: str) -> list[dict]:
              "verdict": verdict}]
 
 
-def _flat_columns(t: dict | None, name: str) -> list[dict]:
+def _flat_columns(t: dict | None, name: str, table=None) -> list[dict]:
     """Issue 31, requirement 4: a column where every method scores 0 % (or 100 %) separates nothing. One row
-    per such column, with the scripted expert's rate on the same draws (the task is doable where it succeeds)."""
+    per such column, with the scripted expert's rate on the same draws (the task is doable where it succeeds)
+    and, for `table`'s (experiments.paper.Table) cells, how close the methods' parts came to the target's axis
+    (the table's progress rows: the median over episodes of each one's closest approach), which is what bounds
+    a 0 % column of an alignment task."""
     if t is None:
         return []
     out = []
     ref = (t.get("reference") or {})
+    cells_by_name = {c.name: c for c in table.cells} if table is not None else {}
     for col in [c for c in t["columns"] if c != "Avg"]:
         cells = [r.get(col, {}) for r in t["rows"].values()]
         if not cells or any(c.get("rate") is None for c in cells):
@@ -183,8 +187,13 @@ def _flat_columns(t: dict | None, name: str) -> list[dict]:
         e = ref.get(col, {})
         expert = f"; the scripted expert {_pct(e['rate'])}" if e.get("rate") is not None else ""
         counts = ", ".join(f"{c['k']}/{c['n']}" for c in cells)
+        cell = cells_by_name.get(col)
+        near = sorted(p["closest_mm"] for p in t.get("progress", []) if cell is not None and p.get("closest_mm")
+                      is not None and p["task"] == cell.task and p["suite"] == cell.suite and p["method"] in t["rows"])
+        closest = (f"; the methods' closest approach to the target's axis {near[0]:.1f}-{near[-1]:.1f} mm (median of "
+                   "each method's episodes)") if near and flat == "0 %" else ""
         out.append({"claim": f"{name}: columns that separate nothing", "what": f"{name} {col}",
-                    "measured": f"every method {flat} ({counts}){expert}",
+                    "measured": f"every method {flat} ({counts}){expert}{closest}",
                     "verdict": f"separates nothing: every method at {flat}"})
     return out
 
@@ -194,7 +203,8 @@ def findings(root: str | Path) -> list[dict]:
     root = Path(root)
     t1, t2, t3, g, f = (_load(root, n) for n in ("table1", "table2", "table3", "fig-gate", "fig-primitives"))
     rows = _separation(t1, "Table I", "Avg") + _separation(t2, "Table II", "Avg")
-    rows += _flat_columns(t1, "Table I") + _flat_columns(t2, "Table II") + _flat_columns(t3, "Table III")
+    rows += (_flat_columns(t1, "Table I", paper.TABLE1) + _flat_columns(t2, "Table II", paper.TABLE2)
+             + _flat_columns(t3, "Table III", paper.TABLE3))
     rows += _alignment(t1)
     rows += _method_vs(t1, "Table I", "restacvla", ("vla-tunit", "vla-tresnet", "vla"), "Avg",
                        "ResTacVLA beats T-UniT, T-ResNet (and vision only)")

@@ -403,6 +403,13 @@ def test_findings_name_each_column_where_every_method_scores_zero_or_all():
     assert rows["Table I Transfer"]["measured"] == "every method 0 % (0/10, 0/10); the scripted expert 90.0 %"
     assert rows["Table I Wiping"]["verdict"] == "separates nothing: every method at 100 %"
     assert _flat_columns(None, "Table I") == []
+    # With the paper's table, a 0 % column says how close the methods came (the progress rows' closest approach).
+    t["columns"], t["rows"] = ["Transfer"], {m: {"Transfer": r["Transfer"]} for m, r in t["rows"].items()}
+    t["progress"] = [{"method": m, "task": paper.TRANSFER, "suite": "nominal", "closest_mm": mm}
+                     for m, mm in (("vla", 4.2), ("dp", 11.0), ("expert", 0.1))]
+    (row,) = _flat_columns(t, "Table I", paper.TABLE1)
+    assert row["measured"].endswith("the methods' closest approach to the target's axis 4.2-11.0 mm (median of each "
+                                    "method's episodes)")
 
 
 def test_progress_counts_the_furthest_phase_of_each_episode_once():
