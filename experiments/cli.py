@@ -22,7 +22,7 @@ def register(sub) -> None:
     r.add_argument("--out", required=True, help="experiment folder (new, or one started with the same preset)")
     r.add_argument("--cores", type=int, default=None,
                    help="cores' worth of stages at once, e.g. two one-thread trainings side by side (default: "
-                        "every core this process may use; 1: one stage at a time)")
+                        "every core this process may use, or 1 where torch sees a GPU; 1: one stage at a time)")
     r.add_argument("--quiet", action="store_true", help="no progress bars inside stages")
     r.set_defaults(func=run_run)
     s = esub.add_parser("status", help="which stages are done, running and left, with time estimates")
@@ -44,7 +44,7 @@ def run_run(args) -> int:
     import shlex
     import sys
 
-    from experiments.lanes import machine_cores
+    from experiments.lanes import default_cores
     from experiments.runner import run
     from experiments.stages import StageError
 
@@ -53,7 +53,7 @@ def run_run(args) -> int:
                            + (["--seeds", str(args.seeds)] if args.seeds is not None else [])
                            + (["--first-seed", str(args.first_seed)] if args.first_seed else []) + ["--out", args.out])
         res = run(args.name, args.preset, args.out, seeds=args.seeds, progress=not args.quiet, command=command,
-                  first_seed=args.first_seed, cores=machine_cores() if args.cores is None else args.cores)
+                  first_seed=args.first_seed, cores=default_cores() if args.cores is None else args.cores)
     except StageError as exc:
         print(f"tacsim experiment run: error: {exc}", file=sys.stderr)
         return 1

@@ -1,11 +1,11 @@
 """Run an experiment's stages side by side on the machine's cores.
 
-A policy training runs one torch thread (the presets' `threads: 1`; multi-threaded BLAS beside other work ran
-20x slower here, BENCHMARKS.md), so a run that trains its eight methods one after the other leaves one core idle
-for about an hour a seed of the `cpu` preset. The two cores scale 2.0x on single-threaded work (BENCHMARKS.md), so two such
-stages run at once here, each in its own process. A stage asks for as many cores as it starts threads or worker
-processes (`params`: "threads" for trainings, "workers" for the factory and the evaluator, else 1). Trainings run
-in stage processes; everything else, and a stage that asks for every core, runs in the runner's own process.
+A stage asks for as many cores as it starts threads or worker processes (`params`: "threads" for trainings, the
+preset's `policy.threads`; "workers" for the factory and the evaluator; else 1), and stages run at once while
+their cores fit in `--cores`. So with one-thread trainings two of them train at once on two cores, which scale
+2.0x on single-threaded work (BENCHMARKS.md), where one after the other they would leave a core idle. Trainings
+run in stage processes of their own; everything else, and a stage that asks for every core, runs in the
+runner's own process.
 
 What a stage computes does not depend on what runs beside it or in which order: its inputs and seeds are its
 key. The order changes only where a stage waits: the first stage in plan order whose dependencies are done and
@@ -38,6 +38,19 @@ def machine_cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
         return os.cpu_count() or 1
+
+
+def default_cores() -> int:
+    """`run --cores` unset: every core; one stage at a time where torch sees a GPU, since side by side the trainings
+    would share its memory (the `paper` preset's are sized for a GPU each)."""
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            return 1
+    except ImportError:
+        pass
+    return machine_cores()
 
 
 def demand(st, cores: int) -> int:
