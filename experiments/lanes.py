@@ -3,9 +3,10 @@
 A stage asks for as many cores as it starts threads or worker processes (`params`: "threads" for trainings, the
 preset's `policy.threads`; "workers" for the factory and the evaluator; else 1), and stages run at once while
 their cores fit in `--cores`. So with one-thread trainings two of them train at once on two cores, which scale
-2.0x on single-threaded work (BENCHMARKS.md), where one after the other they would leave a core idle. Trainings
-run in stage processes of their own; everything else, and a stage that asks for every core, runs in the
-runner's own process.
+2.0x on single-threaded work (BENCHMARKS.md), where one after the other they would leave a core idle. A
+one-thread training that starts alone with nothing to pair with (the shared encoder everything waits for) gets
+every core's thread instead. Trainings run in stage processes of their own; everything else, and a stage that
+asks for every core, runs in the runner's own process.
 
 What a stage computes does not depend on what runs beside it or in which order: its inputs and seeds are its
 key. The order changes only where a stage waits: the first stage in plan order whose dependencies are done and
@@ -17,6 +18,7 @@ stopped run leaves partial stages that the next run resumes, never a stage runni
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import os
 import signal
@@ -136,6 +138,10 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
                         log(f"[{k}/{len(todo)}] {st.kind} {st.label} failed" + ("; waiting for the stages beside it"
                                                                               if running else ""))
                     break
+                if "threads" in st.params and not running and not _partner(pending, st, store, free - need, cores):
+                    # Alone and with nothing to pair with (the shared encoder, or the last training): all the cores
+                    # (a one-thread training stage's threads are not part of its key).
+                    st, need = dataclasses.replace(st, params={**st.params, "threads": free}), free
                 a, b = ctx.Pipe(duplex=True)
                 p = ctx.Process(target=_child, args=(str(store.root), store._machine, st, fns[st.kind], progress, b), daemon=True)
                 p.start()
@@ -172,6 +178,12 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
             signal.signal(signal.SIGTERM, old_term)
     if error is not None:
         raise StageError(error)
+
+
+def _partner(pending, st, store, free: int, cores: int) -> bool:
+    """Whether another training could start now beside `st` in `free` cores."""
+    return any(o is not st and o.kind in TRAININGS and demand(o, cores) <= free
+               and all(store.is_done(d) for _, d in o.deps) for _, o in pending)
 
 
 def _raise_exit(signum, frame):

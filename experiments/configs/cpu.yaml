@@ -79,8 +79,11 @@ policy:
   encoder_steps: 2000
   steps: {default: 5000}
   action_space: target-tcp   # results/PILOTS.md "Interface pilot": relative and absolute targets measure the same
-  threads: 2                 # 0.26 s a step with 2 threads against 0.43 with 1 (vla, lightly loaded VM); a
-                             # busy machine makes 2 threads slower (0.87 once): use 1 beside other work
+  threads: 1                 # two trainings side by side (experiments.lanes), 1 thread each: on the frozen
+                             # prefix (all-v6's corpus and encoder, PegInHole, 400 steps, idle, 2026-12-24 14:17 UTC)
+                             # `vla` 0.058 s a step with 2 threads alone, 0.085 with 1 alone, 0.085 and 0.093 as a
+                             # pair (1.25x the throughput of one 2-thread run); `dp` 0.088, 0.097, 0.097 and 0.096
+                             # (1.82x). A training with nothing to pair with (the encoder) gets both threads.
 eval:
   episodes: {default: 10}
   seed: 1000

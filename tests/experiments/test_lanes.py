@@ -34,6 +34,10 @@ def test_one_core_stages_run_side_by_side_and_compute_what_one_at_a_time_compute
     # Both need only the demonstrations, take one thread each: with two cores they ran at once.
     assert _overlap(recs["two"]["encoder"], recs["two"]["tactile-ae"]) > 0.2
     assert _overlap(recs["one"]["encoder"], recs["one"]["tactile-ae"]) < 0
+    # The encoder shared its two cores with the tactile AE; the policy, alone at the end, took both (its key
+    # is the same: threads are not part of it).
+    assert recs["two"]["encoder"]["params"]["threads"] == 1 and recs["two"]["policy"]["params"]["threads"] == 2
+    assert recs["one"]["policy"]["params"]["threads"] == 1
     for kind in recs["one"]:
         assert recs["one"][kind]["key"] == recs["two"][kind]["key"]
         assert recs["one"][kind]["result"] == recs["two"][kind]["result"]
