@@ -94,17 +94,18 @@ def _child(root: str, where: dict, st, fn, progress: bool, conn) -> None:
         steps.close_pools()
 
 
-def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announce, progress: bool) -> None:
+def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announce, finished, progress: bool) -> None:
     """Execute the stages `todo` (in plan order), up to `cores` cores' worth at once.
 
-    announce(k, st) logs a stage's start (k its 1-based place in `todo`); log(text) the rest.
+    announce(k, st) logs a stage's start (k its 1-based place in `todo`), finished(k, st, seconds) its end;
+    log(text) the rest.
     Raises StageError for the first stage that failed, after the stages running beside it have finished.
     """
     if cores <= 1:
         for k, st in enumerate(todo, 1):
             announce(k, st)
             rec = store.execute(st, fns[st.kind])
-            log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt(rec['seconds'])}")
+            finished(k, st, rec["seconds"])
         return
     # Stage processes fork from a clean server process (no torch threads or eval pools to inherit, as a plain
     # fork of this one would), which has imported the stage functions' modules once, so each starts in
@@ -132,7 +133,7 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
                 if need >= cores or st.kind not in TRAININGS:  # here (while any stage process runs on)
                     try:
                         rec = store.execute(st, fns[st.kind])
-                        log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt(rec['seconds'])}")
+                        finished(k, st, rec["seconds"])
                     except StageError as exc:
                         error = str(exc)
                         log(f"[{k}/{len(todo)}] {st.kind} {st.label} failed" + ("; waiting for the stages beside it"
@@ -165,7 +166,7 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
                 p.join()
                 conn.close()
                 if what == "done":
-                    log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt(value)}")
+                    finished(k, st, value)
                 elif error is None:
                     error = value if value.startswith("stage ") else f"stage {st.kind}/{st.name} failed: {value}"
                     log(f"[{k}/{len(todo)}] {st.kind} {st.label} failed; waiting for the stages beside it")
@@ -192,9 +193,3 @@ def _raise_exit(signum, frame):
 
 def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
-
-
-def _fmt(s: float) -> str:
-    from experiments.runner import _fmt_s
-
-    return _fmt_s(s)

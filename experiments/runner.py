@@ -143,8 +143,11 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
             est = estimate(store, cfg, st)
             log(f"[{k}/{len(todo)}] {st.kind} {st.label} ({st.key})" + (f", ~{_fmt_s(est)}" if est else ""))
 
+        def finished(k, st, seconds):
+            log(f"[{k}/{len(todo)}] {st.kind} {st.label} done in {_fmt_s(seconds)}")
+
         try:
-            run_stages(todo, store, fns, cores, log, announce, progress)
+            run_stages(todo, store, fns, cores, log, announce, finished, progress)
         except Exception:
             # A failed stage stops the run; the write-ups still show everything finished before it.
             try:
