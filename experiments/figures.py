@@ -121,7 +121,7 @@ def gate_traces(records: list[dict]) -> list[dict]:
     for r in records:
         phases = [PHASES.index(p) if isinstance(p, str) else int(p) for p in thinning.phases(r)]
         steps, gates, ph = [], [], []
-        for c in r.get("chunks", []):
+        for c in thinning.chunks(r):
             g = c.get("gate")
             if g is None or (isinstance(g, float) and math.isnan(g)):
                 continue

@@ -248,9 +248,10 @@ def report(out: str | Path) -> list[str]:
 
 # -- gathering runs ----------------------------------------------------------------------------------
 # What of a finished stage an exported folder keeps: its record, and the products the write-ups read
-# (an evaluation's records, thinned by experiments.thinning, and summaries, the t-SNE points); never corpora,
-# checkpoints or videos.
-EXPORTED_FILES = {"eval": ("eval/episodes.jsonl", "eval/summary.json", "eval/summary.md"),
+# (an evaluation's records, thinned by experiments.thinning, and its summary.json, the t-SNE points); never corpora,
+# checkpoints or videos, nor an evaluation's summary.md (summary.json in Markdown: 55 more files a seed, which on
+# disk cost as much as the summaries themselves).
+EXPORTED_FILES = {"eval": ("eval/episodes.jsonl", "eval/summary.json"),
                   "primitives": ("primitives.npz",)}
 
 
@@ -258,7 +259,9 @@ def export(src: str | Path, into: str | Path) -> dict:
     """Copy the results of run folder `src` into the results folder `into` (created if new): every
     finished stage's stage.json and the small files the write-ups read, then rebuild the write-ups
     there. Several runs of one preset (e.g. one seed per session, `--first-seed`) gather into one
-    folder this way; a stage two runs share (the demos, the CMP) is kept from the first exported.
+    folder this way; a stage two runs share (the demos, the CMP) is kept from the first exported. A seed the
+    write-ups show is one whose stages are all done in `src`; the finished stages of one still running are copied
+    and join the write-ups when a later export finds the seed whole.
     Returns {"copied", "kept", "seeds", "written"}."""
     from experiments.report import write_reports
 
@@ -306,8 +309,13 @@ def export(src: str | Path, into: str | Path) -> dict:
             os.rename(work, target)  # the commit point, as StageStore.execute's
             copied += 1
         dmarker = read_marker(dest)
+        src_store = StageStore(root)
         for name, seeds in marker["experiments"].items():
-            dmarker["experiments"][name] = list(P.seed_union(dmarker["experiments"].get(name, 0), seeds))
+            # Only the seeds whose stages are all done: a seed still running in `src` (its folder takes seeds one
+            # after another) is exported with the next export, not shown as a table of missing cells now.
+            whole = [s for s in P.seed_list(seeds) if all(
+                src_store.is_done(st) for st in P.plan(name, cfg, (s,), folder_versions(marker)))]
+            dmarker["experiments"][name] = list(P.seed_union(dmarker["experiments"].get(name, 0), whole))
         dmarker["commands"] += [c for c in marker.get("commands", []) if c not in dmarker["commands"]]
         dmarker["sources"].append({"dir": str(root.resolve()), "exported": time.time(), "copied": copied,
                                    "kept": kept})

@@ -3,7 +3,7 @@
 An evaluation's episodes.jsonl holds per-step series (the phase, the part's distance from the target's axis, the
 gel and part forces, every policy query's diagnostics): 96 % of an exported results folder. The write-ups read
 less of them: the phase per step (the gate figure places each chunk in its phase), the smallest lateral error
-(Table notes' "closest"), the chunks' gate values and steps. A thinned record keeps exactly that, losslessly or as
+(Table notes' "closest"), the chunks' gate values and steps (experiments.figures, the only reader of chunks). A thinned record keeps exactly that, losslessly or as
 the summary the write-ups take, and says so:
 
     phase_per_step             -> phase_runs: [[phase, steps], ...]  (run-length; `phases(record)` expands it)
@@ -11,8 +11,11 @@ the summary the write-ups take, and says so:
     ft_force_per_step,         -> ft_force_contact, gel_force_contact: {"steps", "median_n", "p90_n", "max_n"} over
     gel_force_per_step            the steps above 0.05 N (the median in-contact force RESULTS.md reports), and
                                   force_facts: what experiments.run_details reads (`force_facts(record)`)
-    chunks                     -> the same, floats to 4 significant digits
-    thinned: THIN_FORMAT
+    chunks                     -> chunk_columns: {"step_runs": [[first, delta, count], ...], "gate": [...], ...} (the
+                                  steps as runs of equal spacing, a list per other key the chunks hold, None where
+                                  one lacks it; floats to 4 significant digits; `chunks(record)` gives the list of
+                                  dicts back): the repeated keys were 84 % of a format-1 record's bytes
+    thinned: THIN_FORMAT (a record thinned by format 1, whose chunks stayed a list, is brought to format 2)
 
 `export` thins what it copies; `thin_folder` thins a results folder exported before (in place, idempotent,
 each file replaced atomically). The run folder keeps every series.
@@ -29,7 +32,7 @@ import numpy as np
 from policy.eval.records import run_lengths
 from tasks.step_facts import ENV_CONTACT_N
 
-THIN_FORMAT = 1
+THIN_FORMAT = 2
 # A step "in contact": the part (or gel) force above the episode runners' threshold (as RESULTS.md's force figures).
 CONTACT_N = ENV_CONTACT_N
 _FORCES = (("ft_force_per_step", "ft_force_contact"), ("gel_force_per_step", "gel_force_contact"))
@@ -40,6 +43,37 @@ def phases(record: dict) -> list:
     if "phase_runs" in record:
         return [p for p, n in record["phase_runs"] for _ in range(int(n))]
     return list(record.get("phase_per_step", []))
+
+
+def chunks(record: dict) -> list[dict]:
+    """The record's policy queries (each a dict: step, and gate / sigma / code where the method has them), from the
+    list or a thinned record's columns."""
+    if "chunk_columns" in record:
+        cols = dict(record["chunk_columns"])
+        cols["step"] = [a + d * i for a, d, n in cols.pop("step_runs", []) for i in range(n)]
+        n = len(cols["step"])
+        return [{k: v[i] for k, v in cols.items() if v[i] is not None} for i in range(n)]
+    return list(record.get("chunks", []))
+
+
+def _step_runs(steps: list[int]) -> list[list[int]]:
+    """[[first, delta, count], ...]: runs of equally spaced query steps (a query every `execute` steps, re-planned
+    in contact), which the steps themselves repeat."""
+    out: list[list[int]] = []
+    for t in steps:
+        if out and out[-1][2] == 1:
+            out[-1][1], out[-1][2] = t - out[-1][0], 2
+        elif out and t == out[-1][0] + out[-1][1] * out[-1][2]:
+            out[-1][2] += 1
+        else:
+            out.append([t, 0, 1])
+    return out
+
+
+def _columns(chunk_list: list[dict]) -> dict:
+    keys = sorted({k for c in chunk_list for k in c} - {"step"})
+    return {"step_runs": _step_runs([int(c["step"]) for c in chunk_list]),
+            **{k: [_round(c.get(k)) for c in chunk_list] for k in keys}}
 
 
 def closest_lateral_mm(record: dict) -> float | None:
@@ -92,7 +126,7 @@ def _round(v):
 
 def thin_record(record: dict) -> dict:
     """A thinned copy of one episode record (a thinned one comes back unchanged)."""
-    if record.get("thinned"):
+    if record.get("thinned") == THIN_FORMAT:
         return dict(record)
     r = dict(record)
     if "phase_per_step" in r:
@@ -107,7 +141,7 @@ def thin_record(record: dict) -> dict:
         if key in r:
             r[summary] = _contact(r.pop(key))
     if "chunks" in r:
-        r["chunks"] = [_round(c) for c in r["chunks"]]
+        r["chunk_columns"] = _columns(r.pop("chunks"))
     r["thinned"] = THIN_FORMAT
     return r
 

@@ -15,7 +15,7 @@ import pytest
 
 from experiments import paper, plan as P, report, results_reading, runner
 from experiments.config import load_preset
-from experiments.stages import StageStore
+from experiments.stages import StageError, StageStore
 from tests.experiments import fakes
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -304,7 +304,7 @@ def test_a_later_seed_runs_in_its_own_folder_and_export_gathers_them(tmp_path):
     files = [p for p in res.rglob("*") if p.is_file()]
     assert not [p for p in files if p.suffix in (".pt", ".parquet", ".mp4")]
     assert {p.name for p in files if "stages" in p.parts} <= {"stage.json", "episodes.jsonl", "summary.json",
-                                                              "summary.md", "primitives.npz"}
+                                                              "primitives.npz"}
     md = (res / "table3.md").read_text()
     assert "2 training seed(s) per method (0, 1)" in md
     # The pooled cells count both seeds' episodes: twice one folder's.
@@ -316,6 +316,30 @@ def test_a_later_seed_runs_in_its_own_folder_and_export_gathers_them(tmp_path):
     again = runner.export(b, res)
     assert again["copied"] == 0 and json.loads((res / "table3.json").read_text())["rows"]["restacvla"] == both
     assert runner.status(res)["totals"]["left"] == 0
+
+
+def test_export_shows_a_seed_only_once_all_its_stages_are_done(tmp_path):
+    """A folder that runs seed 1 after seed 0 is exported mid-way: the write-ups keep to seed 0, and seed 1 joins
+    when a later export finds it whole."""
+    a, res = tmp_path / "run", tmp_path / "results"
+    _run("table3", a)
+
+    def stop_at_evals(st, work, deps):
+        if st.inputs["seed"] == 1001:
+            raise RuntimeError("killed")
+        return fakes.fake_eval(st, work, deps)
+
+    with pytest.raises(StageError):
+        runner.run("table3", "smoke", a, seeds=1, first_seed=1, progress=False,
+                   functions={**fakes.FUNCTIONS, "eval": stop_at_evals}, log=lambda *_: None)
+    assert runner.requested(json.loads((a / "experiment.json").read_text())) == {"table3": (0, 1)}
+    first = runner.export(a, res)
+    assert first["seeds"] == {"table3": (0,)}
+    assert "1 training seed(s) per method (0)" in (res / "table3.md").read_text()
+    runner.run("table3", "smoke", a, seeds=1, first_seed=1, progress=False, functions=fakes.FUNCTIONS,
+               log=lambda *_: None)  # seed 1 resumed to the end
+    assert runner.export(a, res)["seeds"] == {"table3": (0, 1)}
+    assert "2 training seed(s) per method (0, 1)" in (res / "table3.md").read_text()
 
 
 def test_export_and_run_refuse_the_wrong_folders(tmp_path):
