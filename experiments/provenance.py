@@ -69,8 +69,12 @@ def provenance_markdown(prov: dict) -> list[str]:
         lines.append(f"- machine: {m['host']}, {m['cpu']} x {m['cpus']}, GPU {m['gpu'] or 'none'}, Python {m['python']}")
     lines.append(f"- tacsim commit {prov['git_commit'] or 'unknown'}; generated {prov['generated']} by "
                  "`tacsim experiment report` from the stored stages")
-    for c in prov["commands"][-5:]:
-        lines.append(f"- command: `{c['argv']}`")
+    # A resumed run appends its command again: each distinct one once, how often it ran beside it.
+    runs: dict = {}
+    for c in prov["commands"]:
+        runs[c["argv"]] = runs.get(c["argv"], 0) + 1
+    for argv, n in list(runs.items())[-5:]:
+        lines.append(f"- command: `{argv}`" + (f" ({n} runs)" if n > 1 else ""))
     lines += ["", "| stage | label | wall time | note |", "|---|---|---|---|"]
     for s in prov["stages"]:
         t = "-" if s["seconds"] is None else f"{s['seconds']:.0f} s"

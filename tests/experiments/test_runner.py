@@ -312,6 +312,10 @@ def test_a_later_seed_runs_in_its_own_folder_and_export_gathers_them(tmp_path):
     both = json.loads((res / "table3.json").read_text())["rows"]["restacvla"]
     col = next(iter(one))
     assert both[col]["n"] == 2 * one[col]["n"] and both[col]["seeds"] == 2
+    # Run twice, a command is listed once, with its count.
+    _run("table3", a)
+    assert (a / "table3.md").read_text().count("seeds=1, first_seed=0)`") == 1
+    assert "seeds=1, first_seed=0)` (2 runs)" in (a / "table3.md").read_text()
     # Exporting again copies nothing new and changes no number.
     again = runner.export(b, res)
     assert again["copied"] == 0 and json.loads((res / "table3.json").read_text())["rows"]["restacvla"] == both
