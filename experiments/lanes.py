@@ -5,8 +5,9 @@ preset's `policy.threads`; "workers" for the factory and the evaluator; else 1),
 their cores fit in `--cores`. So with one-thread trainings two of them train at once on two cores, which scale
 2.0x on single-threaded work (BENCHMARKS.md), where one after the other they would leave a core idle. A
 one-thread training that starts alone with nothing to pair with (the shared encoder everything waits for) gets
-every core's thread instead. Trainings run in stage processes of their own; everything else, and a stage that
-asks for every core, runs in the runner's own process.
+every core's thread instead. Two trainings start side by side only where their recorded memory peaks fit
+(MemoryBudget). Trainings run in stage processes of their own; everything else, and a stage that asks for every
+core, runs in the runner's own process.
 
 What a stage computes does not depend on what runs beside it or in which order: its inputs and seeds are its
 key. The order changes only where a stage waits: the first stage in plan order whose dependencies are done and
@@ -81,7 +82,7 @@ def _child(root: str, where: dict, st, fn, progress: bool, conn) -> None:
 
     steps.PROGRESS["on"] = progress
     try:
-        rec = StageStore(Path(root), _machine=where).execute(st, fn)
+        rec = StageStore(Path(root), _machine=where, _extra=_peak_rss_mb).execute(st, fn)
         finished.set()
         conn.send(("done", rec["seconds"]))
     except BaseException as exc:  # noqa: BLE001 -- reported to the runner, which raises it
@@ -115,6 +116,7 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
     if not store._machine:  # once, here: finding the GPU imports torch, a second a stage process
         store._machine = machine()
     pending = list(enumerate(todo, 1))
+    memory = MemoryBudget(store)
     running: dict = {}  # connection -> (k, stage, process, cores)
     error = None
     old_term = signal.signal(signal.SIGTERM, _raise_exit) if _main_thread() else None
@@ -126,6 +128,8 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
                 k, st = item
                 need = demand(st, cores)
                 if need > free or not all(store.is_done(d) for _, d in st.deps):
+                    continue
+                if st.kind in TRAININGS and not memory.fits(st, [o for _, o, _, _ in running.values()]):
                     continue
                 pending.remove(item)
                 announce(k, st)
@@ -139,7 +143,8 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
                         log(f"[{k}/{len(todo)}] {st.kind} {st.label} failed" + ("; waiting for the stages beside it"
                                                                               if running else ""))
                     break
-                if "threads" in st.params and not running and not _partner(pending, st, store, free - need, cores):
+                if "threads" in st.params and not running and not _partner(pending, st, store, free - need, cores,
+                                                                            memory):
                     # Alone and with nothing to pair with (the shared encoder, or the last training): all the cores
                     # (a one-thread training stage's threads are not part of its key).
                     st, need = dataclasses.replace(st, params={**st.params, "threads": free}), free
@@ -166,6 +171,9 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
                 p.join()
                 conn.close()
                 if what == "done":
+                    rec = store.record(st) or {}
+                    if rec.get("peak_rss_mb"):
+                        memory.learn(st.kind, st.group, rec["peak_rss_mb"])
                     finished(k, st, value)
                 elif error is None:
                     error = value if value.startswith("stage ") else f"stage {st.kind}/{st.name} failed: {value}"
@@ -181,9 +189,53 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
         raise StageError(error)
 
 
-def _partner(pending, st, store, free: int, cores: int) -> bool:
-    """Whether another training could start now beside `st` in `free` cores."""
-    return any(o is not st and o.kind in TRAININGS and demand(o, cores) <= free
+def _peak_rss_mb() -> dict:
+    """The stage process's own peak resident memory (it ran nothing else), for the record."""
+    import resource
+
+    return {"peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)}
+
+
+def _mem_total_mb() -> float:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("inf")  # not Linux: no memory bound known
+
+
+class MemoryBudget:
+    """Trainings start side by side only where their peaks fit in `share` of the machine's memory (no swap here: a
+    `vla` training on the `cpu` corpus peaks at 14.6 GB of the 23, its prefix cache, so two of them would not fit).
+    A training's peak is the largest its kind and group (the method) recorded in this folder (`peak_rss_mb` of a
+    stage process's record), else the largest any training recorded, else half the machine (none recorded yet:
+    it runs alone and records one)."""
+
+    def __init__(self, store: StageStore, total_mb: float | None = None, share: float = 0.8):
+        self.total = _mem_total_mb() if total_mb is None else total_mb
+        self.budget = share * self.total
+        self.peaks: dict = {}
+        for r in store.done_records():
+            if r.get("peak_rss_mb") and r["kind"] in TRAININGS:
+                self.learn(r["kind"], r.get("group", ""), r["peak_rss_mb"])
+
+    def learn(self, kind: str, group: str, mb: float) -> None:
+        self.peaks[(kind, group)] = max(self.peaks.get((kind, group), 0.0), float(mb))
+
+    def expected(self, st) -> float:
+        if (st.kind, st.group) in self.peaks:
+            return self.peaks[(st.kind, st.group)]
+        return max(self.peaks.values()) if self.peaks else self.total / 2
+
+    def fits(self, st, beside) -> bool:
+        return not beside or sum(self.expected(o) for o in beside) + self.expected(st) <= self.budget
+
+
+def _partner(pending, st, store, free: int, cores: int, memory: MemoryBudget) -> bool:
+    """Whether another training could start now beside `st` in `free` cores and the memory left."""
+    return any(o is not st and o.kind in TRAININGS and demand(o, cores) <= free and memory.fits(o, [st])
                and all(store.is_done(d) for _, d in o.deps) for _, o in pending)
 
 

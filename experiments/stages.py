@@ -169,6 +169,9 @@ class StageStore:
 
     root: Path
     _machine: dict = field(default_factory=dict, repr=False)
+    # Called when a stage ends, before its record is written: more fields for the record (experiments.lanes: a
+    # stage process's peak memory).
+    _extra: Callable[[], dict] | None = field(default=None, repr=False)
 
     def __post_init__(self):
         self.root = Path(self.root)
@@ -244,7 +247,7 @@ class StageStore:
                "units": st.units, "group": st.group, "result": result or {},
                "seconds": seconds, "seconds_earlier_attempts": prior, "resumed": resumed,
                "started": started, "finished": time.time(), "machine": self._machine, "speed_at_start": speed,
-               "load_1min_at_end": round(os.getloadavg()[0], 2)}
+               "load_1min_at_end": round(os.getloadavg()[0], 2)} | (self._extra() if self._extra else {})
         (work / RUNNING).unlink(missing_ok=True)
         attempts.unlink(missing_ok=True)
         (work / "error.log").unlink(missing_ok=True)

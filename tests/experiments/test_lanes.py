@@ -17,8 +17,8 @@ from tests.experiments import fakes
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _run(out, cores, functions):
-    return runner.run("fig-gate", "smoke", out, progress=False, functions=functions, log=lambda *_: None, cores=cores)
+def _run(out, cores, functions, name="fig-gate"):
+    return runner.run(name, "smoke", out, progress=False, functions=functions, log=lambda *_: None, cores=cores)
 
 
 def _overlap(a: dict, b: dict) -> float:
@@ -26,29 +26,52 @@ def _overlap(a: dict, b: dict) -> float:
 
 
 def test_one_core_stages_run_side_by_side_and_compute_what_one_at_a_time_computes(tmp_path):
-    slow = {**fakes.FUNCTIONS, "encoder": fakes.slow_checkpoint, "tactile-ae": fakes.slow_checkpoint}
-    _run(tmp_path / "one", 1, slow)
-    _run(tmp_path / "two", 2, slow)
-    recs = {d: {r["kind"]: r for r in StageStore(tmp_path / d).done_records()} for d in ("one", "two")}
-    assert set(recs["one"]) == set(recs["two"]) and {"encoder", "tactile-ae", "eval"} <= set(recs["two"])
-    # Both need only the demonstrations, take one thread each: with two cores they ran at once.
-    assert _overlap(recs["two"]["encoder"], recs["two"]["tactile-ae"]) > 0.2
-    assert _overlap(recs["one"]["encoder"], recs["one"]["tactile-ae"]) < 0
-    # The encoder shared its two cores with the tactile AE; the policy, alone at the end, took both (its key
-    # is the same: threads are not part of it).
-    assert recs["two"]["encoder"]["params"]["threads"] == 1 and recs["two"]["policy"]["params"]["threads"] == 2
-    assert recs["one"]["policy"]["params"]["threads"] == 1
-    for kind in recs["one"]:
-        assert recs["one"][kind]["key"] == recs["two"][kind]["key"]
-        assert recs["one"][kind]["result"] == recs["two"][kind]["result"]
-    ev = [next((tmp_path / d / "stages" / "eval").glob("*/eval/episodes.jsonl")).read_text() for d in ("one", "two")]
-    assert ev[0] == ev[1]
-    md = [[ln for ln in (tmp_path / d / "fig-gate.md").read_text().splitlines() if " UTC by " not in ln and "command:" not in ln]
+    slow = {**fakes.FUNCTIONS, "encoder": fakes.slow_checkpoint, "tactile-ae": fakes.slow_checkpoint,
+            "policy": fakes.slow_checkpoint}
+    _run(tmp_path / "one", 1, slow, "table2")
+    _run(tmp_path / "two", 2, slow, "table2")
+    recs = {d: {r["label"]: r for r in StageStore(tmp_path / d).done_records()} for d in ("one", "two")}
+    two = recs["two"]
+    assert set(recs["one"]) == set(two)
+    trainings = [r for r in two.values() if r["kind"] in lanes.TRAININGS]
+    # The first training knows no memory peak yet: it runs alone, with both cores' threads, and records its peak.
+    enc = two["encoder-vla-smoke"]
+    assert all(_overlap(enc, r) < 0 for r in trainings if r is not enc)
+    assert enc["params"]["threads"] == 2 and enc["peak_rss_mb"] > 10
+    # Then trainings that fit run two at once (one thread each), and each records its own process's peak.
+    pairs = [(a["label"], b["label"]) for i, a in enumerate(trainings) for b in trainings[i + 1:] if _overlap(a, b) > 0.2]
+    assert len(pairs) >= 2, pairs
+    assert all(r.get("peak_rss_mb") for r in trainings)
+    assert all(_overlap(a, b) < 0 for i, a in enumerate(recs["one"].values()) for b in list(recs["one"].values())[i + 1:])
+    for label, r in recs["one"].items():
+        assert r["key"] == two[label]["key"] and r["result"] == two[label]["result"]
+    ev = [sorted((tmp_path / d / "stages" / "eval").glob("*/eval/episodes.jsonl")) for d in ("one", "two")]
+    assert [p.read_text() for p in ev[0]] == [p.read_text() for p in ev[1]]
+    md = [[ln for ln in (tmp_path / d / "table2.md").read_text().splitlines() if " UTC by " not in ln and "command:" not in ln]
           for d in ("one", "two")]
-    assert md[0] == md[1]  # the write-up, less the line that dates it
+    assert md[0] == md[1]  # the write-up, less the lines that date it
 
 
-def test_a_stage_failing_beside_another_stops_the_run_after_the_other_finished(tmp_path):
+def test_the_memory_budget_pairs_only_trainings_whose_recorded_peaks_fit():
+    class St:
+        def __init__(self, kind, group):
+            self.kind, self.group, self.params = kind, group, {"threads": 1}
+
+    class Store:
+        def done_records(self):
+            return [{"kind": "policy", "group": "vla", "peak_rss_mb": 14600.0},
+                    {"kind": "policy", "group": "dp", "peak_rss_mb": 3300.0},
+                    {"kind": "eval", "group": "x", "peak_rss_mb": 99999.0}]  # the runner's process: not counted
+
+    m = lanes.MemoryBudget(Store(), total_mb=23000.0)  # the 2-core VM: budget 18.4 GB
+    vla, dp, tunit = St("policy", "vla"), St("policy", "dp"), St("policy", "vla-tunit")
+    assert m.expected(vla) == 14600 and m.expected(dp) == 3300 and m.expected(tunit) == 14600  # unknown: the largest
+    assert m.fits(dp, [vla]) and not m.fits(tunit, [vla]) and m.fits(vla, [])
+    empty = lanes.MemoryBudget(type("S", (), {"done_records": lambda self: []})(), total_mb=23000.0)
+    assert empty.expected(vla) == 11500 and not empty.fits(dp, [vla])  # nothing recorded: half the machine each
+
+
+def test_a_failing_training_stops_the_run_and_keeps_what_finished(tmp_path):
     fns = {**fakes.FUNCTIONS, "encoder": fakes.slow_checkpoint, "tactile-ae": fakes.broken_checkpoint}
     with pytest.raises(StageError, match=r"stage tactile-ae/.* failed: RuntimeError: tactile-ae went wrong on purpose"):
         _run(tmp_path / "x", 2, fns)
@@ -91,7 +114,7 @@ def test_a_killed_runner_takes_its_stage_processes_with_it_and_the_same_command_
     runner_proc = subprocess.Popen([sys.executable, "-m", "tests.experiments.fakes", "fig-gate", "smoke", str(out),
                                     "1", "2"], cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline, pids = time.time() + 60, set()
-    while time.time() < deadline and len(pids) < 2:  # the encoder and the tactile AE, each in its own process
+    while time.time() < deadline and not pids:  # the encoder, in its own process (alone: no memory peak known yet)
         assert runner_proc.poll() is None, runner_proc.stderr.read().decode()[-2000:]
         for p in (out / "stages").glob("*/.*.partial/running.json") if (out / "stages").exists() else []:
             try:
@@ -99,7 +122,7 @@ def test_a_killed_runner_takes_its_stage_processes_with_it_and_the_same_command_
             except (OSError, ValueError, KeyError):
                 pass
         time.sleep(0.05)
-    assert len(pids) == 2 and runner_proc.pid not in pids
+    assert pids and runner_proc.pid not in pids
     runner_proc.send_signal(signal.SIGKILL)  # the runner alone, as an out-of-memory kill would
     runner_proc.wait()
     deadline = time.time() + 15
