@@ -83,7 +83,9 @@ policy:
                              # prefix (all-v6's corpus and encoder, PegInHole, 400 steps, idle, 2026-12-24 14:17 UTC)
                              # `vla` 0.058 s a step with 2 threads alone, 0.085 with 1 alone, 0.085 and 0.093 as a
                              # pair (1.25x the throughput of one 2-thread run); `dp` 0.088, 0.097, 0.097 and 0.096
-                             # (1.82x). A training with nothing to pair with (the encoder) gets both threads.
+                             # (1.82x). A training with nothing to pair with (the encoder) gets both threads, and
+                             # two start at once only where their recorded memory peaks fit (a `vla`-family one
+                             # peaks at 14.6 GB of the 23.5, a `dp` one at 3.3: experiments.lanes.MemoryBudget).
 eval:
   episodes: {default: 10}
   seed: 1000
