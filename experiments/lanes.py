@@ -208,7 +208,7 @@ def _mem_total_mb() -> float:
 
 class MemoryBudget:
     """Trainings start side by side only where their peaks fit in `share` of the machine's memory (no swap here: a
-    `vla` training on the `cpu` corpus peaks at 14.6 GB of the 23, its prefix cache, so two of them would not fit).
+    `vla` training on the `cpu` corpus peaks at 13.9 GiB of the 23.5, its prefix cache, so two of them would not fit).
     A training's peak is the largest its kind and group (the method) recorded in this folder (`peak_rss_mb` of a
     stage process's record), else the largest any training recorded, else half the machine (none recorded yet:
     it runs alone and records one)."""
