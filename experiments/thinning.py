@@ -3,18 +3,19 @@
 An evaluation's episodes.jsonl holds per-step series (the phase, the part's distance from the target's axis, the
 gel and part forces, every policy query's diagnostics): 96 % of an exported results folder. The write-ups read
 less of them: the phase per step (the gate figure places each chunk in its phase), the smallest lateral error
-(Table notes' "closest"), the chunks' gate values and steps (experiments.figures, the only reader of chunks). A thinned record keeps exactly that, losslessly or as
-the summary the write-ups take, and says so:
+(Table notes' "closest"), the chunks' gate values and steps (experiments.figures, the only reader of chunks). A
+thinned record keeps exactly that, losslessly or as the summary the write-ups take, and says so:
 
     phase_per_step             -> phase_runs: [[phase, steps], ...]  (run-length; `phases(record)` expands it)
     lateral_error_mm_per_step  -> lateral_error_mm_min, lateral_error_mm_final
     ft_force_per_step,         -> ft_force_contact, gel_force_contact: {"steps", "median_n", "p90_n", "max_n"} over
     gel_force_per_step            the steps above 0.05 N (the median in-contact force RESULTS.md reports), and
                                   force_facts: what experiments.run_details reads (`force_facts(record)`)
-    chunks                     -> chunk_columns: {"step_runs": [[first, delta, count], ...], "gate": [...], ...} (the
-                                  steps as runs of equal spacing, a list per other key the chunks hold, None where
-                                  one lacks it; floats to 4 significant digits; `chunks(record)` gives the list of
-                                  dicts back): the repeated keys were 84 % of a format-1 record's bytes
+    chunks                     -> chunk_columns: {"step_first": t0, "step_gaps": [[gap, count], ...], "gate": [...],
+                                  ...} (the steps as the first and the run-length encoded gaps after it, a list per
+                                  other key the chunks hold, None where one lacks it; floats to 4 significant digits;
+                                  `chunks(record)` gives the list of dicts back): the repeated keys were 84 % of a
+                                  format-1 record's bytes
     thinned: THIN_FORMAT (a record thinned by format 1, whose chunks stayed a list, is brought to format 2)
 
 `export` thins what it copies; `thin_folder` thins a results folder exported before (in place, idempotent,
@@ -50,29 +51,18 @@ def chunks(record: dict) -> list[dict]:
     list or a thinned record's columns."""
     if "chunk_columns" in record:
         cols = dict(record["chunk_columns"])
-        cols["step"] = [a + d * i for a, d, n in cols.pop("step_runs", []) for i in range(n)]
-        n = len(cols["step"])
-        return [{k: v[i] for k, v in cols.items() if v[i] is not None} for i in range(n)]
+        first, gaps = cols.pop("step_first", None), cols.pop("step_gaps", [])
+        cols["step"] = [] if first is None else [int(t) for t in np.cumsum([first] + [d for d, n in gaps for _ in range(n)])]
+        return [{k: v[i] for k, v in cols.items() if v[i] is not None} for i in range(len(cols["step"]))]
     return list(record.get("chunks", []))
 
 
-def _step_runs(steps: list[int]) -> list[list[int]]:
-    """[[first, delta, count], ...]: runs of equally spaced query steps (a query every `execute` steps, re-planned
-    in contact), which the steps themselves repeat."""
-    out: list[list[int]] = []
-    for t in steps:
-        if out and out[-1][2] == 1:
-            out[-1][1], out[-1][2] = t - out[-1][0], 2
-        elif out and t == out[-1][0] + out[-1][1] * out[-1][2]:
-            out[-1][2] += 1
-        else:
-            out.append([t, 0, 1])
-    return out
-
-
 def _columns(chunk_list: list[dict]) -> dict:
+    """The queries as columns: the steps as the first and the run-length encoded gaps after it (a query every
+    `execute` steps, more often in contact), a list per other key, None where a query lacks it."""
+    steps = [int(c["step"]) for c in chunk_list]
     keys = sorted({k for c in chunk_list for k in c} - {"step"})
-    return {"step_runs": _step_runs([int(c["step"]) for c in chunk_list]),
+    return {"step_first": steps[0] if steps else None, "step_gaps": run_lengths(np.diff(steps).tolist()),
             **{k: [_round(c.get(k)) for c in chunk_list] for k in keys}}
 
 

@@ -49,7 +49,7 @@ def test_thin_record_keeps_phases_exactly_and_summarises_the_series():
     assert t["gel_force_contact"]["median_n"] == 4.0
     assert T.force_facts(t) == T.force_facts(rec) == {"gel_final_n": 0.0, "gel_steps": 3, "gel_first_zero": 0,
                                                       "ft_last50_median_n": 2.0}
-    assert "chunks" not in t and t["chunk_columns"] == {"step_runs": [[0, 0, 1]], "code": [3], "gate": [0.1235]}
+    assert "chunks" not in t and t["chunk_columns"] == {"step_first": 0, "step_gaps": [], "code": [3], "gate": [0.1235]}
     assert T.chunks(t) == [{"step": 0, "gate": 0.1235, "code": 3}] and t["thinned"] == T.THIN_FORMAT
     assert T.thin_record(t) == t
     json.dumps(t)
@@ -58,14 +58,16 @@ def test_thin_record_keeps_phases_exactly_and_summarises_the_series():
 def test_chunk_columns_give_back_every_query_and_upgrade_a_format_1_record():
     queries = [{"step": 0}, {"step": 2, "gate": 0.5, "sigma": 0.25}, {"step": 3, "gate": float("nan")}]
     t = T.thin_record({"chunks": queries, "success": False})
-    assert t["chunk_columns"] == {"step_runs": [[0, 2, 2], [3, 0, 1]], "gate": [None, 0.5, t["chunk_columns"]["gate"][2]],
-                                  "sigma": [None, 0.25, None]}
+    assert t["chunk_columns"] == {"step_first": 0, "step_gaps": [[2, 1], [1, 1]],
+                                  "gate": [None, 0.5, t["chunk_columns"]["gate"][2]], "sigma": [None, 0.25, None]}
     back = T.chunks(t)
     assert [c["step"] for c in back] == [0, 2, 3] and back[1] == {"step": 2, "gate": 0.5, "sigma": 0.25}
-    # Steps every 2, then re-planned every step in contact, then every 2 again: four runs give them all back.
+    # Steps every 2, then re-planned every step in contact, then every 2 again: four runs of gaps give them back.
     steps = [0, 2, 4, 6, 7, 8, 9, 11, 13, 20]
-    runs = T._step_runs(steps)
-    assert [a + d * i for a, d, n in runs for i in range(n)] == steps and len(runs) <= 4
+    cols = T.thin_record({"chunks": [{"step": t} for t in steps]})["chunk_columns"]
+    assert cols["step_gaps"] == [[2, 3], [1, 3], [2, 2], [7, 1]]
+    assert [c["step"] for c in T.chunks({"chunk_columns": cols})] == steps
+    assert T.chunks(T.thin_record({"chunks": []})) == []
     assert "gate" not in back[0] and back[2]["gate"] != back[2]["gate"]  # a NaN gate stays NaN (the figure drops it)
     old = {"chunks": [{"step": 0, "gate": 0.1235}], "phase_runs": [["approach", 1]], "thinned": 1}
     up = T.thin_record(old)  # results folders thinned before columns: brought to format 2, the phases kept
