@@ -127,7 +127,7 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
             for item in list(pending) if error is None else []:
                 k, st = item
                 need = demand(st, cores)
-                if need > free or not all(store.is_done(d) for _, d in st.deps):
+                if need > free or not _ready(st, store):
                     continue
                 if st.kind in TRAININGS and not memory.fits(st, [o for _, o, _, _ in running.values()]):
                     continue
@@ -236,7 +236,11 @@ class MemoryBudget:
 def _partner(pending, st, store, free: int, cores: int, memory: MemoryBudget) -> bool:
     """Whether another training could start now beside `st` in `free` cores and the memory left."""
     return any(o is not st and o.kind in TRAININGS and demand(o, cores) <= free and memory.fits(o, [st])
-               and all(store.is_done(d) for _, d in o.deps) for _, o in pending)
+               and _ready(o, store) for _, o in pending)
+
+
+def _ready(st, store: StageStore) -> bool:
+    return all(store.is_done(d) for _, d in st.deps)
 
 
 def _raise_exit(signum, frame):

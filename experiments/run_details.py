@@ -141,7 +141,7 @@ def stage_times(path: str | Path, seed: int | None = None) -> list[str]:
             count[st.kind] += 1
             # A stage killed and resumed counts its earlier attempts too (as the write-ups' provenance does).
             seconds[st.kind] += rec["seconds"] + rec.get("seconds_earlier_attempts", 0.0)
-            spans.append((rec["finished"] - rec["seconds"], rec["finished"]))
+            spans.append((rec["started"], rec["finished"]))
             earlier += rec.get("seconds_earlier_attempts", 0.0)
             if rec.get("speed_at_start"):
                 probes.append(rec["speed_at_start"]["probe_s"])

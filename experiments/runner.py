@@ -21,9 +21,9 @@ from pathlib import Path
 from assets.files import write_json_atomic
 from experiments import plan as P
 from experiments.config import ExperimentConfig, load_preset
-from experiments.lanes import run_stages
 from experiments.folder import (FORMAT, MARKER, ExperimentFolderError, folder_state, folder_versions, read_marker,
                                 requested)
+from experiments.lanes import run_stages
 from experiments.stages import STAGE_VERSIONS, StageStore
 from experiments.thinning import thin_file
 
@@ -104,7 +104,7 @@ def run(name: str, preset: str, out: str | Path, seeds: int | None = None, progr
     `export` then gathers the folders' results into one for the write-up.
     functions: stage functions by kind (default experiments.steps.STAGE_FUNCTIONS; tests pass doubles).
     cores: how many cores' worth of stages run at once (experiments.lanes; 1: one stage at a time, in this
-    process; the CLI's default is every core).
+    process; the CLI's default is experiments.lanes.default_cores()).
     """
     from experiments import steps
 
