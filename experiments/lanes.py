@@ -208,21 +208,22 @@ def _mem_total_mb() -> float:
 
 class MemoryBudget:
     """Trainings start side by side only where their peaks fit in `share` of the machine's memory (no swap here: a
-    `vla` training on the `cpu` corpus peaks at 13.9 GiB of the 23.5, its prefix cache, so two of them would not fit).
-    A training's peak is the largest its kind and group (the method) recorded in this folder (`peak_rss_mb` of a
-    stage process's record), else the largest any training recorded, else half the machine (none recorded yet:
-    it runs alone and records one)."""
+    `vla` training on the `cpu` corpus peaks at 7.0 GiB of the 23.5, 14.0 before its prefix cache was built in place).
+    A training's peak is the one its kind and group (the method) recorded last in this folder (`peak_rss_mb` of a
+    stage process's record: the last, not the largest, so that a change of the code's memory shows in the next
+    seed), else the largest any training recorded last, else half the machine (none recorded yet: it runs alone and
+    records one)."""
 
     def __init__(self, store: StageStore, total_mb: float | None = None, share: float = 0.8):
         self.total = _mem_total_mb() if total_mb is None else total_mb
         self.budget = share * self.total
         self.peaks: dict = {}
-        for r in store.done_records():
-            if r.get("peak_rss_mb") and r["kind"] in TRAININGS:
-                self.learn(r["kind"], r.get("group", ""), r["peak_rss_mb"])
+        recorded = [r for r in store.done_records() if r.get("peak_rss_mb") and r["kind"] in TRAININGS]
+        for r in sorted(recorded, key=lambda r: r.get("finished", 0.0)):
+            self.learn(r["kind"], r.get("group", ""), r["peak_rss_mb"])
 
     def learn(self, kind: str, group: str, mb: float) -> None:
-        self.peaks[(kind, group)] = max(self.peaks.get((kind, group), 0.0), float(mb))
+        self.peaks[(kind, group)] = float(mb)
 
     def expected(self, st) -> float:
         if (st.kind, st.group) in self.peaks:

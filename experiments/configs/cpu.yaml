@@ -85,7 +85,7 @@ policy:
                              # pair (1.25x the throughput of one 2-thread run); `dp` 0.088, 0.097, 0.097 and 0.096
                              # (1.82x). A training with nothing to pair with (the encoder) gets both threads, and
                              # two start at once only where their recorded memory peaks fit (a `vla`-family one
-                             # peaks at 13.9 GiB of the 23.5, a `dp` one at 3.2: experiments.lanes.MemoryBudget).
+                             # peaks at 7.0 GiB of the 23.5, a `dp` one at 3.2: experiments.lanes.MemoryBudget).
 eval:
   episodes: {default: 10}
   seed: 1000

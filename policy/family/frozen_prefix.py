@@ -85,9 +85,11 @@ def build_cache(data, model, copies: int, augment, seed: int, batch: int = 64) -
     was = model.training
     model.eval()
     n = len(data)
-    out: dict = {}
+    # Filled in place: collecting the batches and then concatenating and stacking them held two copies of a VLA's
+    # 4.6 GB cache at once and set the training's peak memory (14.0 GiB; 7.0 in place: BENCHMARKS.md).
+    feats = None
+    valid = []
     for c in range(copies + 1):
-        parts = []
         for i in range(0, n, batch):
             idx = torch.arange(i, min(n, i + batch))
             images = data.images[idx].float() / 255.0
@@ -95,15 +97,17 @@ def build_cache(data, model, copies: int, augment, seed: int, batch: int = 64) -
                 images = _augmented(images, augment, int(np.random.SeedSequence([seed, c, i]).generate_state(1)[0]))
             if model.is_vla:
                 b = data.prefix_batch(idx, model, images)
-                prefix, valid = model.prefix(b)
-                cache = model.vla.encode_prefix(prefix, valid)
-                parts.append(torch.stack([torch.stack(kv, 1) for kv in cache.kv], 1).half())  # B L 2 h P d
+                prefix, v = model.prefix(b)
+                cache = model.vla.encode_prefix(prefix, v)
+                part = torch.stack([torch.stack(kv, 1) for kv in cache.kv], 1).half()  # B L 2 h P d
                 if c == 0:
-                    out.setdefault("valid", []).append(valid)
+                    valid.append(v)
             else:
-                parts.append(model.obs.feature_maps(images).half())
-        out.setdefault("kv" if model.is_vla else "maps", []).append(torch.cat(parts))
-    result = {k: torch.stack(v) if k in ("kv", "maps") else torch.cat(v) for k, v in out.items()}
+                part = model.obs.feature_maps(images).half()
+            if feats is None:
+                feats = torch.empty((copies + 1, n, *part.shape[1:]), dtype=part.dtype)
+            feats[c, i:i + len(idx)] = part
+    result = {"kv": feats, "valid": torch.cat(valid)} if model.is_vla else {"maps": feats}
     model.train(was)
     result["seconds"] = time.perf_counter() - t0
     return result

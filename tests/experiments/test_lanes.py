@@ -71,6 +71,25 @@ def test_the_memory_budget_pairs_only_trainings_whose_recorded_peaks_fit():
     assert empty.expected(vla) == 11500 and not empty.fits(dp, [vla])  # nothing recorded: half the machine each
 
 
+def test_the_memory_budget_takes_the_last_recorded_peak_so_a_code_change_shows():
+    class St:
+        def __init__(self, kind, group):
+            self.kind, self.group, self.params = kind, group, {"threads": 1}
+
+    class Store:  # in no order of finishing: seed 1's vla before its prefix cache was built in place, then seed 2's
+        def done_records(self):
+            return [{"kind": "policy", "group": "vla", "peak_rss_mb": 7200.0, "finished": 300.0},
+                    {"kind": "policy", "group": "vla", "peak_rss_mb": 14600.0, "finished": 100.0},
+                    {"kind": "policy", "group": "vla-tunit", "peak_rss_mb": 14500.0, "finished": 200.0}]
+
+    m = lanes.MemoryBudget(Store(), total_mb=23000.0)
+    vla, tunit = St("policy", "vla"), St("policy", "vla-tunit")
+    assert m.expected(vla) == 7200 and m.expected(tunit) == 14500
+    assert not m.fits(vla, [tunit]) and not m.fits(vla, [St("policy", "restacvla")])  # unknown: the largest, 14500
+    m.learn("policy", "vla-tunit", 7100.0)  # its stage finished again under the new code
+    assert m.fits(vla, [tunit]) and m.expected(St("policy", "restacvla")) == 7200
+
+
 def test_a_failing_training_stops_the_run_and_keeps_what_finished(tmp_path):
     fns = {**fakes.FUNCTIONS, "encoder": fakes.slow_checkpoint, "tactile-ae": fakes.broken_checkpoint}
     with pytest.raises(StageError, match=r"stage tactile-ae/.* failed: RuntimeError: tactile-ae went wrong on purpose"):
