@@ -150,6 +150,30 @@ def gate_by_phase(traces: list[dict], n_boot: int = 2000, seed: int = 0) -> dict
     return res
 
 
+FREE_PHASES, CONTACT_PHASES = ("approach", "pre-contact"), ("alignment", "interaction")
+
+
+def gate_contact_ratio(traces: list[dict], n_boot: int = 2000, seed: int = 0) -> dict | None:
+    """The gate in contact over the gate in free space, from the episodes that reached both: each episode's mean
+    gate over its free-space chunks and over its contact chunks, the ratio of their means over episodes, and a
+    bootstrap interval over episodes (issue 31 asks for >= 1.5x if the mechanism works)."""
+    free_i = [PHASES.index(p) for p in FREE_PHASES]
+    contact_i = [PHASES.index(p) for p in CONTACT_PHASES]
+    pairs = []
+    for t in traces:
+        f, c = np.isin(t["phase"], free_i), np.isin(t["phase"], contact_i)
+        if f.any() and c.any():
+            pairs.append((float(t["gate"][f].mean()), float(t["gate"][c].mean())))
+    if not pairs:
+        return None
+    a = np.array(pairs)
+    idx = np.random.default_rng(seed).integers(0, len(a), (n_boot, len(a)))
+    boots = a[idx, 1].mean(1) / a[idx, 0].mean(1)
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    return {"free": float(a[:, 0].mean()), "contact": float(a[:, 1].mean()),
+            "ratio": float(a[:, 1].mean() / a[:, 0].mean()), "lo": float(lo), "hi": float(hi), "episodes": len(a)}
+
+
 def _phase_time(t: dict) -> np.ndarray:
     """Each chunk's position on a phase-normalised axis: phase index + fraction of the way through that
     phase's steps in its episode, so episodes of different lengths line up phase by phase."""
@@ -176,6 +200,7 @@ def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, 
     else:
         by_phase = gate_by_phase(traces)
         out["gate_by_phase"] = by_phase
+        ratio = out["contact_free_ratio"] = gate_contact_ratio(traces)
         shown = next((t for t in traces if t["success"]), max(traces, key=lambda t: len(t["gate"])))
         plt = _plt()
         fig, axes = plt.subplots(1, 2, figsize=(13, 4.2))
@@ -224,6 +249,11 @@ def write_gate(root: Path, store: StageStore, marker: dict, planner: P.Planner, 
                "| phase | mean g_t | 95 % interval (episodes) | episodes reaching it |", "|---|---|---|---|"]
         md += [f"| {paper.GATE_PHASE_LABELS[p]} | {v['mean']:.3f} | [{v['lo']:.3f}, {v['hi']:.3f}] | {v['episodes']} |"
                for p, v in by_phase.items()]
+        if ratio:
+            md += ["", f"Contact over free space: {ratio['contact']:.3f} / {ratio['free']:.3f} = **{ratio['ratio']:.2f}x** "
+                       f"[{ratio['lo']:.2f}, {ratio['hi']:.2f}] ({ratio['episodes']} episodes that reached both; each "
+                       "episode's mean g_t over its approach and pre-contact chunks and over its alignment and screwing "
+                       "chunks; 95 % bootstrap interval over episodes)."]
         md += ["", "The paper's claim: g_t near 0 in approach and pre-contact, rising through alignment and screwing."]
     md += [""] + provenance_markdown(prov)
     (root / "fig-gate.md").write_text("\n".join(md) + "\n")

@@ -113,14 +113,24 @@ def _gate(g: dict | None) -> list[dict]:
     f_hi, c_lo = max(v["hi"] for v in free), min(v["lo"] for v in contact)
     measured = "; ".join(f"{p} {v['mean']:.3f} [{v['lo']:.3f}, {v['hi']:.3f}] ({v['episodes']} episodes)"
                          for p, v in by.items())
-    if cm > fm:
+    r = g.get("contact_free_ratio")
+    if r:  # the episodes that reached both, paired: what the ratio and its interval are computed on
+        fm, cm = r["free"], r["contact"]
+        head = (f"free space {fm:.3f}, contact {cm:.3f}: {r['ratio']:.2f}x [{r['lo']:.2f}, {r['hi']:.2f}] over "
+                f"{r['episodes']} episodes")
+    else:
+        head = f"free space {fm:.3f}, contact {cm:.3f}"
+    if cm > fm and r:
+        verdict = "agrees (the ratio's interval lies above 1)" if r["lo"] > 1.0 else \
+            "same direction, the ratio's interval reaches 1"
+    elif cm > fm:
         verdict = "agrees (the contact phases' intervals lie above free space's)" if c_lo > f_hi else \
             "same direction, intervals overlap"
     else:
         verdict = "disagrees (not higher in contact)"
     return [{"claim": claim, "what": f"`{paper.FIGURE_METHOD}` g_t by phase on {paper.GATE_TASK.split('/')[-1]}",
              "paper": "near 0 in approach and pre-contact, rising through alignment and screwing",
-             "measured": f"free space {fm:.3f}, contact {cm:.3f}; " + measured, "verdict": verdict}]
+             "measured": f"{head}; " + measured, "verdict": verdict}]
 
 
 def _primitives(f: dict | None) -> list[dict]:

@@ -42,7 +42,10 @@ def provenance(store: StageStore, marker: dict, stages: list[Stage], planner: P.
                         "resumed": bool(recs[st.key] and recs[st.key].get("resumed"))} for st in stages],
             "stages_done": sum(r is not None for r in recs.values()), "stages_total": len(stages),
             "stage_seconds_total": float(sum(done_s)), "machines": [json.loads(m) for m in sorted(machines)],
-            "commands": marker.get("commands", []), "generated": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+            # Only the commands that ran a seed shown here: a folder's later seed joins the write-up when it is whole.
+            "commands": [c for c in marker.get("commands", [])
+                         if not c.get("seeds") or set(c["seeds"]) & set(P.seed_list(seeds))],
+            "generated": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
             "git_commit": _git_commit()}
 
 

@@ -214,6 +214,20 @@ def test_gate_by_phase_from_records():
     assert "interaction" not in by
 
 
+def test_gate_contact_over_free_space_pairs_the_episodes_that_reached_both():
+    from experiments import figures
+
+    def rec(i, free, contact):
+        return {"episode": i, "success": False, "phase_per_step": ["pre-contact"] * 4 + ["alignment"] * 4,
+                "chunks": [{"step": 0, "gate": free}, {"step": 2, "gate": free}, {"step": 4, "gate": contact}]}
+
+    only_free = {"episode": 9, "success": False, "phase_per_step": ["approach"] * 4, "chunks": [{"step": 0, "gate": 0.9}]}
+    r = figures.gate_contact_ratio(figures.gate_traces([rec(0, 0.2, 0.4), rec(1, 0.4, 0.8), only_free]))
+    assert r["episodes"] == 2 and r["free"] == pytest.approx(0.3) and r["contact"] == pytest.approx(0.6)
+    assert r["ratio"] == pytest.approx(2.0) and r["lo"] <= 2.0 <= r["hi"] and r["lo"] > 1.0
+    assert figures.gate_contact_ratio(figures.gate_traces([only_free])) is None
+
+
 def test_cli_verbs(tmp_path, monkeypatch, capsys):
     from experiments import steps
     from tacsim.cli.main import main
@@ -340,10 +354,12 @@ def test_export_shows_a_seed_only_once_all_its_stages_are_done(tmp_path):
     first = runner.export(a, res)
     assert first["seeds"] == {"table3": (0,)}
     assert "1 training seed(s) per method (0)" in (res / "table3.md").read_text()
+    assert "first_seed=1" not in (res / "table3.md").read_text(), "seed 1's command is for when seed 1 is shown"
     runner.run("table3", "smoke", a, seeds=1, first_seed=1, progress=False, functions=fakes.FUNCTIONS,
                log=lambda *_: None)  # seed 1 resumed to the end
     assert runner.export(a, res)["seeds"] == {"table3": (0, 1)}
     assert "2 training seed(s) per method (0, 1)" in (res / "table3.md").read_text()
+    assert "first_seed=1" in (res / "table3.md").read_text()
 
 
 def test_export_and_run_refuse_the_wrong_folders(tmp_path):
@@ -387,7 +403,10 @@ def test_findings_answer_the_papers_questions_from_the_tables(tmp_path):
     vs_vla = next(r for r in rows if r["what"] == "`restacvla` vs `vla`, Table I Avg")
     assert "62.8 vs 28.2" in vs_vla["paper"] and "Holm" in vs_vla["measured"]
     gate = next(r for r in rows if r["claim"].startswith("The gate"))
-    assert gate["verdict"].startswith("agrees"), gate
+    assert gate["verdict"] == "agrees (the ratio's interval lies above 1)", gate
+    ratio = json.loads((out / "fig-gate.json").read_text())["contact_free_ratio"]
+    assert ratio["ratio"] == pytest.approx(0.8 / 0.05, rel=0.2) and f"{ratio['ratio']:.2f}x" in gate["measured"]
+    assert f"**{ratio['ratio']:.2f}x**" in (out / "fig-gate.md").read_text()
     # The doubles' primitives: contact frames in task clusters, free space in one blob.
     prim = next(r for r in rows if r["claim"].startswith("Free space mixes"))
     assert prim["verdict"] == "agrees", prim
