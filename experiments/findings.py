@@ -120,9 +120,11 @@ def _gate(g: dict | None) -> list[dict]:
                 f"{r['episodes']} episodes")
     else:
         head = f"free space {fm:.3f}, contact {cm:.3f}"
-    if cm > fm and r:
-        verdict = "agrees (the ratio's interval lies above 1)" if r["lo"] > 1.0 else \
-            "same direction, the ratio's interval reaches 1"
+    if r:  # the legend's words: "disagrees" only where the interval lies on the other side of 1
+        verdict = ("agrees (the ratio's interval lies above 1)" if r["lo"] > 1.0 else
+                   "disagrees (lower in contact: the ratio's interval lies below 1)" if r["hi"] < 1.0 else
+                   "same direction, the ratio's interval reaches 1" if cm > fm else
+                   "no rise measured (the ratio's interval reaches 1)")
     elif cm > fm:
         verdict = "agrees (the contact phases' intervals lie above free space's)" if c_lo > f_hi else \
             "same direction, intervals overlap"

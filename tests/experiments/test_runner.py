@@ -414,6 +414,22 @@ def test_findings_answer_the_papers_questions_from_the_tables(tmp_path):
     assert "## Each ablation hurts" in md and "findings.md" in (out / "all.md").read_text()
 
 
+def test_the_gate_verdict_reads_the_paired_ratio_and_its_interval():
+    from experiments.findings import _gate
+
+    by = {"approach": {"mean": 0.5, "lo": 0.45, "hi": 0.55, "episodes": 20},
+          "alignment": {"mean": 0.5, "lo": 0.45, "hi": 0.55, "episodes": 20}}
+
+    def verdict(ratio, lo, hi):
+        r = {"free": 0.5, "contact": 0.5 * ratio, "ratio": ratio, "lo": lo, "hi": hi, "episodes": 20}
+        return _gate({"gate_by_phase": by, "contact_free_ratio": r})[0]["verdict"]
+
+    assert verdict(1.6, 1.3, 1.9).startswith("agrees")
+    assert verdict(1.1, 0.95, 1.2).startswith("same direction")
+    assert verdict(0.98, 0.94, 1.03).startswith("no rise measured")
+    assert verdict(0.7, 0.6, 0.8).startswith("disagrees")
+
+
 def test_findings_verdicts_follow_direction_and_significance():
     from experiments.findings import _method_vs, _separation, _verdict
 
