@@ -150,15 +150,12 @@ def gate_by_phase(traces: list[dict], n_boot: int = 2000, seed: int = 0) -> dict
     return res
 
 
-FREE_PHASES, CONTACT_PHASES = ("approach", "pre-contact"), ("alignment", "interaction")
-
-
 def gate_contact_ratio(traces: list[dict], n_boot: int = 2000, seed: int = 0) -> dict | None:
     """The gate in contact over the gate in free space, from the episodes that reached both: each episode's mean
     gate over its free-space chunks and over its contact chunks, the ratio of their means over episodes, and a
     bootstrap interval over episodes (issue 31 asks for >= 1.5x if the mechanism works)."""
-    free_i = [PHASES.index(p) for p in FREE_PHASES]
-    contact_i = [PHASES.index(p) for p in CONTACT_PHASES]
+    free_i = [PHASES.index(p) for p in paper.GATE_FREE_PHASES]
+    contact_i = [PHASES.index(p) for p in paper.GATE_CONTACT_PHASES]
     pairs = []
     for t in traces:
         f, c = np.isin(t["phase"], free_i), np.isin(t["phase"], contact_i)

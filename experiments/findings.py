@@ -104,32 +104,30 @@ def _gate(g: dict | None) -> list[dict]:
     by = (g or {}).get("gate_by_phase")
     if not by:
         return [{"claim": claim, "what": "g_t by phase", "verdict": "not run yet"}]
-    free = [by[p] for p in ("approach", "pre-contact") if p in by]
-    contact = [by[p] for p in ("alignment", "interaction") if p in by]
+    free = [by[p] for p in paper.GATE_FREE_PHASES if p in by]
+    contact = [by[p] for p in paper.GATE_CONTACT_PHASES if p in by]
     if not free or not contact:
         return [{"claim": claim, "what": "g_t by phase", "measured": "phases reached: " + ", ".join(by),
                  "verdict": "not measurable (no episode reached both free space and contact)"}]
-    fm, cm = (sum(v["mean"] for v in vs) / len(vs) for vs in (free, contact))
-    f_hi, c_lo = max(v["hi"] for v in free), min(v["lo"] for v in contact)
     measured = "; ".join(f"{p} {v['mean']:.3f} [{v['lo']:.3f}, {v['hi']:.3f}] ({v['episodes']} episodes)"
                          for p, v in by.items())
     r = g.get("contact_free_ratio")
-    if r:  # the episodes that reached both, paired: what the ratio and its interval are computed on
-        fm, cm = r["free"], r["contact"]
-        head = (f"free space {fm:.3f}, contact {cm:.3f}: {r['ratio']:.2f}x [{r['lo']:.2f}, {r['hi']:.2f}] over "
-                f"{r['episodes']} episodes")
-    else:
-        head = f"free space {fm:.3f}, contact {cm:.3f}"
-    if r:  # the legend's words: "disagrees" only where the interval lies on the other side of 1
+    if r:  # the episodes that reached both, paired; "disagrees" only where the interval lies below 1 (the legend)
+        head = (f"free space {r['free']:.3f}, contact {r['contact']:.3f}: {r['ratio']:.2f}x [{r['lo']:.2f}, "
+                f"{r['hi']:.2f}] over {r['episodes']} episodes")
         verdict = ("agrees (the ratio's interval lies above 1)" if r["lo"] > 1.0 else
                    "disagrees (lower in contact: the ratio's interval lies below 1)" if r["hi"] < 1.0 else
-                   "same direction, the ratio's interval reaches 1" if cm > fm else
+                   "same direction, the ratio's interval reaches 1" if r["contact"] > r["free"] else
                    "no rise measured (the ratio's interval reaches 1)")
-    elif cm > fm:
-        verdict = "agrees (the contact phases' intervals lie above free space's)" if c_lo > f_hi else \
-            "same direction, intervals overlap"
-    else:
-        verdict = "disagrees (not higher in contact)"
+    else:  # a write-up from before the ratio: the phases' means and intervals
+        fm, cm = (sum(v["mean"] for v in vs) / len(vs) for vs in (free, contact))
+        head = f"free space {fm:.3f}, contact {cm:.3f}"
+        if cm > fm:
+            above = min(v["lo"] for v in contact) > max(v["hi"] for v in free)
+            verdict = ("agrees (the contact phases' intervals lie above free space's)" if above else
+                       "same direction, intervals overlap")
+        else:
+            verdict = "disagrees (not higher in contact)"
     return [{"claim": claim, "what": f"`{paper.FIGURE_METHOD}` g_t by phase on {paper.GATE_TASK.split('/')[-1]}",
              "paper": "near 0 in approach and pre-contact, rising through alignment and screwing",
              "measured": f"{head}; " + measured, "verdict": verdict}]

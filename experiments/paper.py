@@ -122,3 +122,5 @@ GATE_TASK = LIGHTBULB
 # The paper's five phases of the gate figure (tasks.base.PHASES; "interaction" is screwing for the bulb).
 GATE_PHASE_LABELS = {"approach": "approach", "pre-contact": "pre-contact", "alignment": "alignment",
                      "interaction": "screwing", "success": "success"}
+# The phases the gate claim calls free space and contact (the figure's ratio and the findings' verdict).
+GATE_FREE_PHASES, GATE_CONTACT_PHASES = ("approach", "pre-contact"), ("alignment", "interaction")
