@@ -4,6 +4,7 @@
     python bench/cpu_run_details.py seeds RESULTS_DIR      # Table I's counts per training seed
     python bench/cpu_run_details.py times DIR [--seed S]   # wall time by stage kind, from the stage records
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
+    python bench/cpu_run_details.py lost RUN_DIR           # what ending lost episodes would have saved
 
 What each reading is: experiments/run_details.py (the logic lives there; this script parses the command
 line and prints)."""
@@ -34,6 +35,13 @@ def times(args) -> None:
     print("\n".join(D.stage_times(args.dir, args.seed)))
 
 
+def lost(args) -> None:
+    try:
+        print("\n".join(D.lost_part_savings(args.dir)))
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+
+
 def gate(args) -> None:
     try:
         print(json.dumps(D.gate_curve(args.ckpt)))
@@ -57,6 +65,9 @@ def main() -> None:
     w.add_argument("dir", help="an experiment folder (tacsim experiment run --out, or export --into)")
     w.add_argument("--seed", type=int, default=None, help="one training seed's stages (default: all the folder's)")
     w.set_defaults(func=times)
+    lo = sub.add_parser("lost")
+    lo.add_argument("dir", help="an experiment run folder (tacsim experiment run --out; an export's series are thinned)")
+    lo.set_defaults(func=lost)
     g = sub.add_parser("gate")
     g.add_argument("ckpt", help="a restacvla policy checkpoint (its experiment's stages/policy/*/policy.pt)")
     g.set_defaults(func=gate)

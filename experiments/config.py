@@ -126,6 +126,7 @@ class EvalStageConfig:
     workers: int = 1
     max_steps: int | None = None
     execute: int | None = None
+    end_lost_part: bool = False
 
     def episodes_for(self, task: str) -> int:
         n = self.episodes.get(task, self.episodes.get("default"))

@@ -150,7 +150,9 @@ class Planner:
         e = self.cfg.eval
         n = e.episodes_for(task)
         inputs = {"task": task, "suite": suite, "episodes": n, "seed": e.seed + seed, "max_steps": e.max_steps,
-                  "execute": e.execute, **_placement(self.cfg.placement_scale)}
+                  "execute": e.execute, **_placement(self.cfg.placement_scale),
+                  # Added later: off, the key stays what folders made before it hold.
+                  **({"end_lost_part": True} if e.end_lost_part else {})}
         label = f"{method}-s{seed}-{task.split('/')[-1]}-{suite}"
         if method == paper.REFERENCE:
             # One action a query (the preset's --execute is a learned policy's chunking, not the expert's), and its

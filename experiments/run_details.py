@@ -13,6 +13,8 @@ Each function returns the lines `bench/cpu_run_details.py` prints (its command l
 - `stage_times` sums the finished stages' recorded seconds by kind, of one seed's plan where `seed` is given (an
   export keeps the first record of a stage that several seeds share, so a later seed's shared stages are timed
   in its own run folder).
+- `lost_part_savings` says what ending lost episodes (`eval.end_lost_part`) would have saved in a run folder's
+  evaluations made without it, and whether it would have cut a success.
 - `gate_curve` runs a checkpoint's own gate (policy.family.tactile_tokens.ResTacToken.gate) on the log-variance
   at -3..+3 standard deviations of its training frames', the range its input spans.
 
@@ -22,6 +24,7 @@ The stages are found as the report finds them (experiments.plan.Planner).
 from __future__ import annotations
 
 import collections
+import re
 from pathlib import Path
 
 import numpy as np
@@ -155,6 +158,60 @@ def stage_times(path: str | Path, seed: int | None = None) -> list[str]:
     if probes:  # experiments.stages.speed_probe: the same work takes longer on a slower or busier machine
         out.append(f"speed probe at stage start: median {np.median(probes):.3f} s, range {min(probes):.3f}-"
                    f"{max(probes):.3f} s over {len(probes)} stages")
+    return out
+
+
+def lost_part_step(gel_force_per_step, lost_steps: int) -> int | None:
+    """The step after which an evaluation with end_lost_part would have ended this recorded episode (the first
+    step where tasks.outcome.part_lost holds, with "the gel touched" read as a gel force above 0), or None.
+    The records keep the gel's force, not its contact flag, and not PegTransfer's ``released``."""
+    from tasks.outcome import part_lost
+    touching = [f > 0 for f in gel_force_per_step]  # observations 0..N: the reset's, then one after each step
+    for n in range(lost_steps, len(touching)):
+        if not touching[n] and part_lost(touching[:n + 1], lost_steps):
+            return n
+    return None
+
+
+def longest_gap_before_last_touch(gel_force_per_step) -> int:
+    """The longest run of steps with no gel force between an episode's first and last touch."""
+    touch = [i for i, f in enumerate(gel_force_per_step) if f > 0]
+    return max((b - a - 1 for a, b in zip(touch, touch[1:])), default=0)
+
+
+def lost_part_savings(path: str | Path) -> list[str]:
+    """What ending lost episodes (policy.eval.EvalConfig.end_lost_part, each task's lost_part_steps) would have
+    saved in a folder's recorded evaluations, run without it: per training seed the episodes, the evaluation
+    workers' time, the share of it after the lost point and the successes it would have cut (it must cut none);
+    per task the longest gap off the gel before the last touch of any success, which lost_part_steps must
+    exceed. Read from the run folder: an export thins the per-step series."""
+    from tasks.base import TASKS
+    root, marker, cfg = folder_state(path)
+    store = StageStore(root)
+    seeds = P.seed_list(requested(marker).get("table1", ()))
+    stages = [st for st in P.plan("all", cfg, seeds, folder_versions(marker)) if st.kind == "eval"]
+    n, wall, saved, cut = collections.Counter(), collections.Counter(), collections.Counter(), collections.Counter()
+    gap: dict = {}
+    for st in stages:
+        seed = int(re.search(r"-s(\d+)-", st.label).group(1))  # experiments.plan.Planner.evaluation's label
+        for r in episode_records(store, st) or ():  # None: not evaluated yet
+            g = r["gel_force_per_step"]
+            if len(g) != r["steps"] + 1:
+                raise ValueError(f"{st.label}: its episodes' per-step series are thinned; read the run folder, not an "
+                                 "export")
+            task = r["task"]
+            n[seed] += 1
+            wall[seed] += r["wall_s"]
+            end = lost_part_step(g, TASKS[task].lost_part_steps)
+            if end is not None:
+                saved[seed] += r["wall_s"] * (r["steps"] - end) / r["steps"]
+                cut[seed] += bool(r["success"])
+            if r["success"]:
+                gap[task] = max(gap.get(task, 0), longest_gap_before_last_touch(g))
+    out = [f"seed {s}: {n[s]} episodes, {wall[s] / 60:.1f} worker-min, {saved[s] / 60:.1f} of them after the lost point "
+           f"({100 * saved[s] / max(wall[s], 1e-9):.0f} %); successes it would cut: {cut[s]}" for s in sorted(n)]
+    out += [f"{t}: lost_part_steps {TASKS[t].lost_part_steps}; the longest gap off the gel before a success's last "
+            f"touch {gap[t]} steps" for t in sorted(gap)]
     return out
 
 

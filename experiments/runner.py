@@ -71,10 +71,17 @@ def open_folder(out: str | Path, cfg: ExperimentConfig) -> dict:
     return marker
 
 
-def _identity(cfg):
+# Fields added to a section after folders were made, with the value those folders ran: a folder whose marker
+# lacks one ran at that value, so the two spellings are one config.
+ADDED_LATER = {"eval": {"end_lost_part": False}}
+
+
+def _identity(cfg, section: str | None = None):
     """The config without what does not change results (description, time estimates, worker and thread counts)."""
     if isinstance(cfg, dict):
-        return {k: _identity(v) for k, v in cfg.items() if k not in ("description", "estimates", "workers", "threads")}
+        later = ADDED_LATER.get(section, {})
+        return {k: _identity(v, k) for k, v in cfg.items() if k not in ("description", "estimates", "workers", "threads")
+                and not (k in later and v == later[k])}
     return cfg
 
 

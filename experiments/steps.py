@@ -118,7 +118,8 @@ def run_eval(st: Stage, work: Path, deps: dict) -> dict:
     # A learned policy's checkpoint, or the scripted expert the reference rows name (experiments.paper.REFERENCE).
     cfg = EvalConfig(policy=i.get("policy") or str(deps["policy"]), tasks=(i["task"],), episodes=i["episodes"],
                      out=str(work / OUTPUTS[st.kind]), seed=i["seed"], suite=i["suite"], workers=workers,
-                     execute=i["execute"], max_steps=i["max_steps"], placement_scale=i.get("placement_scale", 1.0))
+                     execute=i["execute"], max_steps=i["max_steps"], placement_scale=i.get("placement_scale", 1.0),
+                     end_lost_part=i.get("end_lost_part", False))
     s = _run(cfg, progress=PROGRESS["on"], pool=_eval_pool(workers) if workers > 1 else None)
     t = s["tasks"][i["task"]]
     return {"episodes": t["episodes"], "success": t["success"], "alignment": t.get("alignment")}

@@ -52,6 +52,11 @@ def register_task(env_id: str, max_episode_steps: int) -> Callable[[type], type]
         if not (isinstance(limit, int) and limit > 0):
             raise ValueError(f"task {env_id!r} sets no eval_max_steps (its evaluation limit, tasks.base.Task): got "
                              f"{limit!r}")
+        from tasks.outcome import DROPPED_STEPS
+        lost = getattr(cls, "lost_part_steps", 0)
+        if not (isinstance(lost, int) and lost >= DROPPED_STEPS):
+            raise ValueError(f"task {env_id!r}: lost_part_steps must be an integer >= {DROPPED_STEPS} "
+                             f"(tasks.outcome.DROPPED_STEPS), got {lost!r}")
         TASKS[env_id] = cls
         MAX_STEPS[env_id] = max_episode_steps
         cls.env_id = env_id
@@ -97,6 +102,11 @@ class Task:
     # to 10. Each task sets it. The registered max_episode_steps stays the Gymnasium limit and the factory's cap
     # for the experts; an evaluation (a TacsimEnv without Gymnasium's TimeLimit) may run longer than it.
     eval_max_steps: int = 0
+    # Control steps with the gel off the held part after which an evaluation with end_lost_part ends the episode
+    # as dropped_part (tasks.outcome.part_lost): twice the longest such gap in any successful episode of the
+    # second edition's records (experts and policies, three seeds), rounded up to 10, and at least 20 (1 s).
+    # Only the lightbulb comes back after letting go (its expert regrasps: 68 steps off the bulb at most).
+    lost_part_steps: int = 20
     # The names the task loads its two scene objects under (tasks.base.load_asset): the fixture the part goes to,
     # then the part (the hole board and the peg). The pose record (tacsim.scene_record) files their poses under
     # these names, which is how a policy's privileged auxiliary target finds them (policy.family.privileged).

@@ -51,6 +51,7 @@ class LightbulbScrewing(InsertionTask):
     """
 
     eval_max_steps = 770  # 2 x the expert's p95 380 steps over seeds 1000-1049 (tasks.base.Task)
+    lost_part_steps = 140  # 2 x the longest regrasp gap in a success, 68 steps (tasks.base.Task)
     scene_objects = ("bulb_socket", "lightbulb")
 
     # Grasp only: the socket carries the screw mechanism's constraint.

@@ -27,6 +27,26 @@ SUCCESS_TEST_VERSION = 2
 FAILURE_REASONS = ("unstable", "force_limit", "dropped_part", "timeout")
 
 
+def part_lost(touching: list[bool], steps: int, released: bool = False) -> bool:
+    """Whether the held part is lost: the gel touched it, then touched nothing for the last ``steps`` steps, and
+    the task did not release it itself (PegTransfer's ``released``). An evaluation may end the episode there
+    (``policy.eval.EvalConfig.end_lost_part``): its failure is then dropped_part, as ``failure_reason`` says of
+    any such tail (``steps`` is at least DROPPED_STEPS), and the steps it saves are ones no policy has come
+    back from in the records (``tasks.base.Task.lost_part_steps`` says how each task's count was chosen).
+
+    Args:
+        touching: per observation so far, the reset's first, whether the gel touched anything (info["gel_contact"]):
+            an episode starts with the part in the hand, so a hand opened at the first step loses it too.
+        steps: the task's ``lost_part_steps``.
+        released: the task let go of the part by its own protocol.
+    """
+    if steps < DROPPED_STEPS:
+        raise ValueError(f"a part is lost after at least DROPPED_STEPS = {DROPPED_STEPS} steps off the gel, got {steps}")
+    if released or len(touching) <= steps:
+        return False
+    return not any(touching[-steps:]) and any(touching[:-steps])
+
+
 def failure_reason(info: dict, touching: list[bool]) -> str | None:
     """None on success, else the first that applies: unstable (the arm blew up), force_limit (plate
     wiping pressed above its limit), dropped_part (the task completed after the hand let the part go, or

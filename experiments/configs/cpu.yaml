@@ -90,6 +90,11 @@ eval:
   episodes: {default: 10}
   seed: 1000
   workers: 2
+  # An episode whose part is lost (the gel off it for the task's lost_part_steps: 20, the lightbulb 140) ends
+  # there as dropped_part. In the second edition's records (all-v6, run without it; `python
+  # bench/cpu_run_details.py lost RUN_DIR`) 20-25 % of a seed's evaluation workers' time came after that point
+  # (26-35 worker-min, so 13-18 min of wall time at 2 workers), and no success came back from so long a gap.
+  end_lost_part: true
 figures: {tsne_points: 1000, tsne_iters: 500, tsne_seed: 0}
 # Seconds per unit (demos and eval: per episode, with the workers above; trainings: per step;
 # primitives: per t-SNE point), projected from the measurements above; `tacsim experiment status`

@@ -43,6 +43,7 @@ eval:
     tacsim/PlateWiping-v0: 15
   seed: 1000
   workers: 8
+  end_lost_part: true        # as cpu.yaml: a lost part ends its episode as dropped_part
 figures: {tsne_points: 3000, tsne_iters: 1000, tsne_seed: 0}
 # Not measured on a GPU machine (none was used); status falls back on these until the folder has timings.
 estimates: {}

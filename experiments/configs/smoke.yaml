@@ -34,6 +34,7 @@ eval:
   seed: 1000
   workers: 1
   max_steps: 6             # a few control steps: the episode fails, the records and tables are what is tested
+  end_lost_part: true      # as the cpu preset: the option reaches the evaluator (6 steps never lose a part)
 figures: {tsne_points: 60, tsne_iters: 100, tsne_seed: 0}
 # Seconds per unit of work (demos and eval: per episode; trainings: per step; primitives: per t-SNE point).
 estimates:

@@ -25,6 +25,9 @@ def register(subparsers) -> None:
                    help="ACT-style temporal ensembling: query every step and execute the mean of the overlapping "
                         "chunks' targets, weighted exp(-M i) from the oldest (0: plain mean; ACT uses 0.01) "
                         "(default: none, chunks run open loop)")
+    p.add_argument("--end-lost-part", action="store_true",
+                   help="end an episode as dropped_part once the gel has been off the held part for the task's "
+                        "lost_part_steps (20; the lightbulb, which regrasps, 140) instead of at the step limit")
     p.add_argument("--video-episodes", type=int, default=0, help="write MP4s of the first V episodes of each task")
     p.add_argument("--max-steps", type=int, default=None, help="cap on control steps per episode (default: the task's evaluation limit, twice its expert's p95 length; docs/tasks.md)")
     p.add_argument("--placement-scale", type=float, default=1.0,
@@ -52,6 +55,7 @@ def _run(args) -> int:
     tasks = ("all",) if args.task == "all" else tuple(t.strip() for t in args.task.split(",") if t.strip())
     cfg = EvalConfig(policy=args.policy, tasks=tasks, episodes=args.episodes, out=args.out, seed=args.seed,
                      suite=args.suite, workers=args.workers, backend=args.backend, execute=args.execute, execute_contact=args.execute_contact, ensemble=args.ensemble,
+                     end_lost_part=args.end_lost_part,
                      video_episodes=args.video_episodes, max_steps=args.max_steps,
                      placement_scale=args.placement_scale, sensor=args.sensor)
     summary = run_eval(cfg, progress=not (args.quiet or args.no_progress))

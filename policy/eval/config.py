@@ -33,6 +33,10 @@ class EvalConfig:
             weighted mean of the overlapping chunks' targets, weight exp(-ensemble * i), i = 0 the oldest;
             None: off (chunks run open loop). Only for policies that predict controller targets, and not
             with ``execute`` or ``execute_contact``.
+        end_lost_part: end an episode once the held part is lost (the gel off it for the task's
+            ``lost_part_steps``, tasks.outcome.part_lost) as the failure dropped_part, instead of running it to
+            the step limit; saves the evaluation's time, not its outcomes (no recorded success came back from
+            so long a gap: tasks.base.Task.lost_part_steps).
         video_episodes: record MP4s of the first V episodes of each task.
         max_steps: cap on control steps per episode; None: the task's evaluation limit
             (``Task.eval_max_steps``: twice the p95 of its expert's episode lengths).
@@ -54,6 +58,7 @@ class EvalConfig:
     execute: int | None = None
     execute_contact: int | None = None
     ensemble: float | None = None
+    end_lost_part: bool = False
     video_episodes: int = 0
     max_steps: int | None = None
     placement_scale: float = 1.0
@@ -83,6 +88,8 @@ class EvalConfig:
                                  f"got {self.ensemble!r}")
             if self.execute is not None or self.execute_contact is not None:
                 raise ValueError("--ensemble queries the policy at every step: drop --execute/--execute-contact")
+        if not isinstance(self.end_lost_part, bool):
+            raise ValueError(f"end_lost_part must be true or false, got {self.end_lost_part!r}")
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
         if not self.out:

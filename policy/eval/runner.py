@@ -109,6 +109,8 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     for added in ("execute_contact", "ensemble"):
         if identity.get(added) is None:
             identity.pop(added, None)  # likewise
+    if not identity.get("end_lost_part"):
+        identity.pop("end_lost_part", None)  # likewise
     if identity.get("sensor") is None:
         identity.pop("sensor", None)  # likewise: the shipped sensor, as every folder before --sensor
     else:  # another sensor: its content too, so an edit to that YAML is another command
@@ -243,7 +245,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
     from randomization.sampling import draw_episode
     from randomization.episode_env import start_episode
     from tasks.base import TASKS
-    from tasks.outcome import SUCCESS_TEST_VERSION  # the factory's vocabulary too
+    from tasks.outcome import SUCCESS_TEST_VERSION, part_lost  # the factory's vocabulary too
     from tasks.step_facts import ENV_CONTACT_N, StepFacts
     t0 = time.perf_counter()
     cfg = plan["config"]
@@ -263,6 +265,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                                  wrist_rendered="wrist" in req["views"])
     hidden = [f"observation.images.{v}" for v in VIEWS if v not in req["views"]]
     max_steps = int(cfg["max_steps"] or TASKS[env.env_id].eval_max_steps)  # the experts' 2 x p95 (tasks/base.py)
+    lost_after = TASKS[env.env_id].lost_part_steps if cfg.get("end_lost_part") else None
     film = None
     if video_path is not None:
         from policy.eval.video import EpisodeVideo
@@ -333,6 +336,8 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
                 queue, contact_replans = [], contact_replans + 1  # in contact: plan again from what is seen now
             if terminated or truncated:
                 break
+            if lost_after is not None and part_lost(facts.gel_contact, lost_after, bool(info.get("released", False))):
+                break  # dropped_part: the rest of the step limit would be spent beside a part on the table
     except BaseException:
         if film is not None:
             film.close(keep=False)
@@ -364,6 +369,7 @@ def run_episode(env, randomizer, policy, plan: dict, suite, task: str, episode: 
         "gel_force_per_step": [_f(x) for x in facts.gel_force_n], "gripper_runs": run_lengths(gripper),
         **({"lateral_error_mm_per_step": [_f(x) for x in lateral]} if lateral is not None else {}),
         "steps": int(steps), "failure": facts.failure(), "success_test": SUCCESS_TEST_VERSION,
+        **({"lost_part_steps": lost_after} if lost_after is not None else {}),
         "policy_queries": len(chunks), "contact_replans": contact_replans, "chunks": chunks, "video": str(video_path.name) if video_path else None,
         "wall_s": round(time.perf_counter() - t0, 3),
     }

@@ -75,7 +75,7 @@ def fake_eval(st, work, deps):
         rec = {"task": i["task"], "episode": e, "success": success, "aligned": success or bool(outcomes[e, 1] < p),
                "phase_per_step": phases, "chunks": chunks, "steps": 14, "failure": None if success else "timeout",
                "success_test": SUCCESS_TEST_VERSION, "lateral_error_mm_per_step": lateral,
-               "gel_force_per_step": gel, "ft_force_per_step": ft,
+               "gel_force_per_step": gel, "ft_force_per_step": ft, "wall_s": 1.0,
                "phases_reached": {"approach": 0, "pre-contact": 4, "alignment": 7, "interaction": 10}}
         with open(path, "a") as f:
             f.write(json.dumps(rec) + "\n")

@@ -25,3 +25,23 @@ def test_merged_seconds_is_the_union_of_stage_spans():
     assert run_details.merged_seconds([(0, 10), (5, 12), (20, 25), (2, 3)]) == 17
     assert run_details.merged_seconds([]) == 0
     assert run_details.merged_seconds([(3, 4)]) == 1
+
+
+def test_the_lost_point_of_a_recorded_episode():
+    # Observation 0 (the reset's) then one per step: held to step 3, then off the gel.
+    g = [1.0] * 4 + [0.0] * 25
+    assert run_details.lost_part_step(g, 20) == 23  # touched at step 3; 20 steps off it
+    assert run_details.lost_part_step(g[:23], 20) is None
+    assert run_details.lost_part_step([1.0] * 4 + [0.0] * 15 + [2.0] + [0.0] * 20, 20) == 39
+    assert run_details.lost_part_step([1.0] + [0.0] * 20, 20) == 20  # let go at the first step
+    assert run_details.longest_gap_before_last_touch([1.0, 0, 0, 1.0, 0, 1.0, 0, 0, 0]) == 2
+    assert run_details.longest_gap_before_last_touch([0.0, 0.0]) == 0
+
+
+def test_lost_part_savings_read_a_run_folder(tmp_path):
+    out = tmp_path / "exp"
+    runner.run("table1", "smoke", out, progress=False, functions=fakes.FUNCTIONS, log=lambda *_: None)
+    lines = run_details.lost_part_savings(out)
+    # The fakes' episodes never leave the gel for long: nothing would have ended early.
+    assert lines[0].startswith("seed 0: ") and lines[0].endswith("of them after the lost point (0 %); successes it would cut: 0")
+    assert any(line.startswith("tacsim/LightbulbScrewing-v0: lost_part_steps 140;") for line in lines[1:])

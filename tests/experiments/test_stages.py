@@ -264,3 +264,25 @@ def test_the_cpu_preset_pretrains_on_a_randomized_corpus_and_keeps_the_demos_nom
     for st in (planner.tactile_ae(), planner.cmp(), planner.primitives()):
         assert dict(st.deps)["data"].key == corpus.key, st.label
     assert all(dict(planner.policy(m, 0).deps)["data"].key == demos.key for m in ("vla", "restacvla", "dp"))
+
+
+def test_end_lost_part_is_a_new_evaluation_and_off_keeps_the_old_key():
+    """The cpu preset ends lost episodes (eval.end_lost_part): its evaluations are new stages, while a preset
+    without the field plans the keys folders made before it hold, and their markers still match the preset."""
+    import dataclasses
+
+    from experiments import runner
+    from experiments.config import load_preset
+    from experiments.plan import Planner
+
+    cfg = load_preset("cpu")
+    assert cfg.eval.end_lost_part
+    off = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, end_lost_part=False))
+    on_st, off_st = (Planner(c).evaluation("vla", 0, "tacsim/PegInHole-v0", "nominal") for c in (cfg, off))
+    assert on_st.inputs["end_lost_part"] is True and "end_lost_part" not in off_st.inputs
+    assert on_st.key != off_st.key
+    assert Planner(cfg).policy("vla", 0).key == Planner(off).policy("vla", 0).key  # the trainings are shared
+    old = json.loads(json.dumps(off.to_dict()))
+    del old["eval"]["end_lost_part"]  # a marker written before the field
+    assert runner._identity(old) == runner._identity(json.loads(json.dumps(off.to_dict())))
+    assert runner._identity(old) != runner._identity(json.loads(json.dumps(cfg.to_dict())))

@@ -139,3 +139,37 @@ def test_the_evaluator_gives_each_task_its_own_limit(tmp_path, monkeypatch):
     run_eval(EvalConfig(policy="double", tasks=("PegTransfer",), episodes=1, out=str(tmp_path / "e")), progress=False)
     (rec,) = read_records(tmp_path / "e" / "episodes.jsonl")
     assert rec["max_steps"] == 4 and rec["steps"] == 4 and rec["failure"] == "timeout" and rec["success_test"] == 2
+
+
+def test_a_part_is_lost_only_after_the_gel_held_it_and_then_stayed_off_it():
+    from tasks.outcome import part_lost
+    held, off = [True] * 5, [False] * 20
+    assert part_lost(held + off, 20)
+    assert not part_lost(held + off[:-1], 20)  # one step short
+    assert not part_lost(held + off[:10] + [True] + off, 21)  # the gap restarts at the touch
+    assert not part_lost(off + off, 20)  # never held: a task without a held part at the start is not a drop
+    assert not part_lost(held + off, 20, released=True)  # PegTransfer let go of its ring on purpose
+    with pytest.raises(ValueError, match="at least DROPPED_STEPS"):
+        part_lost(held + off, DROPPED_STEPS - 1)
+    # A lost tail is one failure_reason calls dropped_part.
+    assert failure_reason({"success": False, "unstable": False}, held + off) == "dropped_part"
+
+
+@pytest.mark.parametrize("env_id", sorted(TASKS))
+def test_each_task_says_when_its_part_is_lost(env_id):
+    """At least DROPPED_STEPS, a multiple of 10; only the lightbulb, whose expert lets go to regrasp, waits longer
+    than a second (tasks.base.Task.lost_part_steps)."""
+    lost = TASKS[env_id].lost_part_steps
+    assert lost >= DROPPED_STEPS and lost % 10 == 0
+    assert (lost > 20) == (env_id == "tacsim/LightbulbScrewing-v0")
+
+
+def test_a_task_without_a_lost_part_count_is_refused():
+    from tasks.base import Task, register_task
+
+    class Impatient(Task):
+        eval_max_steps = 100
+        lost_part_steps = DROPPED_STEPS - 1
+    with pytest.raises(ValueError, match="lost_part_steps must be an integer >= 10"):
+        register_task("tacsim/Impatient-v0", 50)(Impatient)
+    assert "tacsim/Impatient-v0" not in TASKS
