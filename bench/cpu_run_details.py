@@ -5,6 +5,7 @@
     python bench/cpu_run_details.py times DIR [--seed S]   # wall time by stage kind, from the stage records
     python bench/cpu_run_details.py gate POLICY.pt         # a gated policy's g_t over its standardised input
     python bench/cpu_run_details.py lost RUN_DIR           # what ending lost episodes would have saved
+    python bench/cpu_run_details.py compare DIR_A DIR_B [--seed S]   # the same cells' evaluations in two runs
 
 What each reading is: experiments/run_details.py (the logic lives there; this script parses the command
 line and prints)."""
@@ -42,6 +43,10 @@ def lost(args) -> None:
         raise SystemExit(str(exc)) from None
 
 
+def compare(args) -> None:
+    print("\n".join(D.compare_runs(args.a, args.b, args.seed)))
+
+
 def gate(args) -> None:
     try:
         print(json.dumps(D.gate_curve(args.ckpt)))
@@ -68,6 +73,11 @@ def main() -> None:
     lo = sub.add_parser("lost")
     lo.add_argument("dir", help="an experiment run folder (tacsim experiment run --out; an export's series are thinned)")
     lo.set_defaults(func=lost)
+    c = sub.add_parser("compare")
+    c.add_argument("a", help="an experiment folder")
+    c.add_argument("b", help="another experiment folder of the same cells (e.g. with eval.end_lost_part)")
+    c.add_argument("--seed", type=int, default=None, help="one training seed's evaluations (default: each folder's)")
+    c.set_defaults(func=compare)
     g = sub.add_parser("gate")
     g.add_argument("ckpt", help="a restacvla policy checkpoint (its experiment's stages/policy/*/policy.pt)")
     g.set_defaults(func=gate)

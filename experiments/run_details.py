@@ -15,6 +15,8 @@ Each function returns the lines `bench/cpu_run_details.py` prints (its command l
   in its own run folder).
 - `lost_part_savings` says what ending lost episodes (`eval.end_lost_part`) would have saved in a run folder's
   evaluations made without it, and whether it would have cut a success.
+- `compare_runs` sets two run folders' evaluations of the same cells side by side (successes and time), e.g. the
+  same trainings evaluated without and with `eval.end_lost_part`.
 - `gate_curve` runs a checkpoint's own gate (policy.family.tactile_tokens.ResTacToken.gate) on the log-variance
   at -3..+3 standard deviations of its training frames', the range its input spans.
 
@@ -213,6 +215,32 @@ def lost_part_savings(path: str | Path) -> list[str]:
     out += [f"{t}: lost_part_steps {TASKS[t].lost_part_steps}; the longest gap off the gel before a success's last "
             f"touch {gap[t]} steps" for t in sorted(gap)]
     return out
+
+
+def compare_runs(a: str | Path, b: str | Path, seed: int | None = None) -> list[str]:
+    """Two run folders' finished evaluations of the same cells (the same stage label: method, seed, task, suite),
+    e.g. one made without eval.end_lost_part and one with it: per cell the successes in each, and in all the
+    evaluation seconds each took. A cell whose successes differ is listed; deterministic episodes that only end
+    earlier must leave every count as it was."""
+    def finished(path):
+        root, marker, cfg = folder_state(path)
+        store = StageStore(root)
+        seeds = (seed,) if seed is not None else P.seed_list(requested(marker).get("table1", ()))
+        out = {}
+        for st in P.plan("all", cfg, seeds, folder_versions(marker)):
+            rec = store.record(st) if st.kind == "eval" else None
+            if rec is not None:
+                recs = episode_records(store, st) or []
+                out[st.label] = (sum(bool(r["success"]) for r in recs), len(recs),
+                                 rec["seconds"] + rec.get("seconds_earlier_attempts", 0.0))
+        return out
+    ra, rb = finished(a), finished(b)
+    both = sorted(ra.keys() & rb.keys())
+    differ = [f"- {k}: {ra[k][0]}/{ra[k][1]} against {rb[k][0]}/{rb[k][1]}" for k in both if ra[k][:2] != rb[k][:2]]
+    sa, sb = sum(ra[k][2] for k in both), sum(rb[k][2] for k in both)
+    return [f"{len(both)} evaluations finished in both; successes {sum(ra[k][0] for k in both)} against "
+            f"{sum(rb[k][0] for k in both)}; {len(differ)} cells differ",
+            f"evaluation time {sa / 60:.1f} min against {sb / 60:.1f} min ({sb - sa:+.0f} s)", *differ]
 
 
 def merged_seconds(spans) -> float:

@@ -45,3 +45,19 @@ def test_lost_part_savings_read_a_run_folder(tmp_path):
     # The fakes' episodes never leave the gel for long: nothing would have ended early.
     assert lines[0].startswith("seed 0: ") and lines[0].endswith("of them after the lost point (0 %); successes it would cut: 0")
     assert any(line.startswith("tacsim/LightbulbScrewing-v0: lost_part_steps 140;") for line in lines[1:])
+
+
+def test_compare_runs_pairs_the_same_cells_and_names_those_whose_successes_differ(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        runner.run("table1", "smoke", out, progress=False, functions=fakes.FUNCTIONS, log=lambda *_: None)
+    lines = run_details.compare_runs(a, b, seed=0)
+    assert int(lines[0].split()[0]) > 0 and lines[0].endswith("; 0 cells differ")
+    # One episode of one cell turned into a failure: that cell is named.
+    import json
+    path = next((b / "stages" / "eval").glob("vla-s0-PegInHole-v0-nominal-*/eval/episodes.jsonl"))
+    recs = [json.loads(x) for x in path.read_text().splitlines()]
+    recs[0]["success"] = not recs[0]["success"]
+    path.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    lines = run_details.compare_runs(a, b, seed=0)
+    assert lines[0].endswith("; 1 cells differ") and lines[-1].startswith("- vla-s0-PegInHole-v0-nominal: ")
