@@ -220,7 +220,8 @@ def lost_part_savings(path: str | Path) -> list[str]:
 def compare_runs(a: str | Path, b: str | Path, seed: int | None = None) -> list[str]:
     """Two run folders' finished evaluations of the same cells (the same stage label: method, seed, task, suite),
     e.g. one made without eval.end_lost_part and one with it: per cell the successes in each, and in all the
-    evaluation seconds each took. A cell whose successes differ is listed; deterministic episodes that only end
+    control steps and the evaluation seconds each took (seconds from different hours compare machines as much as
+    runs: read the steps, or the stages' speed probes). A cell whose successes differ is listed; deterministic episodes that only end
     earlier must leave every count as it was."""
     def finished(path):
         root, marker, cfg = folder_state(path)
@@ -232,15 +233,19 @@ def compare_runs(a: str | Path, b: str | Path, seed: int | None = None) -> list[
             if rec is not None:
                 recs = episode_records(store, st) or []
                 out[st.label] = (sum(bool(r["success"]) for r in recs), len(recs),
-                                 rec["seconds"] + rec.get("seconds_earlier_attempts", 0.0))
+                                 rec["seconds"] + rec.get("seconds_earlier_attempts", 0.0),
+                                 sum(int(r["steps"]) for r in recs))
         return out
     ra, rb = finished(a), finished(b)
     both = sorted(ra.keys() & rb.keys())
     differ = [f"- {k}: {ra[k][0]}/{ra[k][1]} against {rb[k][0]}/{rb[k][1]}" for k in both if ra[k][:2] != rb[k][:2]]
     sa, sb = sum(ra[k][2] for k in both), sum(rb[k][2] for k in both)
+    na, nb = sum(ra[k][3] for k in both), sum(rb[k][3] for k in both)
+    # Steps do not depend on the machine; seconds do (experiments.stages.speed_probe: the VM's speed drifts).
     return [f"{len(both)} evaluations finished in both; successes {sum(ra[k][0] for k in both)} against "
             f"{sum(rb[k][0] for k in both)}; {len(differ)} cells differ",
-            f"evaluation time {sa / 60:.1f} min against {sb / 60:.1f} min ({sb - sa:+.0f} s)", *differ]
+            f"control steps {na} against {nb} ({100 * (nb - na) / max(na, 1):+.1f} %); evaluation time {sa / 60:.1f} "
+            f"min against {sb / 60:.1f} min ({sb - sa:+.0f} s)", *differ]
 
 
 def merged_seconds(spans) -> float:
