@@ -8,7 +8,9 @@
 which shows how much of a difference is the machine's load changing between runs. `--cameras`: `skip`
 (the default: the evaluator renders the cameras only on the steps whose images the policy reads,
 `image_history`) or `every` (every step, as before 2026-12-20); `speedup_vs_every` is against the last
-`every` run, and the records must be equal.
+`every` run, and the records must be equal. `--lost off,on,off,on` alternates `end_lost_part` (an episode whose
+part is lost ends there, docs/evaluation.md): `speedup_vs_off` is against the last `off` run, the records of one
+setting must be equal, and every episode's success the same across settings.
 
 Each configuration evaluates into a fresh temporary folder and reports the wall time of the whole
 `run_eval` call as a user sees it: worker spawn, imports and each process's renderer start-up
@@ -57,19 +59,25 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--cameras", default="skip", help="comma list of skip / every (see the module docstring)")
     ap.add_argument("--placement-scale", type=float, default=1.0)
+    ap.add_argument("--lost", default="off", help="comma list of off / on: eval end_lost_part (module docstring)")
     args = ap.parse_args()
     os.environ["BENCH_EVAL_POLICY"] = args.policy
     from policy.eval import EvalConfig, run_eval
     from policy.eval.records import read_records
     results, records = {}, {}  # wall by worker count (the latest run of each); records by (workers, cameras)
-    every_wall = None
-    for w, cams in ((int(x), c) for x in args.workers.split(",") for c in args.cameras.split(",")):
+    every_wall = off_wall = None
+    successes = {}
+    for w, cams, lost in ((int(x), c, lo) for x in args.workers.split(",") for c in args.cameras.split(",")
+                          for lo in args.lost.split(",")):
         if cams not in ("skip", "every"):
             raise SystemExit(f"--cameras {cams!r}: use skip or every")
+        if lost not in ("off", "on"):
+            raise SystemExit(f"--lost {lost!r}: use off or on")
         tmp = Path(tempfile.mkdtemp(prefix="bench_eval_"))
         spec = args.policy if cams == "skip" else "bench.bench_eval:every_step"
         cfg = EvalConfig(policy=spec, tasks=(args.task,), episodes=args.episodes, out=str(tmp / "ev"),
-                         seed=args.seed, workers=w, max_steps=args.max_steps, placement_scale=args.placement_scale)
+                         seed=args.seed, workers=w, max_steps=args.max_steps, placement_scale=args.placement_scale,
+                         end_lost_part=lost == "on")
         before = load()
         t0 = time.perf_counter()
         summary = run_eval(cfg, progress=False)
@@ -79,7 +87,9 @@ def main() -> None:
         steps = sum(r["steps"] for r in recs)
         results[w] = wall
         every_wall = wall if cams == "every" else every_wall
-        records[(w, cams)] = sorted(({k: v for k, v in r.items() if k not in ("wall_s", "policy")} for r in recs),
+        off_wall = wall if lost == "off" else off_wall
+        successes[(w, cams, lost)] = [bool(r["success"]) for r in sorted(recs, key=lambda r: r["episode"])]
+        records[(w, cams, lost)] = sorted(({k: v for k, v in r.items() if k not in ("wall_s", "policy")} for r in recs),
                                     key=lambda r: r["episode"])
         print(json.dumps({
             "name": f"eval/{args.policy}/{summary['policy']}", "task": summary["identity"]["tasks"][0], "workers": w,
@@ -90,14 +100,20 @@ def main() -> None:
             # the wall time minus the episodes' own time shared among the workers.
             "overhead_s": round(wall - ep_wall / w, 1), "mean_episode_s": round(ep_wall / len(recs), 2), "speedup_vs_1": round(results[1] / wall, 2) if 1 in results else None,
             "cameras": cams, "speedup_vs_every": round(every_wall / wall, 2) if every_wall else None,
+            "end_lost_part": lost, "control_steps": steps,
+            "speedup_vs_off": round(off_wall / wall, 2) if off_wall and lost == "on" else None,
             "success": summary["tasks"][summary["identity"]["tasks"][0]]["success"]["rate"],
             "load_before": before, "load_after": load(),
             "machine": f"{platform.machine()} {os.cpu_count()} cpu", "date": time.strftime("%Y-%m-%d %H:%M"),
         }), flush=True)
         shutil.rmtree(tmp, ignore_errors=True)
-    ws = list(records)
-    print(json.dumps({"name": "eval/records-equal", "configurations": ws,
-                      "equal": all(records[w] == records[ws[0]] for w in ws)}), flush=True)
+    for lost in sorted({k[2] for k in records}):
+        ws = [k for k in records if k[2] == lost]
+        print(json.dumps({"name": "eval/records-equal", "configurations": ws,
+                          "equal": all(records[w] == records[ws[0]] for w in ws)}), flush=True)
+    ks = list(successes)
+    print(json.dumps({"name": "eval/successes-equal", "configurations": ks,
+                      "equal": all(successes[k] == successes[ks[0]] for k in ks)}), flush=True)
 
 
 if __name__ == "__main__":

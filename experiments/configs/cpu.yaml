@@ -93,7 +93,9 @@ eval:
   # An episode whose part is lost (the gel off it for the task's lost_part_steps: 20, the lightbulb 140) ends
   # there as dropped_part. In the second edition's records (all-v6, run without it; `python
   # bench/cpu_run_details.py lost RUN_DIR`) 20-25 % of a seed's evaluation workers' time came after that point
-  # (26-35 worker-min, so 13-18 min of wall time at 2 workers), and no success came back from so long a gap.
+  # (26-35 worker-min at a uniform cost per step), and no success came back from so long a gap. Measured
+  # alternating (BENCHMARKS "Ending lost episodes"): lightbulb evaluations 1.44-1.56x faster, PegTransfer
+  # 1.50-1.71x, the same successes; seed 2 would have taken 11.6-13.6 min less.
   end_lost_part: true
 figures: {tsne_points: 1000, tsne_iters: 500, tsne_seed: 0}
 # Seconds per unit (demos and eval: per episode, with the workers above; trainings: per step;
