@@ -109,10 +109,13 @@ def run_stages(todo: list, store: StageStore, fns: dict, cores: int, log, announ
             finished(k, st, rec["seconds"])
         return
     # Stage processes fork from a clean server process (no torch threads or eval pools to inherit, as a plain
-    # fork of this one would), which has imported the stage functions' modules once, so each starts in
-    # milliseconds (a fresh interpreter each took 2-3 s).
+    # fork of this one would), which has imported the stage functions' modules and the libraries the trainings
+    # import once, so each starts in milliseconds (a fresh interpreter each took 2-3 s, and its imports 3-4 s more).
+    from experiments import steps
+
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(sorted({"experiments.steps", *(f.__module__ for f in fns.values())}))
+    ctx.set_forkserver_preload(sorted({"experiments.steps", *steps.STAGE_PROCESS_IMPORTS,
+                                       *(f.__module__ for f in fns.values())}))
     if not store._machine:  # once, here: finding the GPU imports torch, a second a stage process
         store._machine = machine()
     pending = list(enumerate(todo, 1))

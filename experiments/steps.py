@@ -15,6 +15,14 @@ from tacsim.plain import to_plain
 
 PROGRESS = {"on": True}  # progress bars of the library functions (the CLI's --quiet turns them off)
 
+# What the trainings import, for the stage processes' server to import once (experiments.lanes): the stage
+# functions import their libraries lazily, so a training stage process otherwise paid 3-4 s of imports (torch,
+# vector-quantize-pytorch and the torch._dynamo it pulls in) before its first step; the smoke preset's 4-step
+# trainings were mostly that. No torch operation runs in the server, so each stage process still sets up its own
+# intra-op threads (the stage's thread count).
+STAGE_PROCESS_IMPORTS = ("policy.family.trainer", "policy.family.frozen_prefix", "policy.family.encoder",
+                         "policy.pretrain.trainer")
+
 
 def run_corpus(st: Stage, work: Path, deps: dict) -> dict:
     from randomization.factory import GenerateConfig, generate

@@ -104,6 +104,19 @@ def slow_checkpoint(st, work, deps):
     return fake_checkpoint(st, work, deps)
 
 
+def preloaded_checkpoint(st, work, deps):
+    """fake_checkpoint that records its process and refuses to run where the trainings' libraries are not imported
+    yet (a stage process forks from a server that imported them: experiments.steps.STAGE_PROCESS_IMPORTS)."""
+    import sys
+
+    from experiments.steps import STAGE_PROCESS_IMPORTS
+
+    missing = [m for m in STAGE_PROCESS_IMPORTS if m not in sys.modules]
+    if missing:
+        raise RuntimeError(f"not imported before the stage began: {missing}")
+    return {**fake_checkpoint(st, work, deps), "pid": os.getpid()}
+
+
 def broken_checkpoint(st, work, deps):
     """A training that fails after a moment (module level: a stage process can pickle it)."""
     time.sleep(0.2)

@@ -90,6 +90,14 @@ def test_the_memory_budget_takes_the_last_recorded_peak_so_a_code_change_shows()
     assert m.fits(vla, [tunit]) and m.expected(St("policy", "restacvla")) == 7200
 
 
+def test_a_stage_process_starts_with_the_trainings_libraries_imported(tmp_path):
+    # A training stage process that imported torch and the trainers itself paid 3-4 s before its first step.
+    fns = {**fakes.FUNCTIONS, "encoder": fakes.preloaded_checkpoint, "policy": fakes.preloaded_checkpoint}
+    _run(tmp_path / "x", 2, fns, "table2")
+    trainings = [r for r in StageStore(tmp_path / "x").done_records() if r["kind"] in ("encoder", "policy")]
+    assert len(trainings) >= 2 and all(r["result"]["pid"] != os.getpid() for r in trainings)
+
+
 def test_a_failing_training_stops_the_run_and_keeps_what_finished(tmp_path):
     fns = {**fakes.FUNCTIONS, "encoder": fakes.slow_checkpoint, "tactile-ae": fakes.broken_checkpoint}
     with pytest.raises(StageError, match=r"stage tactile-ae/.* failed: RuntimeError: tactile-ae went wrong on purpose"):
