@@ -9,6 +9,9 @@ BACKENDS = ("local", "ray")
 # Fields that change how fast a run goes or where it writes, not what it records: a resumed run may
 # change them (ray instead of local, 4 workers instead of 2, the same folder spelt another way).
 NOT_IDENTITY = ("workers", "backend", "out")
+# Fields added after evaluation folders were written: at their default (the value those folders ran at) they
+# stay out of a folder's identity, so the folders still resume.
+ADDED_LATER = ("placement_scale", "execute_contact", "ensemble", "end_lost_part", "sensor")
 
 
 @dataclass(frozen=True)

@@ -17,12 +17,13 @@ from __future__ import annotations
 import json
 import time
 from collections import OrderedDict
+from dataclasses import fields
 from itertools import count
 from pathlib import Path
 
 import numpy as np
 
-from policy.eval.config import NOT_IDENTITY, EvalConfig
+from policy.eval.config import ADDED_LATER, NOT_IDENTITY, EvalConfig
 from policy.eval.records import RECORDS, append_record, check_folder, read_records, run_lengths
 from policy.interface import VIEWS, ObsRequirements
 from tacsim.plain import to_plain
@@ -104,16 +105,10 @@ def plan_eval(cfg: EvalConfig) -> tuple[dict, object]:
     _check_sensor_model(cfg, policy, sensor_id)
     ident = policy_identity(cfg.policy)
     identity = {k: v for k, v in cfg.to_dict().items() if k not in NOT_IDENTITY}
-    if identity.get("placement_scale") == 1.0:
-        del identity["placement_scale"]  # added later: folders written before it ran at 1 and still resume
-    for added in ("execute_contact", "ensemble"):
-        if identity.get(added) is None:
-            identity.pop(added, None)  # likewise
-    if not identity.get("end_lost_part"):
-        identity.pop("end_lost_part", None)  # likewise
-    if identity.get("sensor") is None:
-        identity.pop("sensor", None)  # likewise: the shipped sensor, as every folder before --sensor
-    else:  # another sensor: its content too, so an edit to that YAML is another command
+    for f in fields(EvalConfig):
+        if f.name in ADDED_LATER and identity.get(f.name) == f.default:
+            del identity[f.name]
+    if "sensor" in identity:  # another sensor than the shipped one: its content too, so an edit to that YAML is another command
         identity["sensor_model"] = sensor_id
     identity.update({"format": "tacsim-eval-1", "policy": {**ident, "name": policy.name}, "tasks": ids,
                      "suite": suite.to_dict(), "execute": execute})
